@@ -1,0 +1,37 @@
+# Two commands on a fresh machine: `make demo` and `make test`.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+
+.PHONY: demo test quick venv recordings results bench clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -e '.[test]'
+	touch $(STAMP)
+
+venv: $(STAMP)
+
+# The main job end to end on simulated data.
+demo: $(STAMP)
+	PATH="$(CURDIR)/$(BIN):$$PATH" bash scripts/demo.sh
+
+# The whole test suite, slow checks included (this is what CI runs).
+test: $(STAMP)
+	$(BIN)/python -m pytest
+
+# The quick loop: everything but the tests marked slow.
+quick: $(STAMP)
+	$(BIN)/python -m pytest -m "not slow" -x -q
+
+# Regenerate the sample dataset in recordings/ (see recordings/README.md).
+recordings: $(STAMP)
+	PATH="$(CURDIR)/$(BIN):$$PATH" bash scripts/make_recordings.sh
+
+bench: $(STAMP)
+	for b in benchmarks/*.py; do $(BIN)/python $$b || exit 1; done
+
+clean:
+	rm -rf $(VENV) demo demo.rrd .pytest_cache
