@@ -1,0 +1,55 @@
+"""Atomic outputs: write to a temporary file beside the target, then rename."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import IO
+
+from tactool.errors import OutputError
+
+
+def check_output(path: Path, force: bool) -> None:
+    """Refuse an existing output without ``force``, or a folder that cannot hold it."""
+    if path.exists() and not force:
+        raise OutputError("exists already (use --force to overwrite)", path)
+    if path.is_dir():
+        raise OutputError("is a folder, expected a file", path)
+    parent = path.parent
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"cannot create its folder: {exc.strerror}", path) from None
+    if not os.access(parent, os.W_OK):
+        raise OutputError("its folder is not writable", path)
+
+
+def partial_path(path: Path) -> Path:
+    """Where an output is written until it is complete."""
+    return path.with_name(path.name + ".part")
+
+
+@contextlib.contextmanager
+def atomic_write(path: str | Path, force: bool = False, mode: str = "wb") -> Iterator[IO]:
+    """Open a temporary file beside ``path``; on success fsync and rename it over ``path``."""
+    path = Path(path)
+    check_output(path, force)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, mode) as fh:
+            yield fh
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+
+
+def atomic_write_text(path: str | Path, text: str, force: bool = False) -> None:
+    with atomic_write(path, force=force, mode="w") as fh:
+        fh.write(text)

@@ -1,0 +1,258 @@
+"""Writing sessions and features to MCAP (profile ``ros2``, CDR messages).
+
+Crash safety, measured with mcap 1.6 (issue #2): with the default 1 MiB chunks a recording
+killed after 34 s left a 0-byte file, since even the header was buffered. So the writer
+writes the header, the ``tactool.session`` metadata and the schemas first and flushes them,
+then finalises a chunk at least every ``flush_interval_s`` seconds of wall-clock time, and
+keeps all index types (message indexes are what ``tactool recover`` needs). A file being
+written is named ``NAME.mcap.part`` and renamed to ``NAME.mcap`` when closed; a ``.part``
+left by a killed process is readable with ``tactool info`` and mended by ``tactool recover``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import os
+import signal
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from types import FrameType
+from typing import Any, BinaryIO
+
+import numpy as np
+from mcap.writer import CompressionType
+from mcap_ros2.writer import Writer as Ros2Writer
+
+from tactool import __version__
+from tactool.errors import OutputError
+from tactool.io import schemas
+from tactool.io._files import check_output, partial_path
+from tactool.session import FeatureSet, Frame, Session, SessionMeta, TaxelEncoding
+
+log = logging.getLogger(__name__)
+
+TOPIC_JOINTS = "/hand/joint_states"
+TOPIC_TAXELS = "/hand/taxels"
+TOPIC_POSE = "/hand/pose"
+TOPIC_FEATURES = "/features"
+SESSION_METADATA = "tactool.session"
+PROVENANCE_METADATA = "tactool.provenance"
+FRAME_ID = "hand"
+CHUNK_SIZE = 64 * 1024
+
+
+def meta_to_record(meta: SessionMeta) -> dict[str, str]:
+    """MCAP metadata is a string map; nested parameters go in as JSON."""
+    return {
+        "label": meta.label,
+        "experiment": meta.experiment.value,
+        "index": str(meta.index),
+        "source": meta.source.value,
+        "seed": "" if meta.seed is None else str(meta.seed),
+        "params": json.dumps(meta.params, sort_keys=True),
+        "tactool_version": meta.tactool_version,
+    }
+
+
+def _stamp(t_ns: int) -> dict[str, int]:
+    return {"sec": int(t_ns // 1_000_000_000), "nanosec": int(t_ns % 1_000_000_000)}
+
+
+class SessionWriter:
+    """Streams one session into ``path``, frame by frame, so that a crash loses at most a second.
+
+    Use as a context manager. On leaving it, normally or by an exception, the file is finished
+    and renamed into place; what was written is kept. A session with no frames is removed.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        meta: SessionMeta,
+        *,
+        joint_names: tuple[str, ...] | list[str] = (),
+        finger_names: tuple[str, ...] | list[str] = (),
+        taxel_encoding: TaxelEncoding = TaxelEncoding.PRESSURE_0_255,
+        taxel_layout: np.ndarray | None = None,
+        taxel_normals: np.ndarray | None = None,
+        force: bool = False,
+        flush_interval_s: float = 1.0,
+    ) -> None:
+        self.path = Path(path)
+        check_output(self.path, force)
+        self.part = partial_path(self.path)
+        self.joint_names = list(joint_names)
+        self.finger_names = list(finger_names)
+        self.taxel_encoding = taxel_encoding
+        self._layout = [] if taxel_layout is None else np.asarray(taxel_layout, float).ravel().tolist()
+        self._normals = [] if taxel_normals is None else np.asarray(taxel_normals, float).ravel().tolist()
+        self.flush_interval_s = flush_interval_s
+        self.frames = 0
+        self._seq: dict[str, int] = {}
+        try:
+            self._stream: BinaryIO = open(self.part, "wb")  # noqa: SIM115 - closed in close()
+        except OSError as exc:
+            raise OutputError(f"cannot be written: {exc.strerror}", self.path) from None
+        self._writer = Ros2Writer(self._stream, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD)
+        self._writer.add_metadata(SESSION_METADATA, meta_to_record(meta))
+        self._schemas = {
+            name: self._writer.register_msgdef(name, schemas.msgdef(name))
+            for name in (schemas.JOINT_STATE, schemas.TAXELS, schemas.POSE_STAMPED)
+        }
+        self.flush()
+        self._closed = False
+
+    def flush(self) -> None:
+        """Write out the chunk in progress and everything before it."""
+        self._writer._writer.flush()
+        self._stream.flush()
+        self._last_flush = time.monotonic()
+
+    def _write(self, topic: str, schema: str, message: dict[str, Any], t_ns: int) -> None:
+        seq = self._seq.get(topic, 0)
+        self._seq[topic] = seq + 1
+        self._writer.write_message(topic, self._schemas[schema], message, log_time=t_ns, publish_time=t_ns, sequence=seq)
+
+    def write(self, frame: Frame) -> None:
+        """Write the streams present in ``frame`` at its timestamp."""
+        header = {"stamp": _stamp(frame.t_ns), "frame_id": FRAME_ID}
+        if frame.joint_position is not None:
+            self._write(TOPIC_JOINTS, schemas.JOINT_STATE, {
+                "header": header,
+                "name": self.joint_names,
+                "position": np.asarray(frame.joint_position, float).tolist(),
+                "velocity": [],
+                "effort": [],
+            }, frame.t_ns)  # fmt: skip
+        if frame.taxels is not None:
+            taxels = np.asarray(frame.taxels, np.float32)
+            self._write(TOPIC_TAXELS, schemas.TAXELS, {
+                "header": header,
+                "finger_names": self.finger_names,
+                "taxels_per_finger": int(taxels.shape[-1]),
+                "values": taxels.ravel().tolist(),
+                "encoding": self.taxel_encoding.value,
+                "layout": self._layout,
+                "normals": self._normals,
+            }, frame.t_ns)  # fmt: skip
+        if frame.position is not None:
+            x, y, z = (float(v) for v in frame.position)
+            q = (0.0, 0.0, 0.0, 1.0) if frame.orientation is None else tuple(float(v) for v in frame.orientation)
+            self._write(TOPIC_POSE, schemas.POSE_STAMPED, {
+                "header": {**header, "frame_id": "world"},
+                "pose": {
+                    "position": {"x": x, "y": y, "z": z},
+                    "orientation": {"x": q[0], "y": q[1], "z": q[2], "w": q[3]},
+                },
+            }, frame.t_ns)  # fmt: skip
+        self.frames += 1
+        if time.monotonic() - self._last_flush >= self.flush_interval_s:
+            self.flush()
+
+    def close(self) -> Path | None:
+        """Finish the file and move it into place. Returns its path, or None if it was empty."""
+        if self._closed:
+            return None if self.frames == 0 else self.path
+        self._closed = True
+        self._writer.finish()
+        self._stream.flush()
+        os.fsync(self._stream.fileno())
+        self._stream.close()
+        if self.frames == 0:
+            self.part.unlink(missing_ok=True)
+            return None
+        os.replace(self.part, self.path)
+        return self.path
+
+    def __enter__(self) -> "SessionWriter":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def session_frames(session: Session) -> Iterator[Frame]:
+    """Merge a session's three streams into frames, in timestamp order."""
+    stamps = np.unique(np.concatenate([session.joint_t, session.taxel_t, session.pose_t]).astype(np.int64))
+    j = {int(t): i for i, t in enumerate(session.joint_t)}
+    x = {int(t): i for i, t in enumerate(session.taxel_t)}
+    p = {int(t): i for i, t in enumerate(session.pose_t)}
+    for t in stamps.tolist():
+        ji, xi, pi = j.get(t), x.get(t), p.get(t)
+        yield Frame(
+            t_ns=t,
+            joint_position=None if ji is None else session.joint_position[ji],
+            taxels=None if xi is None else session.taxels[xi],
+            position=None if pi is None else session.position[pi],
+            orientation=None if pi is None or not len(session.orientation) else session.orientation[pi],
+        )
+
+
+def write_session(path: str | Path, session: Session, force: bool = False) -> Path:
+    """Write a whole in-memory session to ``path``."""
+    with SessionWriter(
+        path,
+        session.meta,
+        joint_names=session.joint_names,
+        finger_names=session.finger_names,
+        taxel_encoding=session.taxel_encoding,
+        taxel_layout=session.taxel_layout,
+        taxel_normals=session.taxel_normals,
+        force=force,
+    ) as writer:
+        for frame in session_frames(session):
+            writer.write(frame)
+    return writer.path
+
+
+def write_features(path: str | Path, features: FeatureSet, force: bool = False) -> Path:
+    """Write a feature sequence: one ``/features`` message per row, metadata and provenance first."""
+    path = Path(path)
+    check_output(path, force)
+    part = partial_path(path)
+    base_ns = features.provenance.get("t0_ns", 0)
+    with open(part, "wb") as stream:
+        writer = Ros2Writer(stream, chunk_size=1024 * 1024, compression=CompressionType.ZSTD)
+        writer.add_metadata(SESSION_METADATA, meta_to_record(features.meta))
+        writer.add_metadata(PROVENANCE_METADATA, {
+            k: v if isinstance(v, str) else json.dumps(v, sort_keys=True)
+            for k, v in {**features.provenance, "tactool_version": __version__}.items()
+        })  # fmt: skip
+        schema = writer.register_msgdef(schemas.FEATURES, schemas.msgdef(schemas.FEATURES))
+        names = list(features.channel_names)
+        for g, (c, row) in enumerate(zip(features.coordinate.tolist(), features.values.tolist(), strict=True)):
+            t_ns = int(base_ns) + g * 1_000_000  # rows 1 ms apart: the order, not a time
+            writer.write_message(TOPIC_FEATURES, schema, {
+                "header": {"stamp": _stamp(t_ns), "frame_id": features.coordinate_name},
+                "coordinate_name": features.coordinate_name,
+                "coordinate": float(c),
+                "channel_names": names,
+                "values": row,
+            }, log_time=t_ns, publish_time=t_ns, sequence=g)  # fmt: skip
+        writer.finish()
+        stream.flush()
+        os.fsync(stream.fileno())
+    os.replace(part, path)
+    return path
+
+
+class Interrupted(Exception):
+    """SIGTERM or SIGINT arrived while recording; the file in progress is closed cleanly."""
+
+
+@contextlib.contextmanager
+def closing_on_signals() -> Iterator[None]:
+    """Turn SIGTERM and SIGINT into :class:`Interrupted`, so context managers close their files."""
+
+    def handler(signum: int, _frame: FrameType | None) -> None:
+        raise Interrupted(signal.Signals(signum).name)
+
+    previous = {s: signal.signal(s, handler) for s in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        yield
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
