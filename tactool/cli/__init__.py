@@ -1,0 +1,116 @@
+"""The ``tactool`` command line: a click group whose commands are thin shells.
+
+Each command parses its options, calls one library function and prints the result. Only
+this package turns :class:`tactool.errors.TactoolError` into exit codes and one-line
+messages (exit 2 for bad input, 3 for a lost device, 1 for an internal error); a traceback
+is shown only with ``--debug``.
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+import traceback
+from typing import Any
+
+import click
+
+from tactool import __version__
+from tactool.errors import TactoolError
+
+EXAMPLES_HEADER = "Examples:"
+
+
+class CommandError(click.ClickException):
+    """A one-line error with the exit code the failure calls for."""
+
+    def __init__(self, message: str, exit_code: int) -> None:
+        super().__init__(message)
+        self.exit_code = exit_code
+
+    def show(self, file: Any = None) -> None:
+        click.echo(f"tactool: error: {self.format_message()}", err=True)
+
+
+class TactoolGroup(click.Group):
+    """Maps library errors to exit codes, for the console script and CliRunner alike."""
+
+    def invoke(self, ctx: click.Context) -> Any:
+        try:
+            return super().invoke(ctx)
+        except (click.ClickException, click.exceptions.Exit, click.Abort):
+            raise
+        except TactoolError as exc:
+            if ctx.meta.get("tactool.debug"):
+                traceback.print_exc()
+            raise CommandError(str(exc), exc.exit_code) from exc
+        except KeyboardInterrupt:
+            raise CommandError("interrupted", 130) from None
+        except Exception as exc:
+            if ctx.meta.get("tactool.debug"):
+                traceback.print_exc()
+            raise CommandError(
+                f"internal error: {type(exc).__name__}: {exc} (run with --debug for the traceback)", 1
+            ) from exc
+
+
+def _set_debug(ctx: click.Context, _param: click.Parameter, value: bool) -> bool:
+    if value:
+        ctx.meta["tactool.debug"] = True
+        _configure_logging(ctx)
+    return value
+
+
+def _set_quiet(ctx: click.Context, _param: click.Parameter, value: bool) -> bool:
+    if value:
+        ctx.meta["tactool.quiet"] = True
+        _configure_logging(ctx)
+    return value
+
+
+def _configure_logging(ctx: click.Context) -> None:
+    level = logging.DEBUG if ctx.meta.get("tactool.debug") else logging.ERROR if ctx.meta.get("tactool.quiet") else logging.WARNING
+    logger = logging.getLogger("tactool")
+    logger.setLevel(level)
+    if not logger.handlers:
+        handler = logging.StreamHandler(sys.stderr)
+        handler.setFormatter(logging.Formatter("tactool: %(levelname)s: %(message)s"))
+        logger.addHandler(handler)
+    logger.propagate = False
+
+
+def common_options(fn: Any) -> Any:
+    """--debug and --quiet, accepted by every command as well as by the group."""
+    fn = click.option("--quiet", "-q", is_flag=True, expose_value=False, is_eager=True, callback=_set_quiet,
+                      help="No progress bars or warnings on stderr.")(fn)  # fmt: skip
+    fn = click.option("--debug", is_flag=True, expose_value=False, is_eager=True, callback=_set_debug,
+                      help="Show debug logs, and a traceback on errors.")(fn)  # fmt: skip
+    return fn
+
+
+@click.group(cls=TactoolGroup, context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100})
+@click.version_option(__version__, "--version", prog_name="tactool")
+@common_options
+@click.pass_context
+def cli(ctx: click.Context) -> None:
+    """Record touch sessions to MCAP and classify them.
+
+    Face scans (Sommer & Billard) are classified with one GMM-HMM per face; fingertip taps
+    (Martinez-Hernandez et al.) with a histogram naive-Bayes classifier.
+
+    \b
+    Examples:
+      tactool demo --out demo
+      tactool record sim-face --face Doll1 --out recordings/faces/Doll1
+      tactool crossval recordings/faces --runs 10
+    """
+    _configure_logging(ctx)
+
+
+def main() -> None:
+    """Console-script entry point."""
+    cli(prog_name="tactool")
+
+
+# Commands register themselves on `cli` when their module is imported.
+from tactool.cli import analysis, device, files, record, view  # noqa: E402,F401

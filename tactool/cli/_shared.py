@@ -1,0 +1,86 @@
+"""Options, output and progress shared by several commands (written once, used everywhere)."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import sys
+from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+import click
+
+#: A progress callback: ``advance(n)`` moves the bar on by n steps.
+Advance = Callable[[int], None]
+
+
+def json_option(fn: Any) -> Any:
+    return click.option("--json", "as_json", is_flag=True, help="Print one JSON document instead of a table.")(fn)
+
+
+def seed_option(fn: Any) -> Any:
+    return click.option("--seed", type=int, default=0, show_default=True,
+                        help="Seed of every random choice; the same seed gives the same result.")(fn)  # fmt: skip
+
+
+def force_option(fn: Any) -> Any:
+    return click.option("--force", is_flag=True, help="Overwrite existing outputs.")(fn)
+
+
+def paths_argument(fn: Any) -> Any:
+    return click.argument("paths", nargs=-1, required=True, type=click.Path(path_type=Path))(fn)
+
+
+def positive(_ctx: click.Context, param: click.Parameter, value: Any) -> Any:
+    """Callback refusing zero or negative counts."""
+    if value is not None and value <= 0:
+        raise click.BadParameter(f"must be positive, got {value}", param=param)
+    return value
+
+
+def show_progress(ctx: click.Context) -> bool:
+    return not ctx.meta.get("tactool.quiet") and sys.stderr.isatty()
+
+
+@contextlib.contextmanager
+def progress(ctx: click.Context, length: int, label: str) -> Iterator[Advance]:
+    """A progress bar on stderr, shown only on a terminal and without --quiet."""
+    if not show_progress(ctx) or length <= 0:
+        yield lambda n=1: None
+        return
+    with click.progressbar(length=length, label=label, file=sys.stderr, show_pos=True, show_eta=True) as bar:
+        yield bar.update
+
+
+def emit_json(data: Any) -> None:
+    click.echo(json.dumps(data, indent=2, sort_keys=False))
+
+
+def format_table(headers: Sequence[str], rows: Sequence[Sequence[Any]], title: str | None = None) -> str:
+    """A plain-text table: left-aligned text, right-aligned numbers, a rule under the header."""
+    cells = [[_cell(v) for v in row] for row in rows]
+    widths = [len(h) for h in headers]
+    for row in cells:
+        for i, v in enumerate(row):
+            widths[i] = max(widths[i], len(v))
+    numeric = [all(_is_number(row[i]) for row in rows) and bool(rows) for i in range(len(headers))]
+
+    def line(values: Sequence[str]) -> str:
+        parts = [v.rjust(w) if num else v.ljust(w) for v, w, num in zip(values, widths, numeric, strict=True)]
+        return "  ".join(parts).rstrip()
+
+    out = [title] if title else []
+    out += [line(list(headers)), "  ".join("-" * w for w in widths)]
+    out += [line(row) for row in cells]
+    return "\n".join(out)
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool)
+
+
+def _cell(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:.3g}" if abs(v) < 1e-3 and v != 0 else f"{v:.3f}".rstrip("0").rstrip(".") if abs(v) < 1000 else f"{v:.1f}"
+    return str(v)

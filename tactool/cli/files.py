@@ -1,0 +1,64 @@
+"""Commands about files: info and recover (preprocess and export live in analysis)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from tactool.cli import cli, common_options
+from tactool.cli._shared import emit_json, force_option, format_table, json_option, paths_argument
+
+
+@cli.command()
+@paths_argument
+@json_option
+@common_options
+def info(paths: tuple[Path, ...], as_json: bool) -> None:
+    """Show label, experiment, source, duration and message counts of recordings.
+
+    PATH is an .mcap file or a folder, searched recursively. A file not closed cleanly
+    (its writer was killed) shows clean = no; `tactool recover` mends it.
+
+    \b
+    Examples:
+      tactool info recordings/faces
+      tactool info recordings/taps/backward/tap00.mcap --json
+    """
+    from tactool.io import expand_paths, file_info
+
+    rows = [file_info(p) for p in expand_paths(paths)]
+    if as_json:
+        emit_json(rows)
+        return
+    topics = sorted({t for r in rows for t in r["messages"]})
+    headers = ["file", "label", "experiment", "source", "duration_s", *topics, "clean"]
+    table = [
+        [r["file"], r["label"], r["experiment"], r["source"], r["duration_s"],
+         *(r["messages"].get(t, 0) for t in topics), "yes" if r["clean"] else "no"]
+        for r in rows
+    ]  # fmt: skip
+    click.echo(format_table(headers, table))
+
+
+@cli.command()
+@click.argument("source", type=click.Path(path_type=Path))
+@click.option("--out", "out", required=True, type=click.Path(path_type=Path), help="Where to write the mended file.")
+@force_option
+@common_options
+def recover(source: Path, out: Path, force: bool) -> None:
+    """Mend a recording whose writer was killed, keeping every complete message.
+
+    The input is left as it is. Recordings in progress are named NAME.mcap.part; after a
+    crash, that file is what to recover.
+
+    \b
+    Examples:
+      tactool recover session.mcap.part --out session.mcap
+    """
+    from tactool.io.recover import recover as do_recover
+
+    report = do_recover(source, out, force=force)
+    total = sum(report.messages.values())
+    state = "was already clean" if report.was_clean else f"damage: {report.damage}"
+    click.echo(f"{report.out}: {total} messages recovered from {report.source} ({state})")

@@ -1,0 +1,1 @@
+"""A `tactool record` subcommand; see tactool/cli/record.py."""

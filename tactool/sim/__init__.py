@@ -1,0 +1,1 @@
+"""PyBullet simulations that produce sessions: the face scan and the tap rig."""
