@@ -1,0 +1,176 @@
+"""The MCAP format: round trips, schemas, crash safety and recovery."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap_ros2._dynamic import generate_dynamic
+
+from conftest import make_session
+from tactool.errors import OutputError, RecordingError
+from tactool.io import expand_paths, file_info, read_features, read_session, write_features, write_session
+from tactool.io import schemas
+from tactool.io.reader import scan
+from tactool.io.recover import recover
+from tactool.io.writer import SESSION_METADATA
+from tactool.session import Experiment, FeatureSet, SessionMeta
+
+
+def assert_sessions_equal(a, b) -> None:
+    assert a.meta == b.meta
+    assert a.joint_names == b.joint_names and a.finger_names == b.finger_names
+    assert a.taxel_encoding == b.taxel_encoding
+    for name in ("joint_t", "joint_position", "taxel_t", "taxels", "pose_t", "position", "orientation"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    np.testing.assert_allclose(a.taxel_layout, b.taxel_layout, rtol=1e-6)  # float32 on the wire
+
+
+def test_session_round_trip(tmp_path: Path, session) -> None:
+    path = write_session(tmp_path / "s.mcap", session)
+    back = read_session(path)
+    assert_sessions_equal(session, back)
+    info = file_info(path)
+    assert info["clean"] is True
+    assert info["messages"] == {"/hand/joint_states": 50, "/hand/pose": 50, "/hand/taxels": 50}
+    assert info["duration_s"] == pytest.approx(0.98)
+
+
+def test_same_session_gives_same_bytes(tmp_path: Path) -> None:
+    a = write_session(tmp_path / "a.mcap", make_session(seed=3))
+    b = write_session(tmp_path / "b.mcap", make_session(seed=3))
+    c = write_session(tmp_path / "c.mcap", make_session(seed=4))
+    assert a.read_bytes() == b.read_bytes()
+    assert a.read_bytes() != c.read_bytes()
+
+
+@pytest.mark.parametrize("datatype", [schemas.JOINT_STATE, schemas.POSE_STAMPED, schemas.TAXELS, schemas.FEATURES])
+def test_schemas_load_and_parse(datatype: str) -> None:
+    text = schemas.msgdef(datatype)
+    types = generate_dynamic(datatype, text)  # the ROS 2 parser accepts our definitions
+    assert datatype in types
+    assert "MSG: std_msgs/Header" in text and "MSG: builtin_interfaces/Time" in text
+
+
+def test_profile_and_metadata_first(tmp_path: Path, session) -> None:
+    path = write_session(tmp_path / "s.mcap", session)
+    scanned = scan(path)
+    assert scanned.profile == "ros2"
+    assert scanned.metadata[SESSION_METADATA]["label"] == "Doll1"
+    # The metadata record sits right after the header, so a file cut short keeps it.
+    head = path.read_bytes()[:600]
+    assert b"tactool.session" in head
+
+
+def test_existing_output_needs_force(tmp_path: Path, session) -> None:
+    path = write_session(tmp_path / "s.mcap", session)
+    with pytest.raises(OutputError, match="exists already"):
+        write_session(path, session)
+    write_session(path, session, force=True)
+
+
+def test_not_mcap_is_refused(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.mcap"
+    bad.write_text("hello")
+    with pytest.raises(RecordingError, match="not an MCAP file"):
+        read_session(bad)
+
+
+def test_truncated_file_keeps_complete_chunks(tmp_path: Path) -> None:
+    session = make_session(seed=1, n=3000)  # several 64 KiB chunks
+    path = write_session(tmp_path / "s.mcap", session)
+    data = path.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) * 2 // 3])
+    info = file_info(cut)
+    assert info["clean"] is False
+    n = info["messages"]["/hand/joint_states"]
+    assert 0 < n < 3000
+    out = recover(cut, tmp_path / "mended.mcap")
+    mended = read_session(out.out)
+    assert file_info(out.out)["clean"] is True
+    np.testing.assert_array_equal(mended.joint_position, session.joint_position[: len(mended.joint_t)])
+    assert cut.read_bytes() == data[: len(data) * 2 // 3]  # the input is untouched
+
+
+def test_killed_writer_leaves_readable_part(tmp_path: Path) -> None:
+    """A writer killed mid-session (SIGKILL, no cleanup) leaves NAME.mcap.part with its data."""
+    out = tmp_path / "live.mcap"
+    script = textwrap.dedent(f"""
+        import os, sys, time
+        sys.path.insert(0, {str(Path(__file__).parent)!r})
+        from conftest import make_session
+        from tactool.io import SessionWriter
+        from tactool.io.writer import session_frames
+        s = make_session(seed=2, n=400)
+        w = SessionWriter({str(out)!r}, s.meta, joint_names=s.joint_names, finger_names=s.finger_names,
+                          flush_interval_s=0.05)
+        for i, f in enumerate(session_frames(s)):
+            w.write(f)
+            time.sleep(0.001)
+            if i == 300:
+                w.flush()
+                os.kill(os.getpid(), 9)
+    """)
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True)
+    assert proc.returncode == -9
+    part = out.with_name(out.name + ".part")
+    assert part.exists() and not out.exists()
+    info = file_info(part)
+    assert info["clean"] is False and info["label"] == "Doll1"
+    assert info["messages"]["/hand/joint_states"] >= 290
+    report = recover(part, out)
+    assert read_session(report.out).joint_position.shape[0] == info["messages"]["/hand/joint_states"]
+
+
+def test_features_round_trip(tmp_path: Path) -> None:
+    rng = np.random.default_rng(5)
+    fs = FeatureSet(
+        meta=SessionMeta(label="HOAP", experiment=Experiment.FACE_SCAN, index=2, seed=5),
+        coordinate_name="z",
+        coordinate=np.linspace(0.3, 0.1, 140),
+        channel_names=("index", "middle"),
+        values=rng.normal(size=(140, 2)),
+        provenance={"input": "x.mcap", "sha256": "ab" * 32, "params": {"grid": 140, "frac": 0.1}},
+    )
+    path = write_features(tmp_path / "f.mcap", fs)
+    back = read_features(path)
+    assert back.meta == fs.meta and back.channel_names == fs.channel_names
+    np.testing.assert_array_equal(back.values, fs.values)
+    np.testing.assert_array_equal(back.coordinate, fs.coordinate)
+    assert back.provenance["params"] == {"grid": 140, "frac": 0.1}
+    assert back.provenance["sha256"] == "ab" * 32
+    with pytest.raises(RecordingError, match="feature file"):
+        read_session(path)
+
+
+def test_expand_paths(tmp_path: Path, session) -> None:
+    (tmp_path / "a" / "b").mkdir(parents=True)
+    write_session(tmp_path / "a" / "b" / "2.mcap", session)
+    write_session(tmp_path / "a" / "1.mcap", session)
+    found = expand_paths([tmp_path, tmp_path / "a" / "1.mcap"])
+    assert [p.name for p in found] == ["1.mcap", "2.mcap"]
+    with pytest.raises(Exception, match="no such file"):
+        expand_paths([tmp_path / "missing"])
+
+
+RERUN = Path(sys.executable).with_name("rerun")
+
+
+def test_rerun_mcap_check_and_convert(tmp_path: Path, session) -> None:
+    """Rerun's own checker accepts the file, and its converter shows joint states as time series."""
+    path = write_session(tmp_path / "s.mcap", session)
+    check = subprocess.run([RERUN, "mcap", "check", path], capture_output=True, text=True, timeout=60)
+    assert check.returncode == 0, check.stdout + check.stderr
+    assert "/hand/joint_states" in check.stdout and "ok" in check.stdout
+    rrd = tmp_path / "s.rrd"
+    subprocess.run([RERUN, "mcap", "convert", path, "-o", rrd], capture_output=True, timeout=60)
+    # `rerun mcap convert` exits 0 even when it fails: check what it wrote.
+    printed = subprocess.run([RERUN, "rrd", "print", rrd], capture_output=True, text=True, timeout=60).stdout
+    series = [line for line in printed.splitlines() if "/hand/joint_states/position" in line]
+    assert series and "Scalars:scalars" in series[0] and f"with {len(session.joint_t)} rows" in series[0]
+    assert "reflection" not in printed  # every schema resolved: no raw fallback
