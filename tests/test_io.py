@@ -173,4 +173,5 @@ def test_rerun_mcap_check_and_convert(tmp_path: Path, session) -> None:
     printed = subprocess.run([RERUN, "rrd", "print", rrd], capture_output=True, text=True, timeout=60).stdout
     series = [line for line in printed.splitlines() if "/hand/joint_states/position" in line]
     assert series and "Scalars:scalars" in series[0] and f"with {len(session.joint_t)} rows" in series[0]
-    assert "reflection" not in printed  # every schema resolved: no raw fallback
+    # Our own Taxels message is decoded by ROS 2 reflection, not kept as raw bytes.
+    assert "tactool_msgs.msg.Taxels:message" in printed
