@@ -113,4 +113,4 @@ def main() -> None:
 
 
 # Commands register themselves on `cli` when their module is imported.
-from tactool.cli import analysis, device, files, record, view  # noqa: E402,F401
+from tactool.cli import analysis, demo, device, files, record, view  # noqa: E402,F401

@@ -1,0 +1,66 @@
+"""`tactool demo`: the main job end to end on simulated data, as a new user would run it."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import click
+
+from tactool.cli import cli, common_options
+from tactool.cli._shared import force_option, seed_option
+
+FACES = ("Doll1", "Doll2", "Robota", "HOAP")
+SCENARIOS = ("backward", "lateral")
+
+
+def _step(title: str) -> None:
+    click.secho(f"\n== {title} ==", bold=True)
+
+
+def _run(args: list[str]) -> None:
+    """Run a tactool command exactly as typed on the command line."""
+    click.echo(click.style("$ tactool " + " ".join(args), dim=True))
+    cli.main(args=args, prog_name="tactool", standalone_mode=False)
+
+
+@cli.command()
+@click.option("--out", "out", type=click.Path(path_type=Path), default=Path("demo"), show_default=True,
+              help="Folder for the recordings, the results and demo.rrd.")  # fmt: skip
+@click.option("--runs", type=int, default=1, show_default=True,
+              help="Cross-validation runs (the paper's protocol uses 10; see docs/results.md).")  # fmt: skip
+@click.option("--jobs", type=int, default=2, show_default=True, help="Worker processes for cross-validation.")
+@seed_option
+@force_option
+@common_options
+def demo(out: Path, runs: int, jobs: int, seed: int, force: bool) -> None:
+    """Record a simulated dataset and run both papers' pipelines on it.
+
+    Records 4 faces x 10 trajectories and both tap scenarios, runs leave-one-out
+    cross-validation and the margins of the face paper, the first-tap protocol of the tap
+    paper, and saves everything in a Rerun recording. Takes about two minutes on 2 cores.
+
+    \b
+    Examples:
+      tactool demo --out demo
+      tactool demo --out demo --runs 10 --force
+    """
+    start = time.monotonic()
+    common = ["--seed", str(seed)] + (["--force"] if force else [])
+    _step("Recording simulated face scans (PyBullet, iCub hand)")
+    for face in FACES:
+        _run(["record", "sim-face", "--face", face, "--out", str(out / "faces" / face), *common])
+    _step("Recording simulated taps (fingertip on an xy-table)")
+    for scenario in SCENARIOS:
+        _run(["record", "sim-tap", "--scenario", scenario, "--out", str(out / "taps" / scenario), *common])
+    _step("Face identification: leave-one-out cross-validation (Algorithm 1)")
+    _run(["crossval", str(out / "faces"), "--runs", str(runs), "--jobs", str(jobs), "--seed", str(seed)])
+    _step("Confidence: log-likelihood margins (Table I)")
+    _run(["margin", str(out / "faces"), "--runs", str(runs), "--jobs", str(jobs), "--seed", str(seed)])
+    for scenario in SCENARIOS:
+        _step(f"Edge or plane, {scenario} scenario: first-tap protocol")
+        _run(["crossval", str(out / "taps" / scenario), "--classifier", "histogram", "--seed", str(seed)])
+    _step("Everything in Rerun")
+    rrd = out / "demo.rrd"
+    _run(["view", str(out), "--save", str(rrd), *(["--force"] if force else [])])
+    click.echo(f"\nDone in {time.monotonic() - start:.0f} s. Open the views with:\n\n    rerun {rrd}\n")
