@@ -1,0 +1,206 @@
+"""Tap features (tap paper, Sec. 2A and 3A): drift compensation, pressure, the contact window.
+
+One recording holds one tap: no-contact samples, the contact, no-contact samples again. The
+iCub fingertip's capacitive taxels read 0..244, 244 meaning no contact and 0 maximum pressure,
+and their no-contact level drifts slowly (the paper runs the iCub "drift compensation module"
+before classifying). :func:`preprocess_tap` turns a :class:`~tactool.session.Session` into a
+:class:`~tactool.session.FeatureSet` of ``window`` samples (250 in the paper: 5 s at 50 Hz) by
+12 taxels, in pressure units where 0 is the taxel's own no-contact level and higher is more
+pressure.
+
+Method, per taxel, on the pressure ``p = 244 - raw`` (raw units; for ``pressure-0-255`` files
+``p = raw``):
+
+1. A rough baseline, the straight line between the medians of the first and the last
+   ``edge_samples`` samples (every recording starts and ends without contact), gives the
+   activity ``s(t) = Σ_taxels max(p - baseline, 0)``, shape (M,).
+2. Contact is where ``s`` exceeds a threshold: ``noise_k`` robust standard deviations (MAD) of
+   ``s`` over the no-contact edges, and at least ``min_fraction`` of the peak. The longest run
+   (gaps shorter than ``bridge`` samples bridged) is the tap; its first sample is the onset.
+3. Drift compensation: the baseline during the contact is interpolated linearly in time
+   between the mean of the last ``baseline_samples`` no-contact samples before the contact and
+   the mean of the first ``baseline_samples`` after it (``guard`` samples next to the contact
+   are skipped, so the rise and fall of the tap do not leak into the baseline). With
+   no-contact samples on one side only, that side's mean is used as a constant. The
+   compensated pressure is ``p - baseline``: about 0 without contact, whatever the drift.
+4. The window is ``window`` samples from the onset. If the contact run is shorter than the
+   window, the window is centred on the run instead, so that it holds the whole contact.
+"""
+
+from __future__ import annotations
+
+import logging
+from typing import Any
+
+import numpy as np
+
+from tactool.errors import FeatureError
+from tactool.session import FeatureSet, Session, TaxelEncoding
+
+log = logging.getLogger(__name__)
+
+#: Raw capacitive value of a taxel without contact (tap paper, Sec. 2A).
+NO_CONTACT_RAW: float = 244.0
+
+#: Contact window of the paper: 5 s at 50 Hz (Sec. 3A).
+WINDOW_SAMPLES: int = 250
+
+#: Defaults of :func:`preprocess_tap`, recorded in the FeatureSet's provenance.
+DEFAULTS: dict[str, Any] = {
+    "window": WINDOW_SAMPLES,
+    "edge_samples": 10,
+    "baseline_samples": 50,
+    "guard": 5,
+    "noise_k": 8.0,
+    "min_fraction": 0.1,
+    "bridge": 5,
+}
+
+
+def taxel_names(finger_names: tuple[str, ...], per_finger: int) -> tuple[str, ...]:
+    """``("t01", …, "t12")`` for one finger, ``("index.t01", …)`` when there are several."""
+    names = [f"t{i + 1:02d}" for i in range(per_finger)]
+    if len(finger_names) <= 1:
+        return tuple(names)
+    return tuple(f"{finger}.{n}" for finger in finger_names for n in names)
+
+
+def to_pressure(raw: np.ndarray, encoding: TaxelEncoding) -> np.ndarray:
+    """Raw taxel values (any shape) to float64 pressure, higher meaning more pressure."""
+    raw = np.asarray(raw, dtype=np.float64)
+    if encoding is TaxelEncoding.CAPACITIVE_0_244:
+        return NO_CONTACT_RAW - raw
+    return raw.copy()
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """Half-open ``(start, stop)`` index ranges where ``mask`` (M,) is True."""
+    padded = np.concatenate(([False], mask, [False]))
+    edges = np.flatnonzero(np.diff(padded.astype(np.int8)))
+    return list(zip(edges[0::2].tolist(), edges[1::2].tolist(), strict=True))
+
+
+def _bridge(runs: list[tuple[int, int]], gap: int) -> list[tuple[int, int]]:
+    """Merge runs separated by fewer than ``gap`` samples (noise dipping under the threshold)."""
+    merged: list[tuple[int, int]] = []
+    for start, stop in runs:
+        if merged and start - merged[-1][1] < gap:
+            merged[-1] = (merged[-1][0], stop)
+        else:
+            merged.append((start, stop))
+    return merged
+
+
+def _mad_sigma(x: np.ndarray) -> float:
+    """Robust standard deviation: 1.4826 × median absolute deviation."""
+    return float(1.4826 * np.median(np.abs(x - np.median(x))))
+
+
+def find_contact(p: np.ndarray, *, edge_samples: int, noise_k: float, min_fraction: float, bridge: int,
+                 path: str | None = None) -> tuple[int, int]:
+    """The tap's contact run in pressure ``p`` (M, D): half-open sample range ``(start, stop)``.
+
+    Raises FeatureError when nothing rises above the no-contact noise.
+    """
+    m = len(p)
+    k = max(1, min(edge_samples, m // 4))
+    t = np.arange(m, dtype=np.float64)
+    lo, hi = np.median(p[:k], axis=0), np.median(p[-k:], axis=0)  # (D,)
+    rough = lo + (hi - lo) * ((t - (k - 1) / 2) / max(m - k, 1))[:, None]  # (M, D)
+    s = np.clip(p - rough, 0.0, None).sum(axis=1)  # (M,)
+    quiet = np.concatenate((s[:k], s[-k:]))
+    floor = float(np.median(quiet))
+    peak = float(s.max())
+    threshold = max(floor + noise_k * max(_mad_sigma(quiet), 1e-9), floor + min_fraction * (peak - floor))
+    if peak <= floor + noise_k * max(_mad_sigma(quiet), 1e-9) or peak <= 0.0:
+        raise FeatureError(f"no contact found: the taxels never rise above their no-contact noise "
+                           f"(peak activity {peak:.3g}, threshold {threshold:.3g})", path)
+    runs = _bridge(_runs(s > threshold), bridge)
+    if len(runs) > 1:
+        log.debug("%s: %d contact runs, keeping the longest", path, len(runs))
+    start, stop = max(runs, key=lambda r: r[1] - r[0])
+    return start, stop
+
+
+def drift_baseline(p: np.ndarray, t_s: np.ndarray, start: int, stop: int, *, baseline_samples: int, guard: int,
+                   path: str | None = None) -> np.ndarray:
+    """Each taxel's no-contact level at every sample, shape (M, D), from pressure ``p`` (M, D).
+
+    Linear in time ``t_s`` (M,) seconds between the mean of the no-contact samples just before
+    ``start`` and just after ``stop`` (``guard`` samples next to the contact skipped).
+    """
+    pre_stop = max(0, start - guard)
+    pre = slice(max(0, pre_stop - baseline_samples), pre_stop)
+    post_start = min(len(p), stop + guard)
+    post = slice(post_start, min(len(p), post_start + baseline_samples))
+    sides = [(float(t_s[s].mean()), p[s].mean(axis=0)) for s in (pre, post) if s.stop > s.start]
+    if not sides:
+        raise FeatureError("no no-contact samples before or after the contact to estimate the drift baseline", path)
+    if len(sides) == 1:
+        log.debug("%s: no-contact samples on one side only; constant drift baseline", path)
+        return np.broadcast_to(sides[0][1], p.shape).copy()
+    (t0, b0), (t1, b1) = sides
+    w = ((t_s - t0) / (t1 - t0))[:, None]  # (M, 1); extrapolates linearly outside [t0, t1]
+    return b0 + (b1 - b0) * w
+
+
+def preprocess_tap(session: Session, **params: Any) -> FeatureSet:
+    """Drift-compensated pressure of one tap's contact window.
+
+    ``session.taxels`` (M, F, 12) raw units at ``session.taxel_t`` (M,) ns. Returns a FeatureSet
+    with ``coordinate_name="t"``, ``coordinate`` (window,) seconds from the window's first
+    sample, ``values`` (window, F·12) compensated pressure (raw units, 0 = no contact, higher =
+    more pressure) and ``channel_names`` from :func:`taxel_names`. Keyword parameters are those
+    of :data:`DEFAULTS`; others (the face pipeline's ``grid``, ``frac``, …) are ignored, so one
+    dispatcher can pass the same options to both experiments. ``path`` names the file in errors.
+
+    Raises FeatureError for no taxel data, non-finite values, a recording shorter than the
+    window, or no contact.
+    """
+    path = params.get("path") or session.meta.params.get("file")
+    path = None if path is None else str(path)
+    opts = {k: params[k] if params.get(k) is not None else v for k, v in DEFAULTS.items()}
+    window = int(opts["window"])
+    if window <= 0:
+        raise FeatureError(f"window must be positive, got {window}", path)
+
+    raw = np.asarray(session.taxels)
+    if raw.ndim != 3 or raw.shape[0] == 0 or raw.shape[2] == 0:
+        raise FeatureError(f"no taxel data (taxels have shape {raw.shape})", path)
+    if not np.all(np.isfinite(raw)):
+        bad = int(np.count_nonzero(~np.isfinite(raw)))
+        raise FeatureError(f"{bad} non-finite taxel values", path)
+    m, f, per_finger = raw.shape
+    if m < window:
+        raise FeatureError(f"too short: {m} taxel samples, the contact window needs {window}", path)
+    t_ns = np.asarray(session.taxel_t, dtype=np.int64)
+    if t_ns.shape != (m,):
+        raise FeatureError(f"{len(t_ns)} taxel timestamps for {m} taxel samples", path)
+    t_s = (t_ns - t_ns[0]) / 1e9  # (M,) seconds
+
+    p = to_pressure(raw.reshape(m, f * per_finger), session.taxel_encoding)  # (M, D)
+    start, stop = find_contact(p, edge_samples=int(opts["edge_samples"]), noise_k=float(opts["noise_k"]),
+                               min_fraction=float(opts["min_fraction"]), bridge=int(opts["bridge"]), path=path)
+    baseline = drift_baseline(p, t_s, start, stop, baseline_samples=int(opts["baseline_samples"]),
+                              guard=int(opts["guard"]), path=path)
+    pressure = p - baseline  # (M, D)
+
+    length = stop - start
+    first = start if length >= window else start - (window - length) // 2
+    first = min(max(first, 0), m - window)
+    if first != start:
+        log.debug("%s: contact of %d samples; window starts at %d instead of onset %d", path, length, first, start)
+    cut = slice(first, first + window)
+    values = pressure[cut]  # (window, D)
+    if not np.all(np.isfinite(values)):
+        raise FeatureError("non-finite pressure after drift compensation (timestamps not increasing?)", path)
+
+    return FeatureSet(
+        meta=session.meta,
+        coordinate_name="t",
+        coordinate=t_s[cut] - t_s[first],
+        channel_names=taxel_names(session.finger_names, per_finger),
+        values=np.ascontiguousarray(values),
+        provenance={"preprocess": {"experiment": "tap", **opts,
+                                   "contact_samples": [int(start), int(stop)], "window_start": int(first)}},
+    )
