@@ -1,0 +1,239 @@
+"""The tap paper's protocols and report: first-tap training, leave-one-out, Tables 1–2, Fig. 5.
+
+First-tap (tap paper, Sec. 2B and 3A): "The first set of plane and edge data were used for the
+training phase and the remaining sets for testing." Each class's model is its first tap (the
+lowest tap index of that class); every other tap is a test tap, classified by Eq. (2).
+Leave-one-out: each tap in turn is tested against a classifier fitted on every other tap.
+
+Both protocols are deterministic (histograms have no randomness), so they report one run
+(``run=0``). :func:`localise` is the "where" counterpart: the same histogram machinery with
+one class per (surface, x position), fitted on one sweep of taps and tested on another.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections import defaultdict
+from collections.abc import Iterator, Sequence
+from typing import Any
+
+import numpy as np
+
+from tactool.errors import InputError
+from tactool.evaluate.report import Prediction, predicted_label
+from tactool.models.histogram import HistogramClassifier
+from tactool.session import FeatureSet
+
+log = logging.getLogger(__name__)
+
+PROTOCOLS: tuple[str, ...] = ("first-tap", "leave-one-out")
+
+#: Default number of histogram bins per taxel (``--bins``).
+DEFAULT_BINS: int = 20
+
+
+def feature_file(fs: FeatureSet) -> str:
+    """The file a FeatureSet came from (its provenance), else ``<label>#<index>``."""
+    prov = fs.provenance or {}
+    for key in ("file", "source_file", "input", "path"):
+        value = prov.get(key)
+        if isinstance(value, str) and value:
+            return value
+        if isinstance(value, dict) and isinstance(value.get("file") or value.get("path"), str):
+            return value.get("file") or value.get("path")
+    return f"{fs.label}#{fs.meta.index}"
+
+
+def tap_info(fs: FeatureSet) -> dict[str, Any]:
+    """What the report shows about a tap besides its classes: index, x position (mm), scenario."""
+    info: dict[str, Any] = {"index": int(fs.meta.index)}
+    x = fs.meta.params.get("x_mm")
+    if x is not None:
+        info["x_mm"] = float(x)
+    scenario = fs.meta.params.get("scenario")
+    if scenario is not None:
+        info["scenario"] = str(scenario)
+    return info
+
+
+def first_taps(features: Sequence[FeatureSet]) -> list[int]:
+    """Positions in ``features`` of each class's first tap (lowest ``meta.index``; ties: first given)."""
+    best: dict[str, int] = {}
+    for i, fs in enumerate(features):
+        j = best.get(fs.label)
+        if j is None or fs.meta.index < features[j].meta.index:
+            best[fs.label] = i
+    return sorted(best.values())
+
+
+def splits(features: Sequence[FeatureSet], protocol: str = "first-tap") -> Iterator[tuple[list[int], list[int]]]:
+    """``(train, test)`` positions in ``features`` for each fit that ``protocol`` makes."""
+    if protocol not in PROTOCOLS:
+        raise InputError(f"unknown protocol {protocol!r}; choose one of {', '.join(PROTOCOLS)}")
+    labels = sorted({fs.label for fs in features})
+    if len(labels) < 2:
+        raise InputError(f"the tap protocols need at least two classes, got {labels}")
+    if protocol == "first-tap":
+        train = first_taps(features)
+        test = [i for i in range(len(features)) if i not in train]
+        if not test:
+            raise InputError("first-tap protocol: every class has a single tap, nothing is left to test")
+        yield train, test
+        return
+    counts = defaultdict(int)
+    for fs in features:
+        counts[fs.label] += 1
+    for i in range(len(features)):
+        if counts[features[i].label] < 2:
+            raise InputError(f"leave-one-out: class {features[i].label!r} has a single tap", feature_file(features[i]))
+        yield [j for j in range(len(features)) if j != i], [i]
+
+
+def check_taps(features: Sequence[FeatureSet]) -> None:
+    """Every tap must have the same channels; raise InputError naming the first one that differs."""
+    if not features:
+        raise InputError("no taps given")
+    ref = features[0]
+    for fs in features[1:]:
+        if fs.channel_names != ref.channel_names:
+            raise InputError(f"channels {fs.channel_names} differ from {ref.channel_names} of "
+                             f"{feature_file(ref)}", feature_file(fs))  # fmt: skip
+
+
+def fit_histograms(features: Sequence[FeatureSet], bins: int, seed: int, labels: Sequence[str] | None = None) -> HistogramClassifier:
+    """A HistogramClassifier fitted on ``features`` (their values (250, 12) and labels)."""
+    labels = [fs.label for fs in features] if labels is None else list(labels)
+    return HistogramClassifier(bins=bins, seed=seed).fit([fs.values for fs in features], labels)
+
+
+def crossval(features: Sequence[FeatureSet], bins: int = DEFAULT_BINS, seed: int = 0,
+             protocol: str = "first-tap") -> list[Prediction]:
+    """Run ``protocol`` on the taps: one Prediction per test tap, ``info`` = :func:`tap_info`."""
+    check_taps(features)
+    out = []
+    for train, test in splits(features, protocol):
+        model = fit_histograms([features[i] for i in train], bins, seed)
+        for i in test:
+            fs = features[i]
+            scores = model.loglik(fs.values)
+            out.append(Prediction(file=feature_file(fs), label=fs.label, predicted=predicted_label(scores),
+                                  loglik=scores, run=0, info=tap_info(fs)))
+    log.debug("%s: %d taps scored", protocol, len(out))
+    return out
+
+
+def crossval_first_tap(features: list[FeatureSet], bins: int = DEFAULT_BINS, seed: int = 0) -> list[Prediction]:
+    """The tap paper's protocol: fit on each class's first tap, classify every other tap (Eq. 2)."""
+    return crossval(features, bins=bins, seed=seed, protocol="first-tap")
+
+
+def crossval_leave_one_out(features: list[FeatureSet], bins: int = DEFAULT_BINS, seed: int = 0) -> list[Prediction]:
+    """Each tap against histograms fitted on all other taps (bin edges included, so nothing leaks)."""
+    return crossval(features, bins=bins, seed=seed, protocol="leave-one-out")
+
+
+# -- report --------------------------------------------------------------------------------
+def _table(headers: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    widths = [max(len(str(h)), *(len(str(r[i])) for r in rows)) for i, h in enumerate(headers)]
+    line = lambda vals: "  ".join(str(v).ljust(w) if i == 0 else str(v).rjust(w)  # noqa: E731
+                                  for i, (v, w) in enumerate(zip(vals, widths, strict=True))).rstrip()
+    return "\n".join([line(headers), "  ".join("-" * w for w in widths), *(line(r) for r in rows)])
+
+
+def _percent(x: float) -> str:
+    return f"{100 * x:.0f}%" if x in (0.0, 1.0) else f"{100 * x:.1f}%"
+
+
+def confusion_table(summary: dict[str, Any]) -> str:
+    """The confusion matrix as the paper's Tables 1–2: rows true class, % of that class's test taps."""
+    labels = summary["confusion"]["labels"]
+    counts = np.asarray(summary["confusion"]["counts"], dtype=float)
+    rows = []
+    for i, lab in enumerate(labels):
+        n = counts[i].sum()
+        if n == 0:
+            continue
+        rows.append([lab, *(_percent(c / n) for c in counts[i]), str(int(n))])
+    return _table(["class", *labels, "taps"], rows)
+
+
+def _predicted(entry: dict[str, Any]) -> str:
+    """The label a tap was given in a single-run summary (its wrong labels, else its true one)."""
+    wrong = entry.get("predicted") or {}
+    if entry.get("correct_runs", 0) >= entry.get("runs", 1) or not wrong:
+        return entry["label"]
+    return max(wrong, key=wrong.__getitem__)
+
+
+def per_tap_rows(summary: dict[str, Any], features: Sequence[FeatureSet]) -> list[dict[str, Any]]:
+    """The paper's Fig. 5 as rows, in tap order: index, x (mm), true class, predicted class or
+    ``"(train)"``, and whether it is correct (None for training taps)."""
+    by_file = {e["file"]: e for e in summary.get("trajectories", [])}
+    rows = []
+    for fs in sorted(features, key=lambda f: (f.meta.index, f.label)):
+        entry = by_file.get(feature_file(fs))
+        predicted = _predicted(entry) if entry else "(train)"
+        rows.append({"index": int(fs.meta.index), "x_mm": fs.meta.params.get("x_mm"), "label": fs.label,
+                     "predicted": predicted, "correct": None if entry is None else predicted == fs.label,
+                     "file": feature_file(fs)})
+    return rows
+
+
+def format_tap_report(summary: dict[str, Any], features: Sequence[FeatureSet]) -> str:
+    """Readable crossval report for taps: accuracy, Tables 1–2, and the per-tap list (Fig. 5)."""
+    n_test = sum(sum(r) for r in summary["confusion"]["counts"])
+    head = (f"{summary.get('classifier', 'histogram')} classifier, {summary.get('protocol', 'first-tap')} protocol: "
+            f"accuracy {100 * summary['accuracy']:.1f}% over {n_test} test taps")
+    taps = per_tap_rows(summary, features)
+    tap_rows = [[str(r["index"]), "" if r["x_mm"] is None else f"{float(r['x_mm']):g}", r["label"], r["predicted"],
+                 "" if r["correct"] is None else ("yes" if r["correct"] else "NO")] for r in taps]
+    return "\n\n".join([
+        head,
+        "Confusion (rows: true class, % of its test taps; the tap paper's Tables 1-2)\n" + confusion_table(summary),
+        "Per tap (the tap paper's Fig. 5)\n" + _table(["tap", "x (mm)", "true", "predicted", "correct"], tap_rows),
+    ])
+
+
+# -- where as well as what -------------------------------------------------------------------
+def position_class(fs: FeatureSet) -> str:
+    """Class of a tap for localisation: its surface and its x rounded to the mm, e.g. ``edge@12``."""
+    x = fs.meta.params.get("x_mm")
+    if x is None:
+        raise InputError("localisation needs each tap's x position (params x_mm)", feature_file(fs))
+    return f"{fs.label}@{round(float(x))}"
+
+
+def _parse_position(cls: str) -> tuple[str, float]:
+    label, _, x = cls.rpartition("@")
+    return label, float(x)
+
+
+def localise(train: Sequence[FeatureSet], test: Sequence[FeatureSet], bins: int = DEFAULT_BINS,
+             seed: int = 0) -> dict[str, Any]:
+    """Perceive where as well as what: one histogram class per (surface, x mm) of ``train``.
+
+    Each ``test`` tap gets the argmax class (Eq. 2 over position classes), hence a surface and
+    an x estimate. Returns ``{"taps": [{file, label, x_mm, predicted_label, x_hat_mm,
+    error_mm}], "mean_abs_error_mm", "per_label": {label: mean_abs_error_mm}, "label_accuracy",
+    "exact": fraction with error 0}``. Positions are in mm.
+    """
+    check_taps([*train, *test])
+    model = fit_histograms(train, bins, seed, labels=[position_class(fs) for fs in train])
+    taps = []
+    for fs in test:
+        predicted = predicted_label(model.loglik(fs.values))
+        label, x_hat = _parse_position(predicted)
+        x = float(fs.meta.params["x_mm"]) if "x_mm" in fs.meta.params else float("nan")
+        taps.append({"file": feature_file(fs), "label": fs.label, "x_mm": x, "predicted_label": label,
+                     "x_hat_mm": x_hat, "error_mm": abs(x_hat - x)})
+    errors = np.array([t["error_mm"] for t in taps])
+    per_label = {lab: float(np.mean([t["error_mm"] for t in taps if t["label"] == lab]))
+                 for lab in sorted({t["label"] for t in taps})}
+    return {
+        "classes": model.labels_,
+        "taps": taps,
+        "mean_abs_error_mm": float(errors.mean()) if len(errors) else float("nan"),
+        "per_label": per_label,
+        "label_accuracy": float(np.mean([t["predicted_label"] == t["label"] for t in taps])) if taps else float("nan"),
+        "exact": float(np.mean(errors == 0)) if len(errors) else float("nan"),
+    }

@@ -1,0 +1,84 @@
+"""The tap paper's protocols (first-tap, leave-one-out), its Tables 1-2 and Fig. 5, and localisation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tactool.errors import InputError
+from tactool.evaluate.first_tap import (
+    crossval_first_tap,
+    crossval_leave_one_out,
+    first_taps,
+    format_tap_report,
+    localise,
+    per_tap_rows,
+)
+from tactool.evaluate.report import summarize
+from tactool.preprocess.tap import preprocess_tap
+from tap_synth import PATTERNS, make_tap_session
+
+SEED = 11
+
+
+def _taps(seed: int, labels=("plane",) * 5 + ("edge",) * 5) -> list:
+    print(f"seed={seed}")
+    return [preprocess_tap(make_tap_session(label, index=i, seed=seed + i)) for i, label in enumerate(labels)]
+
+
+def test_first_tap_trains_on_each_class_first_tap_and_tests_the_rest() -> None:
+    taps = _taps(SEED)
+    assert first_taps(taps) == [0, 5]
+    assert first_taps(taps[::-1]) == [4, 9]  # the lowest tap index, not the first given
+    preds = crossval_first_tap(taps, bins=20, seed=0)
+    assert [p.info["index"] for p in preds] == [1, 2, 3, 4, 6, 7, 8, 9]
+    assert all(p.correct for p in preds)
+    assert {p.info["x_mm"] for p in preds} == {1.0, 2.0, 3.0, 4.0, 6.0, 7.0, 8.0, 9.0}
+
+
+def test_leave_one_out_scores_every_tap() -> None:
+    preds = crossval_leave_one_out(_taps(SEED), bins=20, seed=0)
+    assert len(preds) == 10 and all(p.correct for p in preds)
+
+
+def test_protocols_refuse_what_they_cannot_do() -> None:
+    taps = _taps(SEED, labels=("plane", "edge"))
+    with pytest.raises(InputError, match="nothing is left to test"):
+        crossval_first_tap(taps)
+    with pytest.raises(InputError, match="single tap"):
+        crossval_leave_one_out(taps)
+    with pytest.raises(InputError, match="at least two classes"):
+        crossval_first_tap(_taps(SEED, labels=("plane",) * 3))
+
+
+def test_report_has_the_papers_tables_and_fig5() -> None:
+    taps = _taps(SEED)
+    # Make tap 3 an edge-like plane, so that the report has an error to show.
+    taps[3].values[:, [1, 9]] += PATTERNS["edge"][[1, 9]] - PATTERNS["plane"][[1, 9]]
+    preds = crossval_first_tap(taps, bins=20, seed=0)
+    summary = summarize(preds, classifier="histogram", protocol="first-tap")
+    text = format_tap_report(summary, taps)
+    print(text)
+    assert "accuracy 87.5% over 8 test taps" in text
+    lines = text.splitlines()
+    assert any(line.split() == ["edge", "100%", "0%", "4"] for line in lines)
+    assert any(line.split() == ["plane", "25.0%", "75.0%", "4"] for line in lines)
+    rows = per_tap_rows(summary, taps)
+    assert [r["predicted"] for r in rows] == ["(train)", "plane", "plane", "edge", "plane",
+                                              "(train)", "edge", "edge", "edge", "edge"]
+    assert rows[3]["correct"] is False and rows[3]["x_mm"] == 3.0
+
+
+def test_localise_finds_the_position_when_the_pattern_moves_with_it() -> None:
+    """Pressure moves from taxel 1 towards taxel 12 as x grows: each 1-mm class is recognisable."""
+    def sweep(seed: int) -> list:
+        taps = []
+        for i in range(6):
+            pattern = 20 + 40 * np.exp(-0.5 * ((np.arange(12) - 2 * i) / 1.0) ** 2)
+            taps.append(preprocess_tap(make_tap_session("edge", index=i, seed=seed + i, pattern=pattern)))
+        return taps
+
+    result = localise(sweep(SEED), sweep(SEED + 100), bins=20, seed=0)
+    assert result["mean_abs_error_mm"] == 0.0
+    assert result["label_accuracy"] == 1.0
+    assert result["classes"] == [f"edge@{i}" for i in range(6)]
