@@ -120,3 +120,27 @@ def test_state_round_trip_and_bins_mismatch() -> None:
         assert back.score(x) == model.score(x), label
     with pytest.raises(ModelError, match="bins=7"):
         HistogramClassifier.class_model_from_state(clf.models_["a"].to_state(), {"bins": 7})
+
+
+def test_model_file_round_trip(tmp_path) -> None:
+    """Through the shared safe model format (tactool/models/persist.py, kind "histogram")."""
+    from tactool.models.persist import load_model, save_model
+
+    rng = np.random.default_rng(SEED)
+    clf = HistogramClassifier(bins=9, alpha=0.5, seed=3).fit(
+        [rng.normal(0, 1, (60, 12)), rng.normal(2, 1, (60, 12))], ["edge", "plane"])
+    path = save_model(tmp_path / "taps.json", clf)
+    back, doc = load_model(path)
+    assert isinstance(back, HistogramClassifier) and doc["kind"] == "histogram"
+    assert back.get_params() == {"bins": 9, "alpha": 0.5, "seed": 3}
+    x = rng.normal(1, 1, (30, 12))
+    assert back.loglik(x) == clf.loglik(x)
+    for label in ("edge", "plane"):
+        np.testing.assert_array_equal(back.cumulative_loglik(x)[label], clf.cumulative_loglik(x)[label])
+    # A tampered file is refused, naming the file, the label and the problem.
+    import json
+
+    doc["models"]["edge"]["prob"][0][0] *= 2
+    (tmp_path / "bad.json").write_text(json.dumps(doc))
+    with pytest.raises(ModelError, match=r"bad\.json: model of label 'edge': the probabilities of taxel 0 sum to"):
+        load_model(tmp_path / "bad.json")

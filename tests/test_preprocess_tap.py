@@ -93,3 +93,16 @@ def test_from_a_real_mcap_file(tmp_path: Path) -> None:
     session = make_tap_session("edge", index=2, seed=10)
     back = read_session(write_session(tmp_path / "tap_02.mcap", session))
     np.testing.assert_array_equal(preprocess_tap(back).values, preprocess_tap(session).values)
+
+
+def test_the_shared_dispatcher_picks_the_tap_steps(tmp_path: Path) -> None:
+    from tactool.preprocess import load_one, preprocess_session
+
+    session = make_tap_session("plane", index=1, seed=11)
+    fs = preprocess_session(session, path="taps/tap_01.mcap", grid=140, frac=None, window=None)
+    assert fs.values.shape == (250, 12) and fs.provenance["source_file"] == "taps/tap_01.mcap"
+    flat = make_tap_session("plane", seed=12, pattern=np.zeros(12))
+    with pytest.raises(FeatureError, match=r"^taps/tap_02\.mcap: no contact found"):
+        preprocess_session(flat, path="taps/tap_02.mcap")
+    path = write_session(tmp_path / "tap_01.mcap", session)
+    np.testing.assert_array_equal(load_one(path).values, fs.values)
