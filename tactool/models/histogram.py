@@ -93,9 +93,10 @@ def _smoothed(counts: np.ndarray, alpha: float) -> np.ndarray:
 class HistogramClassifier(PerClassClassifier):
     """Histogram naive Bayes (tap paper, Eq. 1–2). ``bins`` per taxel, smoothing ``alpha`` > 0.
 
-    :meth:`fit` first sets the bin edges from every class's training data (``edges_``, (D, B + 1)),
-    then fits each class. Refitting one class alone (:meth:`fit_class`, as Algorithm 1's
-    leave-one-out does) reuses those edges, so every class keeps a common binning.
+    :meth:`prepare` (called by :meth:`fit`, and by protocols that fit classes one at a time) sets
+    the bin edges from every class's training data (``edges_``, (D, B + 1)); :meth:`fit_class`
+    then bins each class on them, so every class keeps a common binning. Refitting one class
+    alone (Algorithm 1's leave-one-out) reuses the edges of the last :meth:`prepare`.
     """
 
     kind: ClassVar[str] = "histogram"
@@ -111,11 +112,16 @@ class HistogramClassifier(PerClassClassifier):
         if not (np.isfinite(self.alpha) and self.alpha > 0):
             raise ModelError(f"alpha (the additive smoothing) must be > 0 so that no likelihood is 0, got {self.alpha!r}")
 
-    def fit(self, sequences: Sequence[np.ndarray], labels: Sequence[str]) -> Self:
+    def prepare(self, sequences: Sequence[np.ndarray]) -> None:
+        """Set the bin edges shared by every class, ``edges_`` (D, B + 1), from all training
+        sequences (each (T_n, D)) of this fit or fold."""
         self._check_params()
         if not len(sequences):
             raise ModelError("no training sequences")
         self.edges_ = bin_edges(sequences, int(self.bins))
+
+    def fit(self, sequences: Sequence[np.ndarray], labels: Sequence[str]) -> Self:
+        self.prepare(sequences)  # idempotent: the base class's fit may call it again
         return super().fit(sequences, labels)
 
     def fit_class(self, sequences: Sequence[np.ndarray], seed: int) -> TaxelHistograms:
