@@ -1,1 +1,65 @@
-"""Commands of this module are added by the issue that owns them."""
+"""`tactool emulate-device`: serve a recording over TCP as a device would stream it."""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import click
+
+from tactool.cli import cli, common_options
+
+
+def _listen(_ctx: click.Context, param: click.Parameter, value: str) -> tuple[str, int]:
+    host, sep, port = value.rpartition(":")
+    if not sep or not port.isdigit() or int(port) > 65535:
+        raise click.BadParameter(f"expected HOST:PORT (PORT 0 picks a free one), got {value!r}", param=param)
+    return host.strip("[]") or "127.0.0.1", int(port)
+
+
+def _speed(_ctx: click.Context, param: click.Parameter, value: float) -> float:
+    if math.isnan(value) or value < 0:
+        raise click.BadParameter(f"must be 0 or more (0 or inf: as fast as possible), got {value}", param=param)
+    return math.inf if value == 0 else value
+
+
+@cli.command("emulate-device")
+@click.argument("session_path", metavar="SESSION.mcap", type=click.Path(path_type=Path))
+@click.option("--listen", required=True, callback=_listen, metavar="HOST:PORT",
+              help="Address to serve on; PORT 0 picks a free port (printed on stdout).")
+@click.option("--speed", type=float, default=1.0, show_default=True, callback=_speed,
+              help="Times the recorded rate; 0 or inf sends as fast as possible.")
+@click.option("--format", "fmt", type=click.Choice(["jsonl", "csv"]), default="jsonl", show_default=True,
+              help="Line format to send (docs/device.md).")
+@click.option("--loop", is_flag=True, help="Repeat the session until the client leaves, its clock running on.")
+@click.option("--clients", type=click.IntRange(min=1), default=None,
+              help="Exit after serving this many clients. Default: serve until Ctrl-C or SIGTERM.")
+@common_options
+def emulate_device(session_path: Path, listen: tuple[str, int], speed: float, fmt: str, loop: bool,
+                   clients: int | None) -> None:  # fmt: skip
+    """Serve a recording over TCP in the device line format, like a real device would stream it.
+
+    One client at a time receives the session's frames at the recorded rate times --speed;
+    the connection is closed at the end of the session, so `tactool record device` sees
+    the device disconnect (exit 3, data kept).
+
+    \b
+    Examples:
+      tactool emulate-device recordings/faces/Doll1/traj00.mcap --listen 127.0.0.1:7000
+      tactool record device --port socket://127.0.0.1:7000 --label Doll1 --out copy.mcap
+      tactool emulate-device s.mcap --listen 127.0.0.1:0 --speed inf --format csv --clients 1
+    """
+    from tactool.device import serve_session, stop_on_signals
+    from tactool.io import read_session
+
+    session = read_session(session_path)
+
+    def listening(url: str) -> None:
+        click.echo(f"listening on {url}")
+        sys.stdout.flush()
+
+    with stop_on_signals() as stop:
+        report = serve_session(session, *listen, speed, fmt, loop=loop, clients=clients, stop=stop,
+                               on_listening=listening)  # fmt: skip
+    click.echo(f"served {report.frames_sent} frames to {report.clients} clients", err=True)

@@ -1,0 +1,41 @@
+"""Real devices: the line formats, the recorder loop over pyserial URLs, and a TCP emulator."""
+
+from tactool.device.emulator import DeviceEmulator, EmulatorReport, serve_session
+from tactool.device.lines import (
+    CsvParser,
+    DeviceSample,
+    JsonlParser,
+    LineFormat,
+    MalformedLine,
+    StreamNames,
+    csv_header,
+    format_csv_row,
+    format_jsonl_line,
+    make_parser,
+    parse_jsonl_line,
+    session_lines,
+)
+from tactool.device.source import DeviceClock, Ending, RecordReport, record_device, stop_on_signals
+
+__all__ = [
+    "CsvParser",
+    "DeviceClock",
+    "DeviceEmulator",
+    "DeviceSample",
+    "EmulatorReport",
+    "Ending",
+    "JsonlParser",
+    "LineFormat",
+    "MalformedLine",
+    "RecordReport",
+    "StreamNames",
+    "csv_header",
+    "format_csv_row",
+    "format_jsonl_line",
+    "make_parser",
+    "parse_jsonl_line",
+    "record_device",
+    "serve_session",
+    "session_lines",
+    "stop_on_signals",
+]
