@@ -52,6 +52,15 @@ class PerClassClassifier(abc.ABC):
     def class_model_from_state(cls, state: dict[str, Any], params: dict[str, Any]) -> ClassModel:
         """Rebuild and validate one label's model; raise ModelError naming what is wrong."""
 
+    def prepare(self, sequences: Sequence[np.ndarray]) -> None:
+        """Set state shared by every label's model from all the training sequences, each (T_n, D).
+
+        Called before :meth:`fit_class` by protocols that fit labels one at a time (Algorithm 1's
+        leave-one-out fits in worker processes), with every sequence of that fold's training
+        data; :meth:`fit` does the same through this hook. Default: nothing is shared.
+        (The histogram classifier's common bin edges are such state.)
+        """
+
     # -- shared -------------------------------------------------------------------------
     def get_params(self) -> dict[str, Any]:
         """Constructor parameters (scikit-learn's ``get_params``)."""
@@ -64,6 +73,7 @@ class PerClassClassifier(abc.ABC):
         """Fit one model per distinct label. ``sequences[i]`` is (T_i, D) with label ``labels[i]``."""
         if len(sequences) != len(labels):
             raise ValueError(f"{len(sequences)} sequences but {len(labels)} labels")
+        self.prepare(sequences)
         self.labels_ = sorted(set(labels))
         rng = np.random.SeedSequence(self.seed)
         seeds = dict(zip(self.labels_, (int(s.generate_state(1)[0]) for s in rng.spawn(len(self.labels_))), strict=True))

@@ -71,9 +71,12 @@ def load_one(path: str | Path, **params: Any) -> FeatureSet:
 
     item = read_any(path)
     if isinstance(item, FeatureSet):
-        return item
-    features = preprocess_session(item, path=path, **params)
-    features.provenance["source_sha256"] = file_sha256(path)
+        features = item
+    else:
+        features = preprocess_session(item, path=path, **params)
+        features.provenance["source_sha256"] = file_sha256(path)
+    # the name reports use for this sequence: the file as the user gave it (not written out)
+    features.provenance["file"] = str(path)
     return features
 
 

@@ -1,0 +1,199 @@
+"""Algorithm 1 of the face paper: leave-one-out cross-validation, repeated over runs.
+
+In each run, for every label build the full model from all its sequences; then score each
+sequence against the full models of the *other* labels and against a model of its *own* label
+trained without it (leave-one-out). The sequence is correctly classified if its own label's
+likelihood is the highest (winner-take-all). Runs differ only by their seeds, derived from
+``seed``: the HMM's K-means initialisation and EM reach different local optima (Sec. IV).
+
+Every model fit is an independent task, so a run of 4 labels × 10 sequences is 4 + 40 fits;
+:func:`tactool.evaluate.parallel.run_tasks` spreads them over processes or a Dask cluster.
+Task seeds depend only on (seed, run, label, held-out sequence), never on the scheduling, so
+``--jobs`` and ``--scheduler`` give the same numbers as one process.
+
+The protocol is generic over :class:`tactool.models.base.PerClassClassifier` kinds (the
+``kind`` argument, resolved through :mod:`tactool.models.persist`), so taps can use it too.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections import Counter
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from tactool.errors import InputError
+from tactool.evaluate.parallel import run_tasks
+from tactool.evaluate.report import Prediction, predicted_label
+from tactool.session import FeatureSet
+
+log = logging.getLogger(__name__)
+
+#: A window as fractions of a sequence's rows, (start, stop) with 0 ≤ start < stop ≤ 1.
+Window = tuple[float, float]
+
+
+def sequence_name(fs: FeatureSet) -> str:
+    """The file a feature sequence came from (as given by the user), or a label_index fallback."""
+    return str(fs.provenance.get("file") or fs.provenance.get("source_file") or f"{fs.label}_{fs.meta.index:02d}")
+
+
+def window_rows(n: int, window: Window) -> slice:
+    """Rows of an n-row sequence inside ``window`` (fractions); at least one row."""
+    a, b = window
+    start = min(int(np.floor(a * n)), n - 1)
+    stop = max(int(np.ceil(b * n)), start + 1)
+    return slice(start, min(stop, n))
+
+
+def check_features(features: Sequence[FeatureSet], min_per_label: int = 2) -> dict[str, list[int]]:
+    """Indices of the sequences of each label (sorted labels); InputError if unusable."""
+    if not features:
+        raise InputError("no sessions to evaluate")
+    channels = features[0].channel_names
+    for fs in features:
+        if fs.channel_names != channels:
+            raise InputError(f"channels {list(fs.channel_names)} differ from {list(channels)} of the first session",
+                             sequence_name(fs))  # fmt: skip
+        if fs.values.ndim != 2 or len(fs.values) == 0:
+            raise InputError(f"empty feature sequence (shape {fs.values.shape})", sequence_name(fs))
+    by_label: dict[str, list[int]] = {}
+    for i, fs in enumerate(features):
+        by_label.setdefault(fs.label, []).append(i)
+    by_label = dict(sorted(by_label.items()))
+    if len(by_label) < 2:
+        raise InputError(f"cross-validation needs at least 2 labels, found only {list(by_label)}")
+    few = {lab: len(ix) for lab, ix in by_label.items() if len(ix) < min_per_label}
+    if few:
+        raise InputError(f"leave-one-out needs at least {min_per_label} sessions per label; too few: {few}")
+    return by_label
+
+
+def task_seed(seed: int, run: int, label_index: int, held_out: int | None) -> int:
+    """Seed of one fit: the full model (held_out None) or the leave-one-out model without ``held_out``."""
+    j = 0 if held_out is None else held_out + 1
+    return int(np.random.SeedSequence([seed, run, label_index, j]).generate_state(1)[0])
+
+
+def fit_task(kind: str, params: dict[str, Any], train: list[np.ndarray], context: list[np.ndarray], seed: int) -> Any:
+    """One label's model (a worker's job): ``prepare`` on the fold's data, then ``fit_class``."""
+    from tactool.models.persist import make_classifier
+
+    clf = make_classifier(kind, **params)
+    clf.prepare(context)
+    return clf.fit_class(train, seed)
+
+
+@dataclass
+class Algorithm1Result:
+    """Predictions over all runs; ``windowed[w]`` the same models scored on window ``w`` only."""
+
+    predictions: list[Prediction]
+    degenerate: dict[str, int]
+    seconds: float
+    fits: int
+    windowed: dict[Window, list[Prediction]] = field(default_factory=dict)
+
+
+def n_fits(features: Sequence[FeatureSet], runs: int) -> int:
+    """Model fits Algorithm 1 makes: per run, one per label plus one per sequence."""
+    return runs * (len({f.label for f in features}) + len(features))
+
+
+def _tasks(features: Sequence[FeatureSet], by_label: dict[str, list[int]], kind: str, params: dict[str, Any],
+           runs: int, seed: int) -> tuple[list[tuple[Any, ...]], list[tuple[int, str, int | None]]]:  # fmt: skip
+    X = [np.asarray(f.values, dtype=np.float64) for f in features]
+    tasks, keys = [], []
+    for run in range(runs):
+        for li, (label, idx) in enumerate(by_label.items()):
+            tasks.append((kind, params, [X[i] for i in idx], X, task_seed(seed, run, li, None)))
+            keys.append((run, label, None))
+            for i in idx:
+                context = [x for j, x in enumerate(X) if j != i]
+                tasks.append((kind, params, [X[j] for j in idx if j != i], context, task_seed(seed, run, li, i)))
+                keys.append((run, label, i))
+    return tasks, keys
+
+
+def _score(features: Sequence[FeatureSet], by_label: dict[str, list[int]], models: dict[tuple[int, str, int | None], Any],
+           runs: int, window: Window | None) -> list[Prediction]:  # fmt: skip
+    preds = []
+    for run in range(runs):
+        for label, idx in by_label.items():
+            for i in idx:
+                fs = features[i]
+                X = fs.values if window is None else fs.values[window_rows(len(fs.values), window)]
+                # Algorithm 1, lines 5-11: other labels' full models, own label's leave-one-out model
+                loglik = {other: float(models[(run, other, None)].score(X)) for other in by_label if other != label}
+                loglik[label] = float(models[(run, label, i)].score(X))
+                loglik = dict(sorted(loglik.items()))
+                info = {} if window is None else {"window": list(window)}
+                preds.append(Prediction(sequence_name(fs), label, predicted_label(loglik), loglik, run, info))
+    return preds
+
+
+def algorithm1(features: Sequence[FeatureSet], *, kind: str = "hmm", params: dict[str, Any] | None = None,
+               runs: int = 10, seed: int = 0, jobs: int = 1, scheduler: str | None = None,
+               windows: Sequence[Window] = (), advance: Callable[[int], None] | None = None) -> Algorithm1Result:  # fmt: skip
+    """Run Algorithm 1 of the face paper for ``runs`` runs.
+
+    ``features``: the sessions (each ``values`` (G, D)); ``kind``/``params``: the classifier
+    (e.g. ``"hmm"``, ``{"n_states": 7, "n_mix": 2}``). ``windows``: extra scorings of the same
+    models on parts of each sequence (fractions of its rows), for the partial-trajectory curve.
+    """
+    params = dict(params or {})
+    by_label = check_features(features)
+    started = time.perf_counter()
+    tasks, keys = _tasks(features, by_label, kind, params, runs, seed)
+    fitted = run_tasks(fit_task, tasks, jobs=jobs, scheduler=scheduler, advance=advance)
+    models = dict(zip(keys, fitted, strict=True))
+    degenerate: Counter[str] = Counter()
+    for m in fitted:
+        degenerate.update(getattr(m, "degenerate", {}) or {})
+    preds = _score(features, by_label, models, runs, None)
+    windowed = {tuple(w): _score(features, by_label, models, runs, tuple(w)) for w in windows}
+    return Algorithm1Result(preds, dict(degenerate), time.perf_counter() - started, len(tasks), windowed)
+
+
+def grid_search(features: Sequence[FeatureSet], states: Sequence[int], mixes: Sequence[int], *,
+                params: dict[str, Any] | None = None, runs: int = 10, seed: int = 0, jobs: int = 1,
+                scheduler: str | None = None, advance: Callable[[int], None] | None = None,
+                ) -> tuple[Algorithm1Result, list[dict[str, Any]]]:  # fmt: skip
+    """Algorithm 1 for every (n_states, n_mix) cell, ranked by mean leave-one-out accuracy.
+
+    This is how the paper chose 7 states × 2 Gaussians. All cells' fits are submitted as one
+    batch (one progress bar). Returns the best cell's result and the ranked grid:
+    ``[{"states", "mix", "accuracy", "std", "degenerate"}, ...]``, ``std`` over runs.
+    Ties keep the smaller model (fewer states, then fewer Gaussians).
+    """
+    base = dict(params or {})
+    by_label = check_features(features)
+    cells = [(s, m) for s in states for m in mixes]
+    started = time.perf_counter()
+    all_tasks, all_keys = [], []
+    for s, m in cells:
+        tasks, keys = _tasks(features, by_label, "hmm", {**base, "n_states": s, "n_mix": m}, runs, seed)
+        all_tasks += tasks
+        all_keys += [((s, m), k) for k in keys]
+    fitted = run_tasks(fit_task, all_tasks, jobs=jobs, scheduler=scheduler, advance=advance)
+    results: dict[tuple[int, int], Algorithm1Result] = {}
+    for s, m in cells:
+        models = {k: f for (cell, k), f in zip(all_keys, fitted, strict=True) if cell == (s, m)}
+        degenerate: Counter[str] = Counter()
+        for f in models.values():
+            degenerate.update(getattr(f, "degenerate", {}) or {})
+        preds = _score(features, by_label, models, runs, None)
+        results[(s, m)] = Algorithm1Result(preds, dict(degenerate), 0.0, len(models))
+    grid = []
+    for (s, m), res in results.items():
+        per_run = [np.mean([p.correct for p in res.predictions if p.run == r]) for r in range(runs)]
+        grid.append({"states": s, "mix": m, "accuracy": float(np.mean(per_run)), "std": float(np.std(per_run)),
+                     "degenerate": sum(res.degenerate.values())})  # fmt: skip
+    grid.sort(key=lambda c: (-c["accuracy"], c["states"], c["mix"]))
+    best = results[(grid[0]["states"], grid[0]["mix"])]
+    best.seconds = time.perf_counter() - started
+    return best, grid
