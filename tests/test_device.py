@@ -33,7 +33,7 @@ from tactool.device import (
     record_device,
     session_lines,
 )
-from tactool.errors import DeviceDisconnected, DeviceError
+from tactool.errors import DeviceDisconnected, DeviceError, OutputError
 from tactool.io import file_info, read_session, write_session
 from tactool.io.writer import session_frames
 from tactool.session import SIM_EPOCH_NS, Experiment, Session, SessionMeta, Source, TaxelEncoding
@@ -289,7 +289,7 @@ def test_no_valid_frame_is_exit_2_naming_the_port(tmp_path: Path) -> None:
     result = CliRunner().invoke(cli, ["record", "device", "--port", device.url, "--label", "x", "--out", str(out)])
     assert result.exit_code == 2, result.output
     assert result.stderr.strip() == (
-        f"tactool: error: {device.url}: no valid jsonl frame arrived (2 lines, all malformed; see docs/device.md)"
+        f"tactool: error: {device.url}: no valid jsonl frame arrived (2 lines, all malformed; check --format, see docs/device.md)"
     )
     assert not out.exists() and not out.with_name("none.mcap.part").exists()
 
@@ -320,9 +320,46 @@ def test_port_that_cannot_be_opened_is_one_line_exit_2(url: str, tmp_path: Path)
     assert not list(tmp_path.iterdir())
 
 
-def test_existing_output_is_refused_before_the_port_is_opened(original: Path) -> None:
-    with pytest.raises(Exception, match="exists already"):
+def test_existing_output_is_refused_before_the_port_is_opened(original: Path, tmp_path: Path) -> None:
+    with pytest.raises(OutputError, match="exists already"):
         record_device("socket://127.0.0.1:%d" % closed_port(), original, "x")
+    (tmp_path / "crashed.mcap.part").write_bytes(b"what a killed recorder left")
+    with pytest.raises(OutputError, match="crashed.mcap.part: exists, left by an interrupted recording"):
+        record_device("socket://127.0.0.1:%d" % closed_port(), tmp_path / "crashed.mcap", "x")
+    assert (tmp_path / "crashed.mcap.part").read_bytes() == b"what a killed recorder left"
+
+
+def test_a_device_path_on_a_pseudo_terminal(tmp_path: Path) -> None:
+    """A tty path, like /dev/ttyUSB0: an Arduino printing CSV with println (CRLF), then unplugged."""
+    master, slave = os.openpty()
+    path = os.ttyname(slave)
+    rows = ["t,index_t01,index_t02,index_t03,z"] + [f"{i * 0.02:.2f},{i},{i + 1},{i + 2},0.{i}" for i in range(8)]
+
+    def arduino() -> None:
+        time.sleep(0.5)  # the recorder opens and configures the port first
+        os.write(master, ("\r\n".join(rows) + "\r\n").encode())
+        time.sleep(0.3)
+        os.close(master)  # unplugged: reads on the port fail with EIO
+
+    threading.Thread(target=arduino, daemon=True).start()
+    try:
+        with pytest.raises(DeviceDisconnected, match="8 frames kept"):
+            record_device(path, tmp_path / "tty.mcap", "edge", "csv", 30, baud=9600, experiment="tap", index=4)
+    finally:
+        os.close(slave)
+    got = read_session(tmp_path / "tty.mcap")
+    assert got.finger_names == ("index",) and got.taxels.shape == (8, 1, 3)
+    assert got.taxel_encoding is TaxelEncoding.CAPACITIVE_0_244  # the tap paper's sensor, by --experiment
+    assert got.meta.experiment is Experiment.TAP and got.meta.index == 4 and got.meta.params["baud"] == 9600
+    np.testing.assert_allclose(got.position[:, 2], [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7])
+    np.testing.assert_array_equal(np.diff(got.taxel_t), 20_000_000)
+
+
+def test_a_silent_device_ends_at_duration_with_exit_2(tmp_path: Path) -> None:
+    result = CliRunner().invoke(cli, ["record", "device", "--port", "loop://", "--label", "x", "--duration", "0.3",
+                                      "--out", str(tmp_path / "silent.mcap")])  # fmt: skip
+    assert result.exit_code == 2
+    assert result.stderr.strip() == "tactool: error: loop://: no valid jsonl frame arrived (no data; check --format, see docs/device.md)"
 
 
 # --- real subprocess recorders, stopped by signals -----------------------------------------------
@@ -342,11 +379,12 @@ def wait_for(predicate, timeout: float = 15.0) -> None:  # noqa: ANN001
 
 
 @pytest.mark.parametrize("emulator", [(LineFormat.JSONL, 2.0, True)], indirect=True)
-def test_sigterm_closes_the_file_cleanly(emulator: DeviceEmulator, tmp_path: Path) -> None:
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_a_signal_closes_the_file_cleanly(emulator: DeviceEmulator, signum: int, tmp_path: Path) -> None:
     out = tmp_path / "term.mcap"
     proc = start_recorder(emulator, out)
     wait_for(lambda: out.with_name("term.mcap.part").exists() and emulator.frames_sent > 50)
-    proc.send_signal(signal.SIGTERM)
+    proc.send_signal(signum)
     stdout, stderr = proc.communicate(timeout=15)
     assert proc.returncode == 0, stderr
     assert "ended by signal" in stdout
@@ -419,3 +457,30 @@ def test_emulator_refuses_bad_speed_and_a_busy_address(original: Path) -> None:
 
 if os.name != "posix":  # pragma: no cover - signals and /dev paths are POSIX
     pytestmark = pytest.mark.skip("POSIX only")
+
+
+def test_the_bridge_script_in_the_docs_records(tmp_path: Path) -> None:
+    doc = (ROOT / "docs" / "device.md").read_text()
+    script = doc.split("```python\n", 1)[1].split("```", 1)[0]
+    (tmp_path / "bridge.py").write_text(script)
+    port = closed_port()
+    bridge = subprocess.Popen([sys.executable, str(tmp_path / "bridge.py"), str(port)])
+    try:
+        url = f"socket://127.0.0.1:{port}"
+
+        def listening() -> bool:
+            with socket.socket() as s:
+                return s.connect_ex(("127.0.0.1", port)) == 0
+
+        wait_for(listening)
+        out = tmp_path / "bridge.mcap"
+        result = CliRunner().invoke(cli, ["record", "device", "--port", url, "--label", "Doll1", "--duration", "0.5",
+                                          "--out", str(out)])  # fmt: skip
+        assert result.exit_code == 0, result.output
+    finally:
+        bridge.kill()
+        bridge.wait(10)
+    got = read_session(out)
+    assert got.finger_names == ("index", "middle") and got.taxels.shape[1:] == (2, 12)
+    assert len(got.joint_names) == 4 and 15 <= len(got.joint_t) <= 35  # 50 Hz for 0.5 s
+    np.testing.assert_allclose(np.diff(got.joint_t) / 1e6, 20, atol=8)  # device time: 20 ms steps

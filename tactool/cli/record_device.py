@@ -13,17 +13,13 @@ from tactool.cli.record import record
 from tactool.session import Experiment, TaxelEncoding
 
 
-def _positive_float(ctx: click.Context, param: click.Parameter, value: float | None) -> float | None:
-    return positive(ctx, param, value)
-
-
 @record.command("device")
 @click.option("--port", "url", required=True, metavar="URL",
               help="pyserial URL or device path: /dev/ttyUSB0, socket://HOST:PORT, rfc2217://..., loop://.")
 @click.option("--label", required=True, help="The session's label: the face, or the class of a tap.")
 @click.option("--format", "fmt", type=click.Choice(["jsonl", "csv"]), default="jsonl", show_default=True,
               help="Line format the device sends (docs/device.md).")
-@click.option("--duration", type=float, default=None, callback=_positive_float, metavar="S",
+@click.option("--duration", type=float, default=None, callback=positive, metavar="S",
               help="Stop after S seconds, counted from the first frame. Default: until Ctrl-C or SIGTERM.")
 @click.option("--baud", type=int, default=115200, show_default=True, callback=positive,
               help="Baud rate of a serial port (ignored by sockets).")

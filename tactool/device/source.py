@@ -18,7 +18,7 @@ import signal
 import threading
 import time
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from enum import Enum
 from pathlib import Path
 from types import FrameType
@@ -26,10 +26,10 @@ from typing import Any
 
 import serial
 
-from tactool.device.lines import DeviceSample, LineFormat, MalformedLine, StreamNames, make_parser
-from tactool.errors import DeviceDisconnected, DeviceError
+from tactool.device.lines import CsvParser, DeviceSample, JsonlParser, LineFormat, MalformedLine, StreamNames, make_parser
+from tactool.errors import DeviceDisconnected, DeviceError, OutputError
 from tactool.io import SessionWriter
-from tactool.io._files import check_output
+from tactool.io._files import check_output, partial_path
 from tactool.session import Experiment, SessionMeta, Source, TaxelEncoding
 
 log = logging.getLogger(__name__)
@@ -62,7 +62,6 @@ class RecordReport:
     malformed: int = 0
     seconds: float = 0.0
     ending: Ending = Ending.DISCONNECT
-    messages: dict[str, int] = field(default_factory=dict)
 
     @property
     def rate_hz(self) -> float:
@@ -223,6 +222,11 @@ def record_device(
     fmt, experiment = LineFormat(fmt), Experiment(experiment)
     out = Path(out)
     check_output(out, force)  # before touching the device: a refused output wastes no session
+    part = partial_path(out)
+    if part.exists() and not force:
+        # SessionWriter would truncate it: it may be all that is left of an earlier session
+        raise OutputError(f"exists, left by an interrupted recording: mend it with `tactool recover {part} "
+                          "--out FILE`, or use --force to overwrite it", part)  # fmt: skip
     stop = stop or threading.Event()
     names = StreamNames()
     parser = make_parser(fmt, names)
@@ -264,18 +268,17 @@ def record_device(
         else:
             report.ending = Ending.SIGNAL if stop.is_set() else Ending.DISCONNECT
     finally:
-        port.close()
         report.seconds = time.monotonic() - first if writer is not None else 0.0
         if writer is not None:
             report.path = writer.close()
-            report.messages = {"frames": writer.frames}
+        port.close()  # after the file: pyserial's socket close() sleeps 0.3 s
     if report.malformed:
         log.warning("%s: %d of %d lines were malformed and skipped", url, report.malformed, report.lines)
     if clock.resets:
         log.warning("%s: the device clock went back %d times", url, clock.resets)
     if report.frames == 0:
         seen = f"{report.lines} lines, all malformed" if report.lines else "no data"
-        raise DeviceError(f"no valid {fmt.value} frame arrived ({seen}; see docs/device.md)", url)
+        raise DeviceError(f"no valid {fmt.value} frame arrived ({seen}; check --format, see docs/device.md)", url)
     if report.ending is Ending.DISCONNECT:
         limit = "" if duration is None else f", before --duration {duration:g} s"
         raise DeviceDisconnected(
@@ -285,7 +288,7 @@ def record_device(
     return report
 
 
-def _parse(parser: Any, line: str, url: str, report: RecordReport) -> DeviceSample | None:
+def _parse(parser: CsvParser | JsonlParser, line: str, url: str, report: RecordReport) -> DeviceSample | None:
     try:
         return parser.parse(line.rstrip("\r"))
     except MalformedLine as exc:
