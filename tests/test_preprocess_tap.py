@@ -24,7 +24,7 @@ def test_window_shape_names_and_meta() -> None:
     assert fs.coordinate[0] == 0.0
     np.testing.assert_allclose(np.diff(fs.coordinate), 0.02)
     assert fs.meta.label == "edge" and fs.meta.params["x_mm"] == 3.0
-    assert fs.provenance["preprocess"]["window_start"] == 80  # the synthetic onset
+    assert fs.provenance["window_start"] == 80  # the synthetic onset
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -57,9 +57,9 @@ def test_pressure_encoding_is_not_inverted() -> None:
 
 def test_short_contact_is_centred_in_the_window() -> None:
     fs = preprocess_tap(make_tap_session("plane", seed=6, pre=100, contact=150, post=100, ramp=0))
-    start, stop = fs.provenance["preprocess"]["contact_samples"]
+    start, stop = fs.provenance["contact_samples"]
     assert (start, stop) == (100, 250)
-    assert fs.provenance["preprocess"]["window_start"] == 50
+    assert fs.provenance["window_start"] == 50
     assert fs.values.shape == (WINDOW_SAMPLES, 12)
 
 

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from tactool.errors import InputError
+from tactool.evaluate.algorithm1 import sequence_name
 from tactool.evaluate.report import Prediction, predicted_label
 from tactool.models.histogram import HistogramClassifier
 from tactool.session import FeatureSet
@@ -33,15 +34,8 @@ DEFAULT_BINS: int = 20
 
 
 def feature_file(fs: FeatureSet) -> str:
-    """The file a FeatureSet came from (its provenance), else ``<label>#<index>``."""
-    prov = fs.provenance or {}
-    for key in ("file", "source_file", "input", "path"):
-        value = prov.get(key)
-        if isinstance(value, str) and value:
-            return value
-        if isinstance(value, dict) and isinstance(value.get("file") or value.get("path"), str):
-            return value.get("file") or value.get("path")
-    return f"{fs.label}#{fs.meta.index}"
+    """The file a FeatureSet came from, as reports name it (the same name Algorithm 1 uses)."""
+    return sequence_name(fs)
 
 
 def tap_info(fs: FeatureSet) -> dict[str, Any]:

@@ -201,6 +201,11 @@ def preprocess_tap(session: Session, **params: Any) -> FeatureSet:
         coordinate=t_s[cut] - t_s[first],
         channel_names=taxel_names(session.finger_names, per_finger),
         values=np.ascontiguousarray(values),
-        provenance={"preprocess": {"experiment": "tap", **opts,
-                                   "contact_samples": [int(start), int(stop)], "window_start": int(first)}},
+        provenance={
+            "preprocess": "tap",
+            "params": opts,
+            "contact_samples": [int(start), int(stop)],  # half-open sample range of the contact run
+            "window_start": int(first),
+            "t0_ns": int(t_ns[first]),
+        },
     )
