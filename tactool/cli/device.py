@@ -61,5 +61,5 @@ def emulate_device(session_path: Path, listen: tuple[str, int], speed: float, fm
 
     with stop_on_signals() as stop:
         report = serve_session(session, *listen, speed, fmt, loop=loop, clients=clients, stop=stop,
-                               on_listening=listening)  # fmt: skip
+                               on_listening=listening, name=str(session_path))  # fmt: skip
     click.echo(f"served {report.frames_sent} frames to {report.clients} clients", err=True)

@@ -48,7 +48,9 @@ class DeviceEmulator:
         speed: float = 1.0,
         fmt: LineFormat | str = LineFormat.JSONL,
         loop: bool = False,
+        name: str | None = None,
     ) -> None:
+        """``name`` (the recording's file) is what errors about the session name."""
         if not speed >= 0:
             raise DeviceError(f"speed must be 0 or more, got {speed}")
         self.speed = math.inf if speed == 0 else float(speed)
@@ -56,7 +58,7 @@ class DeviceEmulator:
         self.loop = loop
         self.lines = list(session_lines(session, self.fmt))
         if not self.lines:
-            raise DeviceError("the session has no frames to serve")
+            raise DeviceError("the session has no frames to serve", name)
         self.frames_sent = 0
         self.clients = 0
         try:
@@ -156,12 +158,13 @@ def serve_session(
     clients: int | None = None,
     stop: threading.Event | None = None,
     on_listening: Callable[[str], None] | None = None,
+    name: str | None = None,
 ) -> EmulatorReport:
     """Serve ``session`` on ``host:port`` until ``stop`` is set or ``clients`` were served.
 
     ``on_listening`` receives the ``socket://HOST:PORT`` URL once the server is bound.
     """
-    with DeviceEmulator(session, host, port, speed, fmt, loop) as emulator:
+    with DeviceEmulator(session, host, port, speed, fmt, loop, name) as emulator:
         if on_listening is not None:
             on_listening(emulator.url)
         return emulator.serve(stop, clients)

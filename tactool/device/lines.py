@@ -112,7 +112,7 @@ def _taxels(rows: np.ndarray, names: StreamNames, fingers: tuple[str, ...] | Non
     """Check a (F, P) taxel array against the names known so far, learning what is new."""
     if fingers is not None:
         if len(fingers) != rows.shape[0]:
-            raise MalformedLine(f"fingers names {len(fingers)} fingers, taxels has {rows.shape[0]} rows")
+            raise MalformedLine(f"fingers has {len(fingers)} names, taxels has {rows.shape[0]} rows")
         names.learn("finger_names", fingers)
     elif names.finger_names is None:
         names.learn("finger_names", _default_fingers(rows.shape[0]))

@@ -13,6 +13,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import math
+import re
 import select
 import signal
 import threading
@@ -102,6 +103,8 @@ class DeviceClock:
 
 def open_port(url: str, baud: int) -> serial.SerialBase:
     """Open a pyserial URL or device path for non-blocking reads; :class:`DeviceError` if it cannot."""
+    if url.startswith("socket://") and not re.fullmatch(r"socket://[^/?]+:\d+([/?].*)?", url):
+        raise DeviceError("cannot be opened: expected socket://HOST:PORT", url)
     try:
         port = serial.serial_for_url(url, baudrate=baud, timeout=0, do_not_open=True)
         if url.startswith("socket://"):
@@ -111,8 +114,18 @@ def open_port(url: str, baud: int) -> serial.SerialBase:
             port.reset_input_buffer = lambda: None  # type: ignore[method-assign]
         port.open()
     except (serial.SerialException, ValueError, OSError) as exc:
-        raise DeviceError(f"cannot be opened: {exc}", url) from None
+        raise DeviceError(f"cannot be opened: {_reason(exc, url)}", url) from None
     return port
+
+
+def _reason(exc: Exception, url: str) -> str:
+    """pyserial's message without the parts the error line says already (the port, errno numbers)."""
+    text = re.sub(r"\[Errno -?\d+\] ", "", str(exc))
+    text = re.sub(r"(?i)could not open port " + re.escape(url) + ": ", "", text).replace(f": '{url}'", "")
+    text = re.sub(r"\((\d+), '([^']*)'\)", r"\2", text)  # "(25, 'Inappropriate ioctl ...')"
+    if text.lower().startswith("could not configure port"):
+        text += " (not a serial port?)"
+    return text
 
 
 def _waiter(port: serial.SerialBase) -> Callable[[float], None]:
