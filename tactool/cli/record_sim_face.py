@@ -1,1 +1,43 @@
-"""A `tactool record` subcommand; see tactool/cli/record.py."""
+"""`tactool record sim-face`: simulated face scans (face paper, Sec. II); see tactool/cli/record.py."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from tactool.cli import common_options
+from tactool.cli._shared import force_option, positive, progress, seed_option
+from tactool.cli.record import record
+
+FACES = ("Doll1", "Doll2", "Robota", "HOAP")  # tactool.sim.faces.FACE_NAMES, without importing PyBullet
+
+
+@record.command("sim-face")
+@click.option("--face", required=True, type=click.Choice(FACES), help="Which face the iCub hand scans.")
+@click.option("--trajectories", type=int, default=10, show_default=True, callback=positive,
+              help="Scans, shifted horizontally to span the face's width.")  # fmt: skip
+@seed_option
+@click.option("--out", "out", required=True, type=click.Path(path_type=Path),
+              help="Folder for the recordings, one <Face>_<NN>.mcap per trajectory.")  # fmt: skip
+@force_option
+@common_options
+@click.pass_context
+def sim_face(ctx: click.Context, face: str, trajectories: int, seed: int, out: Path, force: bool) -> None:
+    """Simulate the iCub hand scanning a face with its index and middle fingers.
+
+    PyBullet moves the hand from the forehead to below the chin while a PD pressure loop
+    on the fingertip taxels keeps both fingers on the face. Each trajectory becomes one
+    MCAP file with the finger angles, taxels and hand position at 50 Hz. The same --seed
+    gives byte-identical files.
+
+    \b
+    Examples:
+      tactool record sim-face --face Doll1 --out recordings/faces/Doll1
+      tactool record sim-face --face HOAP --trajectories 3 --seed 7 --out /tmp/hoap --force
+    """
+    from tactool.sim.face_scan import record_faces
+
+    with progress(ctx, trajectories, f"{face}") as advance:
+        paths = record_faces(face, out, trajectories=trajectories, seed=seed, force=force, advance=advance)
+    click.echo(f"{len(paths)} {face} scans written to {out}")

@@ -1,0 +1,382 @@
+"""The face scan of the face paper (Sec. II) in PyBullet: the iCub hand strokes a face top to bottom.
+
+The hand (tactool.sim.hand) moves along a vertical line in front of the face, palm towards it,
+fingers up, from the forehead until the fingertips reach the bottom of the chin, with a
+minimum-jerk speed profile. The index and middle fingers are driven in torque by the PD
+pressure loop of the paper on their mean taxel reading (Eq. (1)); the fingertip skin
+(tactool.sim.taxels) gives the contact forces and readings. Physics runs at
+:data:`PHYSICS_HZ`; every :data:`SUBSTEPS`-th step, at 50 Hz, the finger angles, taxels and
+hand position are recorded.
+
+Face frame = world frame: x across the face, z up (0 at the chin's bottom), y towards the hand.
+"""
+
+from __future__ import annotations
+
+import logging
+import zlib
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tactool.errors import InputError
+from tactool.io._files import check_output
+from tactool.session import SIM_EPOCH_NS, Experiment, Session, SessionMeta, Source, TaxelEncoding
+from tactool.sim import hand as hand_model
+from tactool.sim._bullet import pybullet
+from tactool.sim.faces import FACE_NAMES, FaceModel, load_face
+from tactool.sim.layout import fingertip_layout
+from tactool.sim.taxels import SkinModel, penetration_t
+
+log = logging.getLogger(__name__)
+
+#: A progress callback: ``advance(n)`` moves a progress bar on by n steps.
+Advance = Callable[[int], None]
+
+RECORD_HZ = 50
+SUBSTEPS = 2
+PHYSICS_HZ = RECORD_HZ * SUBSTEPS
+DT = 1.0 / PHYSICS_HZ
+
+
+@dataclass(frozen=True)
+class Controller:
+    """The PD pressure loop (face paper, Sec. II-C) and the finger's plant.
+
+    ``u_f = kp (target - s_f) - kd ds_f/dt`` is the proximal joint's torque in N m (the
+    paper's current, with a unit current-to-torque constant), clipped to ``max_torque``;
+    ``s_f`` is the mean of the finger's 12 taxels (Eq. (1)) and its derivative is low-pass
+    filtered at ``derivative_cutoff_hz``. ``joint_friction`` (N m s/rad) is the viscous
+    friction of the tendon drive.
+    """
+
+    target: float = 40.0  # s-hat, taxel units
+    kp: float = 0.0015  # N m per taxel unit
+    kd: float = 0.00003  # N m s per taxel unit
+    max_torque: float = 0.15  # N m
+    derivative_cutoff_hz: float = 15.0
+    joint_friction: float = 0.02  # N m s/rad
+
+    def as_params(self) -> dict[str, float]:
+        return {f"pd_{k}": v for k, v in asdict(self).items()}
+
+
+@dataclass(frozen=True)
+class Motion:
+    """How the hand moves for one trajectory (metres, seconds).
+
+    Mean speed ``MEAN_SPEED * speed_scale``; the minimum-jerk profile is run on a warped
+    time ``tau + skew * tau (1 - tau)``, which moves the speed peak earlier (skew > 0) or later.
+    """
+
+    offset: float  # x of the midpoint between the two fingertips, m
+    distance: float  # hand frame's y minus the head's apex plane y = c, m
+    z_start: float  # hand frame's z at the start, m
+    z_end: float
+    speed_scale: float
+    skew: float
+
+    @property
+    def duration(self) -> float:
+        return (self.z_start - self.z_end) / (MEAN_SPEED * self.speed_scale)
+
+    def z(self, t: np.ndarray) -> np.ndarray:
+        """Hand z (m) at times t (s) since the motion started; held at the ends."""
+        tau = np.clip(np.asarray(t, float) / self.duration, 0.0, 1.0)
+        tau = tau + self.skew * tau * (1.0 - tau)
+        s = tau**3 * (10.0 + tau * (-15.0 + 6.0 * tau))  # minimum jerk, 0 -> 1
+        return self.z_start + (self.z_end - self.z_start) * s
+
+
+#: Mean vertical speed of the hand, m/s: a Doll1 scan (15 cm) takes ~7 s, Robota's ~9 s.
+MEAN_SPEED = 0.021
+#: Seconds the hand waits at the start for the fingers to settle on the forehead (not recorded).
+SETTLE_S = 0.6
+#: Hairline-side margin: the fingertips start this far below the top of the face, m.
+TOP_MARGIN = 0.008
+#: Height of the index and middle fingertip pads above the hand frame while touching, m.
+PAD_ABOVE_HAND = 0.065
+#: The index pad is this far from the middle pad along the face's x (m; middle at the hand's x).
+INDEX_OFFSET_X = -0.0303
+#: Trajectories span the face's width up to this far from its edges (fingertip midpoints), m.
+EDGE_MARGIN = 0.025
+#: Per-trajectory variations: uniform ranges (±) of the distance (m), speed (fraction),
+#: skew, and the standard deviation of the horizontal jitter (m).
+DISTANCE_JITTER = 0.0025
+SPEED_JITTER = 0.06
+SKEW_JITTER = 0.2
+OFFSET_JITTER = 0.001
+#: Encoder noise on the recorded joint angles, rad (standard deviation).
+ENCODER_NOISE = 0.002
+#: Angle of the fingers (rad) when the hand arrives, before the pressure loop closes them.
+INITIAL_ANGLE = 0.1
+
+
+def trajectory_rng(face: str, index: int, seed: int) -> np.random.Generator:
+    """The random stream of one trajectory, from --seed, the face and the index.
+
+    Recording one face or one trajectory does not change any other.
+    """
+    return np.random.default_rng(np.random.SeedSequence(entropy=seed, spawn_key=(zlib.crc32(face.encode()), index)))
+
+
+def plan_motion(face: FaceModel, index: int, trajectories: int, rng: np.random.Generator) -> Motion:
+    """Where and how fast the hand goes for trajectory ``index`` of ``trajectories``."""
+    span = max(face.width / 2 - EDGE_MARGIN, 0.0)
+    nominal = 0.0 if trajectories == 1 else -span + 2 * span * index / (trajectories - 1)
+    offset = nominal + rng.normal(0.0, OFFSET_JITTER)
+    distance = face.hand_face_distance + rng.uniform(-DISTANCE_JITTER, DISTANCE_JITTER)
+    speed = 1.0 + rng.uniform(-SPEED_JITTER, SPEED_JITTER)
+    skew = rng.uniform(-SKEW_JITTER, SKEW_JITTER)
+    return Motion(
+        offset=float(offset),
+        distance=float(distance),
+        z_start=face.height - TOP_MARGIN - PAD_ABOVE_HAND,
+        z_end=-PAD_ABOVE_HAND,
+        speed_scale=float(speed),
+        skew=float(skew),
+    )
+
+
+
+
+@dataclass
+class ScanResult:
+    """A simulated scan: the session, plus what the simulation knows but a robot would not."""
+
+    session: Session
+    motion: Motion
+    #: Mean taxel reading s_f per recorded sample, (N, 2), before noise.
+    pressure: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    #: Face point under each fingertip pad per recorded sample, (N, 2, 3), metres.
+    pad_position: np.ndarray = field(default_factory=lambda: np.zeros((0, 2, 3)))
+
+
+def simulate_scan(
+    face: str,
+    index: int,
+    seed: int = 0,
+    trajectories: int = 10,
+    controller: Controller | None = None,
+    skin: SkinModel | None = None,
+) -> Session:
+    """Simulate trajectory ``index`` of ``trajectories`` on ``face``; see :func:`run_scan`."""
+    return run_scan(face, index, seed, trajectories, controller, skin).session
+
+
+def run_scan(
+    face: str,
+    index: int,
+    seed: int = 0,
+    trajectories: int = 10,
+    controller: Controller | None = None,
+    skin: SkinModel | None = None,
+) -> ScanResult:
+    """Simulate one scan in a fresh PyBullet DIRECT world; deterministic in (face, index, seed).
+
+    Returns the session (50 Hz: joint angles (N, 4) rad, taxels (N, 2, 12) 0..255, hand
+    position (N, 3) m) with timestamps from SIM_EPOCH_NS, and diagnostics.
+    """
+    p = pybullet()
+
+    if face not in FACE_NAMES:
+        raise InputError(f"unknown face {face!r}; expected one of {', '.join(FACE_NAMES)}")
+    if trajectories <= 0:
+        raise InputError(f"the number of trajectories must be positive, got {trajectories}")
+    if not 0 <= index < trajectories:
+        raise InputError(f"trajectory index {index} is outside 0..{trajectories - 1}")
+    model = load_face(face)
+    ctrl = controller or Controller()
+    skin = skin or SkinModel()
+    rng = trajectory_rng(face, index, seed)
+    motion = plan_motion(model, index, trajectories, rng)
+    layout = fingertip_layout()
+
+    n_samples = int(np.floor(motion.duration * RECORD_HZ)) + 1
+    n_settle = int(round(SETTLE_S * PHYSICS_HZ))
+    n_steps = n_settle + (n_samples - 1) * SUBSTEPS + 1
+    taxel_noise = rng.normal(0.0, skin.noise, size=(n_steps, 2, layout.count))
+    encoder_noise = rng.normal(0.0, ENCODER_NOISE, size=(n_samples, len(hand_model.JOINT_NAMES)))
+
+    # Hand frame path: x puts the middle pad at offset - INDEX_OFFSET_X / 2, y the distance.
+    hand_x = motion.offset - INDEX_OFFSET_X / 2
+    hand_y = model.apex + motion.distance
+    t_motion = (np.arange(n_steps) - n_settle) * DT  # < 0 while settling
+    hand_z = motion.z(np.clip(t_motion, 0.0, None))
+    hand_vz = np.gradient(hand_z, DT)
+
+    client = p.connect(p.DIRECT)
+    try:
+        p.setGravity(0, 0, -9.81, physicsClientId=client)
+        p.setTimeStep(DT, physicsClientId=client)
+        p.setPhysicsEngineParameter(numSubSteps=0, deterministicOverlappingPairs=1, physicsClientId=client)
+        hand = hand_model.load_hand(client, np.array([hand_x, hand_y, hand_z[0]]))
+        body = hand.body
+        prox = hand.joint_ids([hand_model.PROXIMAL[f] for f in hand_model.FINGERS])
+        dist = hand.joint_ids([hand_model.DISTAL[f] for f in hand_model.FINGERS])
+        tips = [hand.links[hand_model.FINGERTIP_LINK[f]] for f in hand_model.FINGERS]
+        recorded = hand.joint_ids(hand_model.JOINT_NAMES)
+        for j in prox:
+            p.resetJointState(body, j, INITIAL_ANGLE, physicsClientId=client)
+        for j in dist:
+            p.resetJointState(body, j, INITIAL_ANGLE * hand_model.DISTAL_COUPLING, physicsClientId=client)
+
+        # Taxel sites and normals in the fingertip link frame, as columns (3, P).
+        sites_local_t = np.ascontiguousarray((hand_model.PAD_ORIGIN_IN_LINK + layout.positions).T)
+        normals_local_t = np.ascontiguousarray(layout.normals.T)
+        inv_d0 = 1.0 / skin.saturation_depth
+        orientation = np.array(hand_model.HAND_ORIENTATION, float)
+        alpha = 1.0 - np.exp(-2 * np.pi * ctrl.derivative_cutoff_hz * DT)  # derivative filter
+        s_prev = np.zeros(2)
+        s_dot = np.zeros(2)
+        depth_prev = np.zeros((2, layout.count))
+        first = True
+
+        joint_position = np.zeros((n_samples, len(recorded)))
+        taxels = np.zeros((n_samples, 2, layout.count))
+        position = np.zeros((n_samples, 3))
+        pressure = np.zeros((n_samples, 2))
+        pad = np.zeros((n_samples, 2, 3))
+        sample = 0
+        for k in range(n_steps):
+            base = (hand_x, hand_y, float(hand_z[k]))
+            p.resetBasePositionAndOrientation(body, base, hand_model.HAND_ORIENTATION, physicsClientId=client)
+            (c0, _, _, _, o0, q0, v0, w0), (c1, _, _, _, o1, q1, v1, w1) = p.getLinkStates(
+                body, tips, computeLinkVelocity=1, computeForwardKinematics=1, physicsClientId=client)
+            rot = np.array(p.getMatrixFromQuaternion(q0) + p.getMatrixFromQuaternion(q1)).reshape(2, 3, 3)
+            origin = np.array((o0, o1))  # (2, 3)
+            sites = rot @ sites_local_t + origin[:, :, None]  # (2, 3, P): columns are sites
+            normals = rot @ normals_local_t
+            depth, face_n = penetration_t(model, sites)  # (2, P), (2, 3, P)
+            facing = -(normals * face_n).sum(1)
+            inside = np.maximum(depth, 0.0)
+            clean = 255.0 * (1.0 - np.exp(-inside * np.clip(facing, 0.0, 1.0) * inv_d0))
+            values = np.clip(np.rint(clean + taxel_noise[k]), 0.0, 255.0)
+            s = values.mean(axis=1)  # Eq. (1) of the face paper
+
+            # The skin pushes each site out along the face normal, with friction against sliding.
+            if inside.any():
+                d_dot = np.zeros_like(depth) if first else (depth - depth_prev) * PHYSICS_HZ
+                f_n = skin.stiffness * inside + skin.core_stiffness * np.maximum(depth - skin.thickness, 0.0)
+                f_n = np.where(depth > 0, np.maximum(f_n + skin.damping * d_dot, 0.0), 0.0)  # (2, P)
+                com = np.array((c0, c1))[:, :, None]
+                w = np.array((w0, w1))
+                r = sites - com
+                v_sites = np.empty_like(sites)  # (2, 3, P): v_com + omega x r, plus the hand's motion
+                v_sites[:, 0] = w[:, 1, None] * r[:, 2] - w[:, 2, None] * r[:, 1]
+                v_sites[:, 1] = w[:, 2, None] * r[:, 0] - w[:, 0, None] * r[:, 2]
+                v_sites[:, 2] = w[:, 0, None] * r[:, 1] - w[:, 1, None] * r[:, 0] + hand_vz[k]
+                v_sites += np.array((v0, v1))[:, :, None]
+                v_t = v_sites - (v_sites * face_n).sum(1, keepdims=True) * face_n
+                speed = np.sqrt((v_t * v_t).sum(1, keepdims=True))
+                forces = f_n[:, None, :] * (face_n - skin.friction * v_t / np.maximum(speed, skin.slip_speed))
+                totals = f_n.sum(1)
+                for f in range(2):
+                    if totals[f] > 0.0:
+                        at = (sites[f] * f_n[f]).sum(1) / totals[f]
+                        p.applyExternalForce(body, tips[f], forces[f].sum(1).tolist(), at.tolist(), p.WORLD_FRAME,
+                                             physicsClientId=client)  # fmt: skip
+            depth_prev = depth
+
+            (qa, qda, _, _), (qb, qdb, _, _) = p.getJointStates(body, prox, physicsClientId=client)
+            q_prox = np.array((qa, qb))
+            qd_prox = np.array((qda, qdb))
+            if first:
+                s_prev = s
+                first = False
+            s_dot += alpha * ((s - s_prev) / DT - s_dot)
+            s_prev = s
+            u = ctrl.kp * (ctrl.target - s) - ctrl.kd * s_dot  # the PD law of the face paper
+            tau = np.clip(u, -ctrl.max_torque, ctrl.max_torque) - ctrl.joint_friction * qd_prox
+            p.setJointMotorControlArray(body, prox, p.TORQUE_CONTROL, forces=tau.tolist(), physicsClientId=client)
+            p.setJointMotorControlArray(body, dist, p.POSITION_CONTROL,
+                                        targetPositions=(q_prox * hand_model.DISTAL_COUPLING).tolist(),
+                                        forces=[2.0, 2.0], positionGains=[0.5, 0.5], physicsClientId=client)  # fmt: skip
+
+            if k >= n_settle and (k - n_settle) % SUBSTEPS == 0:
+                joint_position[sample] = [j[0] for j in p.getJointStates(body, recorded, physicsClientId=client)]
+                taxels[sample] = values
+                position[sample] = base
+                pressure[sample] = clean.mean(axis=1)
+                pad[sample] = origin + rot @ hand_model.PAD_ORIGIN_IN_LINK
+                sample += 1
+            p.stepSimulation(physicsClientId=client)
+    finally:
+        p.disconnect(physicsClientId=client)
+
+    joint_position += encoder_noise
+    t_ns = SIM_EPOCH_NS + np.round(np.arange(n_samples) * (1e9 / RECORD_HZ)).astype(np.int64)
+    params: dict[str, Any] = {
+        "horizontal_offset_m": round(motion.offset, 6),
+        "hand_face_distance_m": round(motion.distance, 6),
+        "speed_scale": round(motion.speed_scale, 6),
+        "speed_skew": round(motion.skew, 6),
+        "duration_s": round(motion.duration, 6),
+        "z_start_m": round(motion.z_start, 6),
+        "z_end_m": round(motion.z_end, 6),
+        "trajectories": trajectories,
+        "physics_hz": PHYSICS_HZ,
+        "record_hz": RECORD_HZ,
+        "hand_model": hand_model.MODEL,
+        "distal_coupling": round(hand_model.DISTAL_COUPLING, 6),
+        **ctrl.as_params(),
+        **skin.as_params(),
+    }
+    meta = SessionMeta(label=face, experiment=Experiment.FACE_SCAN, index=index, source=Source.SIM,
+                       seed=seed, params=params)  # fmt: skip
+    session = Session(
+        meta=meta,
+        joint_names=hand_model.JOINT_NAMES,
+        joint_t=t_ns,
+        joint_position=joint_position,
+        finger_names=hand_model.FINGERS,
+        taxel_encoding=TaxelEncoding.PRESSURE_0_255,
+        taxel_t=t_ns.copy(),
+        taxels=taxels,
+        taxel_layout=layout.positions.copy(),
+        taxel_normals=layout.normals.copy(),
+        pose_t=t_ns.copy(),
+        position=position,
+        orientation=np.tile(orientation, (n_samples, 1)),
+    )
+    return ScanResult(session, motion, pressure, pad)
+
+
+def output_path(out_dir: Path, face: str, index: int) -> Path:
+    """``DIR/<Face>_<NN>.mcap``."""
+    return Path(out_dir) / f"{face}_{index:02d}.mcap"
+
+
+def record_faces(
+    face: str,
+    out_dir: Path,
+    trajectories: int = 10,
+    seed: int = 0,
+    force: bool = False,
+    advance: Advance | None = None,
+) -> list[Path]:
+    """Simulate and write ``trajectories`` scans of ``face`` to ``out_dir/<Face>_<NN>.mcap``.
+
+    Every output is checked before the first simulation, so that an existing file (without
+    ``force``) or an unwritable folder fails at once. ``advance(1)`` is called per trajectory.
+    """
+    from tactool.io import write_session
+
+    if face not in FACE_NAMES:
+        raise InputError(f"unknown face {face!r}; expected one of {', '.join(FACE_NAMES)}")
+    if trajectories <= 0:
+        raise InputError(f"the number of trajectories must be positive, got {trajectories}")
+    paths = [output_path(out_dir, face, i) for i in range(trajectories)]
+    for path in paths:
+        check_output(path, force)
+    written = []
+    for i, path in enumerate(paths):
+        session = simulate_scan(face, i, seed=seed, trajectories=trajectories)
+        written.append(write_session(path, session, force=force))
+        log.debug("%s: %d samples, %.2f s", path, len(session.joint_t), session.duration_s)
+        if advance is not None:
+            advance(1)
+    return written

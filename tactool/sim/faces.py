@@ -1,0 +1,271 @@
+"""The four faces of the face paper as surfaces, from the parametric data in ``data/faces.json``.
+
+Pure numpy, so that the simulation, ``tactool view`` and tests evaluate the same surface.
+
+Face frame (metres): x across the face (0 on the midline), z vertical (0 at the bottom of the
+chin, ``height`` at the hairline), y towards the hand. The surface is ``y = depth(x, z)``:
+the front half of an ellipsoid (the head) plus Gaussian features (forehead, brow, eye sockets,
+nose, mouth, chin). See docs/faces.md for the dimensions.
+
+Example::
+
+    face = load_face("Doll1")
+    y = face.depth(0.0, np.linspace(0, face.height, 140))     # midline profile, (140,)
+    vertices, triangles = face.mesh(60, 80)                   # (V, 3) xyz, (T, 3) int
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tactool.errors import InputError
+
+DATA = Path(__file__).with_name("data")
+
+#: The faces of the paper, in its order.
+FACE_NAMES: tuple[str, ...] = ("Doll1", "Doll2", "Robota", "HOAP")
+
+@dataclass(frozen=True)
+class Feature:
+    """One bump (amplitude > 0) or hollow (< 0) of the face, all lengths in metres.
+
+    Height ``amplitude * exp(-0.5 * q**(exponent/2))`` with
+    ``q = ((x-x0)/sx)**2 + ((z-z0)/sz)**2``; ``mirror`` places a copy at ``-x0``.
+    """
+
+    name: str
+    amplitude: float
+    x0: float
+    z0: float
+    sx: float
+    sz: float
+    exponent: float = 2.0
+    mirror: bool = False
+
+    def height(self, x: np.ndarray, z: np.ndarray) -> np.ndarray:
+        dz = ((z - self.z0) / self.sz) ** 2
+        out = self._bump(((x - self.x0) / self.sx) ** 2 + dz)
+        if self.mirror:
+            out = out + self._bump(((x + self.x0) / self.sx) ** 2 + dz)
+        return self.amplitude * out
+
+    def _bump(self, q: np.ndarray) -> np.ndarray:
+        return np.exp(-0.5 * q) if self.exponent == 2.0 else np.exp(-0.5 * q ** (self.exponent / 2.0))
+
+
+@dataclass(frozen=True)
+class FaceModel:
+    """A face surface ``y = depth(x, z)`` (metres, face frame; see the module docstring).
+
+    ``width`` and ``height`` are the scanned size of the face (m); ``head_center_z`` and
+    ``semi_axes`` = (a, b, c) the head ellipsoid's centre height and semi-axes along x, z, y;
+    ``hand_face_distance`` the nominal gap (m) between the hand's frame and the head's apex
+    plane ``y = c`` during a scan.
+    """
+
+    name: str
+    description: str
+    width: float
+    height: float
+    head_center_z: float
+    semi_axes: tuple[float, float, float]
+    features: tuple[Feature, ...]
+    hand_face_distance: float
+
+    @property
+    def apex(self) -> float:
+        """y of the head ellipsoid's front, metres: the reference plane of hand–face distances."""
+        return self.semi_axes[2]
+
+    @functools.cached_property
+    def _terms(self) -> tuple[Any, ...]:
+        """The features as arrays (K,), mirrored copies expanded: A, x0, z0, 1/sx, 1/sz, exponent,
+        and whether all exponents are 2 (plain Gaussians)."""
+        rows = []
+        for f in self.features:
+            rows.append((f.amplitude, f.x0, f.z0, 1.0 / f.sx, 1.0 / f.sz, f.exponent))
+            if f.mirror:
+                rows.append((f.amplitude, -f.x0, f.z0, 1.0 / f.sx, 1.0 / f.sz, f.exponent))
+        cols = tuple(np.array(col, dtype=np.float64) for col in zip(*rows, strict=True))
+        return (*cols, bool(np.all(cols[5] == 2.0)))
+
+    def surface(self, x: np.ndarray | float, z: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Surface y (m) and its slopes dy/dx, dy/dz (dimensionless) at x, z (m), broadcast.
+
+        One vectorised pass over all features (the simulation calls it at every physics step).
+        Outside the head ellipsoid's outline the head adds nothing (y = features only).
+        """
+        x = np.asarray(x, float)
+        z = np.asarray(z, float)
+        a, b, c = self.semi_axes
+        zc = z - self.head_center_z
+        u = 1.0 - (x / a) ** 2 - (zc / b) ** 2
+        inside = u > 1e-9
+        root = np.sqrt(np.maximum(u, 1e-9))
+        k = np.where(inside, c / root, 0.0)  # c / sqrt(u): the slopes' common factor
+        y = k * np.maximum(u, 0.0)  # = c sqrt(u) inside, 0 outside
+        gx = k * (-x / (a * a))
+        gz = k * (-zc / (b * b))
+        amp, x0, z0, isx, isz, ex, gaussian = self._terms
+        dx = (x[..., None] - x0) * isx  # (..., K)
+        dz = (z[..., None] - z0) * isz
+        q = dx * dx + dz * dz
+        if gaussian:
+            g = amp * np.exp(-0.5 * q)
+            dgdq = -0.5 * g
+        else:
+            qp = np.maximum(q, 1e-300) ** (ex * 0.5 - 1.0)  # q**(p/2 - 1)
+            g = amp * np.exp(-0.5 * qp * q)
+            dgdq = -0.25 * ex * qp * g
+        y = y + g.sum(-1)
+        gx = gx + (dgdq * dx * isx).sum(-1) * 2.0
+        gz = gz + (dgdq * dz * isz).sum(-1) * 2.0
+        return y, gx, gz
+
+    def head(self, x: np.ndarray | float, z: np.ndarray | float) -> np.ndarray:
+        """The smooth base shape alone (the head ellipsoid), y in metres, broadcast over x and z."""
+        a, b, c = self.semi_axes
+        u = 1.0 - (np.asarray(x, float) / a) ** 2 - ((np.asarray(z, float) - self.head_center_z) / b) ** 2
+        return c * np.sqrt(np.clip(u, 0.0, None))
+
+    def depth(self, x: np.ndarray | float, z: np.ndarray | float) -> np.ndarray:
+        """Surface y (metres, towards the hand) at face coordinates x, z (metres), broadcast."""
+        return self.surface(x, z)[0]
+
+    def feature_depth(self, name: str, x: np.ndarray | float, z: np.ndarray | float) -> np.ndarray:
+        """The height (m) that the feature ``name`` adds to the surface at x, z."""
+        for feature in self.features:
+            if feature.name == name:
+                return feature.height(np.asarray(x, float), np.asarray(z, float))
+        raise KeyError(name)
+
+    def gradient(self, x: np.ndarray | float, z: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+        """Slopes (dy/dx, dy/dz), dimensionless, same shape as the broadcast x and z."""
+        _, gx, gz = self.surface(x, z)
+        return gx, gz
+
+    def normal(self, x: np.ndarray | float, z: np.ndarray | float) -> np.ndarray:
+        """Outward unit normals (towards the hand) in the face frame, shape (*x.shape, 3)."""
+        gx, gz = self.gradient(x, z)
+        n = np.stack([-gx, np.ones_like(gx), -gz], axis=-1)
+        return n / np.linalg.norm(n, axis=-1, keepdims=True)
+
+    def profile(self, x: float, n: int = 140) -> tuple[np.ndarray, np.ndarray]:
+        """A vertical section at x: z (n,) from 0 to ``height`` and the surface y (n,), metres."""
+        z = np.linspace(0.0, self.height, n)
+        return z, self.depth(np.full_like(z, x), z)
+
+    def mesh(self, nx: int = 60, nz: int = 80, margin: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
+        """A triangle mesh of the surface for display.
+
+        Covers x in ±width/2 and z in [0, height], each widened by ``margin`` (a fraction).
+        Returns ``vertices`` (nx*nz, 3) as (x, y, z) in metres in the face frame, and
+        ``triangles`` (2*(nx-1)*(nz-1), 3) int32 vertex indices, counter-clockwise seen from +y.
+        """
+        if nx < 2 or nz < 2:
+            raise InputError(f"a mesh needs at least 2 x 2 points, got {nx} x {nz}")
+        half = 0.5 * self.width * (1 + margin)
+        xs = np.linspace(-half, half, nx)
+        zs = np.linspace(-margin * self.height, self.height * (1 + margin), nz)
+        gx, gz = np.meshgrid(xs, zs, indexing="ij")  # (nx, nz)
+        vertices = np.stack([gx, self.depth(gx, gz), gz], axis=-1).reshape(-1, 3)
+        i, k = np.meshgrid(np.arange(nx - 1), np.arange(nz - 1), indexing="ij")
+        v00 = (i * nz + k).ravel()
+        v10, v01, v11 = v00 + nz, v00 + 1, v00 + nz + 1
+        # Seen from +y (the hand), x to the right and z up: (v00, v01, v10) turns counter-clockwise.
+        triangles = np.concatenate([np.stack([v00, v01, v10], 1), np.stack([v10, v01, v11], 1)])
+        return vertices, triangles.astype(np.int32)
+
+
+def _feature(doc: dict[str, Any]) -> Feature:
+    return Feature(
+        name=doc["name"],
+        amplitude=float(doc["amplitude_m"]),
+        x0=float(doc["center_m"][0]),
+        z0=float(doc["center_m"][1]),
+        sx=float(doc["sigma_m"][0]),
+        sz=float(doc["sigma_m"][1]),
+        exponent=float(doc.get("exponent", 2.0)),
+        mirror=bool(doc.get("mirror", False)),
+    )
+
+
+def _override(feature: Feature, changes: dict[str, Any]) -> Feature:
+    """Apply one 'override' entry of faces.json: ``*_scale`` fields multiply, others replace."""
+    f = feature
+    for key, value in changes.items():
+        if key == "amplitude_m":
+            f = replace(f, amplitude=float(value))
+        elif key == "amplitude_m_scale":
+            f = replace(f, amplitude=f.amplitude * float(value))
+        elif key == "center_m":
+            f = replace(f, x0=float(value[0]), z0=float(value[1]))
+        elif key == "sigma_m":
+            f = replace(f, sx=float(value[0]), sz=float(value[1]))
+        elif key == "sigma_m_scale":
+            f = replace(f, sx=f.sx * float(value[0]), sz=f.sz * float(value[1]))
+        elif key == "exponent":
+            f = replace(f, exponent=float(value))
+        else:
+            raise InputError(f"faces.json: unknown override field {key!r} for feature {feature.name!r}")
+    return f
+
+
+def _build(name: str, faces: dict[str, Any]) -> FaceModel:
+    doc = faces[name]
+    if "base" in doc:
+        base = _build(doc["base"], faces)
+        sx, sz, sy = (float(v) for v in doc.get("scale", (1.0, 1.0, 1.0)))
+        a, b, c = base.semi_axes
+        features = [
+            replace(f, amplitude=f.amplitude * sy, x0=f.x0 * sx, z0=f.z0 * sz, sx=f.sx * sx, sz=f.sz * sz)
+            for f in base.features
+        ]
+        by_name = {f.name: i for i, f in enumerate(features)}
+        for fname, changes in doc.get("override", {}).items():
+            if fname not in by_name:
+                raise InputError(f"faces.json: {name} overrides {fname!r}, which {doc['base']} does not have")
+            features[by_name[fname]] = _override(features[by_name[fname]], changes)
+        removed = set(doc.get("remove", ()))
+        features = [f for f in features if f.name not in removed] + [_feature(f) for f in doc.get("add", ())]
+        return FaceModel(
+            name=name,
+            description=doc.get("description", ""),
+            width=base.width * sx,
+            height=base.height * sz,
+            head_center_z=base.head_center_z * sz,
+            semi_axes=(a * sx, b * sz, c * sy),
+            features=tuple(features),
+            hand_face_distance=float(doc.get("hand_face_distance_m", base.hand_face_distance)),
+        )
+    head = doc["head"]
+    return FaceModel(
+        name=name,
+        description=doc.get("description", ""),
+        width=float(doc["width_m"]),
+        height=float(doc["height_m"]),
+        head_center_z=float(head["center_z_m"]),
+        semi_axes=tuple(float(v) for v in head["semi_axes_m"]),  # type: ignore[arg-type]
+        features=tuple(_feature(f) for f in doc["features"]),
+        hand_face_distance=float(doc["hand_face_distance_m"]),
+    )
+
+
+@functools.cache
+def _faces_doc() -> dict[str, Any]:
+    return json.loads((DATA / "faces.json").read_text())["faces"]
+
+
+@functools.cache
+def load_face(name: str) -> FaceModel:
+    """The face called ``name`` (one of :data:`FACE_NAMES`), built from data/faces.json."""
+    faces = _faces_doc()
+    if name not in faces:
+        raise InputError(f"unknown face {name!r}; expected one of {', '.join(FACE_NAMES)}")
+    return _build(name, faces)

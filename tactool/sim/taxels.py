@@ -1,0 +1,73 @@
+"""The fingertip skin: contact of the 12 taxel sites with a face, forces and readings 0..255.
+
+Each taxel is a site on the fingertip's outer skin with an outward normal
+(tactool.sim.layout). Against the face surface ``y = depth(x, z)`` a site at depth
+``d`` inside the surface, measured along the surface normal ``N`` (first order:
+``d = (depth(x, z) - y) / |(-dy/dx, 1, -dy/dz)|``), compresses the skin there by ``d``.
+
+- Force on the finger at the site, along ``N`` (a penalty contact, the skin being the spring):
+  ``f = k d + k_core max(0, d - thickness) + b dd/dt``, never pulling, plus Coulomb friction
+  ``mu f`` against the site's sliding velocity (smoothed near zero speed).
+- Reading: ``255 (1 - exp(-c / d0))`` with ``c = d * max(0, -n . N)``: the compression seen
+  along the taxel's own normal ``n`` (a taxel facing away from the surface reads nothing),
+  saturating like the capacitive skin once the dielectric is squeezed, then Gaussian sensor
+  noise and rounding to integers, clipped to 0..255 (TaxelEncoding.PRESSURE_0_255).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from tactool.sim.faces import FaceModel
+
+
+@dataclass(frozen=True)
+class SkinModel:
+    """Parameters of the skin (SI units; readings in taxel units 0..255)."""
+
+    saturation_depth: float = 0.0010  # d0, m: compression giving 63% of full scale
+    stiffness: float = 100.0  # k, N/m per taxel site
+    thickness: float = 0.0025  # m of soft skin over the rigid fingertip
+    core_stiffness: float = 3000.0  # k_core, N/m: the rigid fingertip once the skin is squeezed flat
+    damping: float = 0.3  # b, N s/m per site
+    friction: float = 0.15  # mu, aluminium foil on silicone skin
+    slip_speed: float = 0.002  # m/s: friction ramps up linearly below this sliding speed
+    noise: float = 1.5  # standard deviation of the sensor noise, taxel units
+
+    def as_params(self) -> dict[str, float]:
+        return {f"skin_{k}": v for k, v in asdict(self).items()}
+
+
+def penetration(face: FaceModel, sites: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Depth of ``sites`` (..., 3) inside the face (m, > 0 inside) and the face normals (..., 3)."""
+    y, gx, gz = face.surface(sites[..., 0], sites[..., 2])
+    norm = np.sqrt(1.0 + gx * gx + gz * gz)
+    depth = (y - sites[..., 1]) / norm
+    normals = np.stack([-gx, np.ones_like(gx), -gz], axis=-1) / norm[..., None]
+    return depth, normals
+
+
+def penetration_t(face: FaceModel, sites: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`penetration` for sites given as columns (F, 3, P); normals come back as (F, 3, P)."""
+    y, gx, gz = face.surface(sites[:, 0], sites[:, 2])
+    inv = 1.0 / np.sqrt(1.0 + gx * gx + gz * gz)
+    depth = (y - sites[:, 1]) * inv
+    normals = np.empty_like(sites)
+    normals[:, 0] = -gx * inv
+    normals[:, 1] = inv
+    normals[:, 2] = -gz * inv
+    return depth, normals
+
+
+def reading(depth: np.ndarray, site_normals: np.ndarray, face_normals: np.ndarray, skin: SkinModel) -> np.ndarray:
+    """Noise-free taxel readings 0..255 (float) for site depths (...,) and normals (..., 3)."""
+    facing = np.clip(-(site_normals * face_normals).sum(-1), 0.0, 1.0)
+    c = np.clip(depth, 0.0, None) * facing
+    return 255.0 * (1.0 - np.exp(-c / skin.saturation_depth))
+
+
+def quantise(values: np.ndarray, noise: np.ndarray) -> np.ndarray:
+    """Readings as the sensor gives them: add ``noise`` (same shape), round, clip to 0..255."""
+    return np.clip(np.rint(values + noise), 0.0, 255.0)
