@@ -208,7 +208,8 @@ def localise(train: Sequence[FeatureSet], test: Sequence[FeatureSet], bins: int 
 
     Each ``test`` tap gets the argmax class (Eq. 2 over position classes), hence a surface and
     an x estimate. Returns ``{"taps": [{file, label, x_mm, predicted_label, x_hat_mm,
-    error_mm}], "mean_abs_error_mm", "per_label": {label: mean_abs_error_mm}, "label_accuracy",
+    error_mm}], "mean_abs_error_mm", "per_label": {label: mean_abs_error_mm}, "chance_mm": {label:
+    the error of a uniform guess among that surface's training positions}, "label_accuracy",
     "exact": fraction with error 0}``. Positions are in mm.
     """
     check_taps([*train, *test])
@@ -223,11 +224,19 @@ def localise(train: Sequence[FeatureSet], test: Sequence[FeatureSet], bins: int 
     errors = np.array([t["error_mm"] for t in taps])
     per_label = {lab: float(np.mean([t["error_mm"] for t in taps if t["label"] == lab]))
                  for lab in sorted({t["label"] for t in taps})}
+    # Chance: the error of guessing uniformly among the training positions of the tap's surface.
+    positions: dict[str, list[float]] = defaultdict(list)
+    for cls in model.labels_:
+        label, x = _parse_position(cls)
+        positions[label].append(x)
+    chance = {lab: float(np.mean([np.mean(np.abs(np.array(positions[lab]) - t["x_mm"]))
+                                  for t in taps if t["label"] == lab])) for lab in per_label if positions.get(lab)}
     return {
         "classes": model.labels_,
         "taps": taps,
         "mean_abs_error_mm": float(errors.mean()) if len(errors) else float("nan"),
         "per_label": per_label,
+        "chance_mm": chance,
         "label_accuracy": float(np.mean([t["predicted_label"] == t["label"] for t in taps])) if taps else float("nan"),
         "exact": float(np.mean(errors == 0)) if len(errors) else float("nan"),
     }

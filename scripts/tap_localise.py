@@ -1,0 +1,53 @@
+#!/usr/bin/env python3
+"""Where as well as what: localise taps to the nearest mm with the histogram classifier.
+
+One class per (surface, x position) is fitted on the taps under TRAIN (e.g. the sample sweep
+recordings/taps/backward, seed 0) and every tap under TEST (a second sweep, recorded with
+another seed) is given the most likely class, hence a surface and a position. Prints the
+per-tap estimates and the mean absolute position error (mm), overall and per surface.
+
+    python scripts/tap_localise.py recordings/taps/backward /tmp/taps-seed1/backward [--bins 20] [--json]
+
+(see docs/results-taps.md for how the second sweep is recorded).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from tactool.errors import TactoolError
+from tactool.evaluate.first_tap import DEFAULT_BINS, localise
+from tactool.preprocess import load_features
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("train", help="folder or file(s) of training taps (one sweep)")
+    parser.add_argument("test", help="folder or file(s) of test taps (another sweep)")
+    parser.add_argument("--bins", type=int, default=DEFAULT_BINS, help=f"histogram bins per taxel (default {DEFAULT_BINS})")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--json", action="store_true", help="print one JSON document")
+    args = parser.parse_args(argv)
+    try:
+        result = localise(load_features([args.train]), load_features([args.test]), bins=args.bins, seed=args.seed)
+    except TactoolError as exc:
+        print(f"tap_localise: error: {exc}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(result, indent=2))
+        return 0
+    print(f"{len(result['classes'])} position classes, {len(result['taps'])} test taps, {args.bins} bins")
+    print(f"{'file':<40} {'true':>6} {'x mm':>5} {'pred':>6} {'x^ mm':>6} {'err mm':>6}")
+    for t in result["taps"]:
+        print(f"{t['file']:<40} {t['label']:>6} {t['x_mm']:>5g} {t['predicted_label']:>6} {t['x_hat_mm']:>6g} {t['error_mm']:>6g}")
+    print(f"\nmean |x^ - x|: {result['mean_abs_error_mm']:.2f} mm overall; "
+          + ", ".join(f"{lab} {err:.2f} mm (chance {result['chance_mm'].get(lab, float('nan')):.2f})"
+                    for lab, err in result["per_label"].items())
+          + f"; exact {100 * result['exact']:.0f}%; surface correct {100 * result['label_accuracy']:.0f}%")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
