@@ -46,7 +46,7 @@ def emulate_device(session_path: Path, listen: tuple[str, int], speed: float, fm
 
     \b
     Examples:
-      tactool emulate-device recordings/faces/Doll1/traj00.mcap --listen 127.0.0.1:7000
+      tactool emulate-device recordings/faces/Doll1/Doll1_00.mcap --listen 127.0.0.1:7000
       tactool record device --port socket://127.0.0.1:7000 --label Doll1 --out copy.mcap
       tactool emulate-device s.mcap --listen 127.0.0.1:0 --speed inf --format csv --clients 1
     """
