@@ -1,1 +1,58 @@
-"""Commands of this module are added by the issue that owns them."""
+"""``tactool view``: recordings, features and results in Rerun."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import click
+
+from tactool.cli import cli, common_options
+from tactool.cli._shared import force_option, paths_argument
+
+
+@cli.command()
+@paths_argument
+@click.option("--save", "save", type=click.Path(path_type=Path), metavar="OUT.rrd",
+              help="Write a .rrd file without any viewer (for CI, tests and sharing); open it with `rerun OUT.rrd`.")
+@click.option("--spawn", "mode", flag_value="spawn", default=True, help="Open the native Rerun viewer (the default).")
+@click.option("--serve", "mode", flag_value="serve", help="Serve to a browser viewer; print its URL and wait for Ctrl-C.")
+@click.option("--web-port", type=int, default=9090, show_default=True, help="HTTP port of --serve's web viewer.")
+@click.option("--grpc-port", type=int, default=9876, show_default=True, help="gRPC port of --serve and --spawn.")
+@force_option
+@common_options
+def view(paths: tuple[Path, ...], save: Path | None, mode: str, web_port: int, grpc_port: int, force: bool) -> None:
+    """Look at recordings, features and results in Rerun, laid out like the papers' figures.
+
+    PATH is a recording, a feature file from `tactool preprocess`, a folder (searched
+    recursively for .mcap and .json), or the --json output of `crossval` or `margin` saved
+    to a file. Tabs: one per face (joints, taxels, hand z, taxel layout, 3D scene) and per
+    tap scenario; Features (face paper Figs. 5, 6, 9); one per result (Figs. 7, 8; tap paper
+    Fig. 5). See docs/view.md.
+
+    \b
+    Examples:
+      tactool view recordings/faces/Doll1
+      tactool view recordings --save dataset.rrd && rerun dataset.rrd
+      tactool crossval recordings/faces --json > crossval.json
+      tactool view recordings/faces crossval.json --serve
+    """
+    from tactool import view as v
+
+    if save is not None:
+        contents = v.save_rrd(paths, save, force=force)
+        click.echo(f"{save}: {len(contents.sessions)} recordings, {len(contents.features)} feature sequences, "
+                   f"{len(contents.results)} results; open it with: rerun {save}")  # fmt: skip
+        return
+    if mode == "serve":
+        url, contents, _rec = v.serve_viewer(paths, grpc_port=grpc_port, web_port=web_port)
+        click.echo(f"serving {len(contents.sessions) + len(contents.features) + len(contents.results)} items at {url}")
+        click.echo("press Ctrl-C to stop", err=True)
+        try:
+            while True:
+                time.sleep(3600)
+        except KeyboardInterrupt:
+            return
+    contents = v.spawn_viewer(paths, port=grpc_port)
+    click.echo(f"sent {len(contents.sessions)} recordings, {len(contents.features)} feature sequences, "
+               f"{len(contents.results)} results to the Rerun viewer")  # fmt: skip

@@ -1,0 +1,134 @@
+"""Rerun views of recordings, features and results, laid out like the papers' figures.
+
+The flow, as :func:`build_recording` reads::
+
+    inputs   = load_inputs(paths)              # recordings, feature files, result JSON
+    sessions = log_recordings(rec, ...)        # bulk send_columns; static things once
+    features = log_features(rec, ...)          # face paper Figs. 5, 6, 9; tap features
+    results  = log_results(rec, ...)           # Figs. 7, 8; tap paper Fig. 5
+    rec.send_blueprint(build_blueprint(...))   # the layout, from what was logged
+
+:func:`save_rrd`, :func:`spawn_viewer` and :func:`serve_viewer` choose where the data goes:
+a ``.rrd`` file (no viewer, for CI and sharing), a native viewer, or a browser viewer. The SDK
+sends no analytics; the native viewer is started with ``CI=1`` in its environment, which turns
+the viewer's own analytics off.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import tempfile
+import urllib.parse
+import uuid
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+
+import rerun as rr
+
+from tactool.errors import OutputError
+from tactool.io._files import check_output
+from tactool.view.blueprint import Contents, build_blueprint
+from tactool.view.features import gather, log_features
+from tactool.view.inputs import Inputs, load_inputs
+from tactool.view.recordings import log_recordings
+from tactool.view.results import log_results
+
+log = logging.getLogger(__name__)
+
+APPLICATION_ID = "tactool"
+
+__all__ = ["Contents", "build_blueprint", "build_recording", "load_inputs", "new_recording", "save_rrd",
+           "serve_viewer", "spawn_viewer"]  # fmt: skip
+
+
+def new_recording(paths: Iterable[str | Path]) -> rr.RecordingStream:
+    """A recording stream whose id depends only on the inputs, so that opening the same inputs
+    again replaces the old recording in a running viewer instead of adding another."""
+    key = "\n".join(sorted(str(Path(p).resolve()) for p in paths))
+    return rr.RecordingStream(APPLICATION_ID, recording_id=uuid.uuid5(uuid.NAMESPACE_URL, "tactool-view:" + key))
+
+
+def build_recording(paths: Iterable[str | Path] | Inputs, recording: rr.RecordingStream) -> Contents:
+    """Read ``paths`` (or already-read inputs) and log all of it, then the blueprint, into
+    ``recording``, whose sink the caller has chosen. Returns what was logged."""
+    inputs = paths if isinstance(paths, Inputs) else load_inputs(paths)
+    contents = Contents()
+    contents.sessions, contents.surfaces, contents.first_taps = log_recordings(recording, inputs.sessions)
+    contents.features = log_features(recording, gather(inputs.features, inputs.sessions))
+    contents.results = log_results(recording, inputs.results)
+    recording.send_blueprint(build_blueprint(contents))
+    return contents
+
+
+def save_rrd(paths: Iterable[str | Path], out: str | Path, *, force: bool = False) -> Contents:
+    """Write the view of ``paths`` to the ``.rrd`` file ``out``, atomically, without a viewer.
+    Open it with ``rerun OUT.rrd``."""
+    paths = list(paths)
+    out = Path(out)
+    check_output(out, force)
+    inputs = load_inputs(paths)  # bad inputs fail before anything is written
+    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
+    os.close(fd)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it private; an output should be like any other file
+    try:
+        rec = new_recording(paths)
+        rec.save(tmp)
+        contents = build_recording(inputs, rec)
+        rec.flush()
+        rec.disconnect()
+        if not os.path.getsize(tmp):
+            raise OutputError("Rerun wrote nothing", out)
+        os.replace(tmp, out)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+    log.info("%s: %d sessions, %d feature sequences, %d result documents", out, len(contents.sessions),
+             len(contents.features), len(contents.results))  # fmt: skip
+    return contents
+
+
+@contextlib.contextmanager
+def _env(**values: str) -> Iterator[None]:
+    """Set environment variables for a child process started inside the block."""
+    old = {k: os.environ.get(k) for k in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def spawn_viewer(paths: Iterable[str | Path], *, port: int = 9876) -> Contents:
+    """Start (or reuse) a native Rerun viewer on ``port`` and stream the view of ``paths`` to it."""
+    paths = list(paths)
+    inputs = load_inputs(paths)
+    rec = new_recording(paths)
+    with _env(CI="1"):  # the viewer process sends no analytics when CI is set
+        rec.spawn(port=port)
+    contents = build_recording(inputs, rec)
+    rec.flush()
+    return contents
+
+
+def serve_viewer(paths: Iterable[str | Path], *, grpc_port: int = 9876, web_port: int = 9090,
+                 open_browser: bool = False) -> tuple[str, Contents, rr.RecordingStream]:  # fmt: skip
+    """Serve the view of ``paths`` over gRPC and the web viewer over HTTP. Returns the URL to
+    open, what was logged and the stream (keep it alive: the server lives as long as it does)."""
+    paths = list(paths)
+    inputs = load_inputs(paths)
+    rec = new_recording(paths)
+    grpc_url = rec.serve_grpc(grpc_port=grpc_port)
+    rr.serve_web_viewer(web_port=web_port, open_browser=open_browser, connect_to=grpc_url)
+    contents = build_recording(inputs, rec)
+    rec.flush()
+    url = f"http://localhost:{web_port}/?url={urllib.parse.quote(grpc_url, safe='')}"
+    return url, contents, rec

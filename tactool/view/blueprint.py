@@ -1,0 +1,170 @@
+"""The layout of ``tactool view``, built from what was logged and nothing else.
+
+One tab per recording group (a face's trajectories; a tap scenario's taps), then a
+"Features" tab (face paper Figs. 9, 6 and 5; tap features) and one tab per result document
+(face paper Figs. 7 and 8, tap paper Fig. 5). The view of each figure names it.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from dataclasses import dataclass, field
+
+import rerun.blueprint as rrb
+
+from tactool.session import Experiment
+from tactool.view.features import FeatureEntry, group_of
+from tactool.view.inputs import ResultKind
+from tactool.view.recordings import SessionEntry
+from tactool.view.results import ResultEntry
+
+#: How many trajectories per face the feature figures show (as in the papers' figures).
+FIG9_TRAJECTORIES = 5  # "only the measures from the first 5 motions are displayed"
+FIG6_TRAJECTORIES = 4  # "the first 4 middle finger motions"
+FIG5_TRAJECTORIES = 4
+
+
+@dataclass
+class Contents:
+    """What :func:`tactool.view.build_recording` logged; the blueprint is laid out from it."""
+
+    sessions: list[SessionEntry] = field(default_factory=list)
+    surfaces: list[str] = field(default_factory=list)  # groups with a face surface
+    first_taps: list[str] = field(default_factory=list)  # tap scenarios with Fig. 4
+    features: list[FeatureEntry] = field(default_factory=list)
+    results: list[ResultEntry] = field(default_factory=list)
+
+
+def build_blueprint(contents: Contents) -> rrb.Blueprint:
+    """Tabs: recordings by group, features, results; the time panel on the right timeline."""
+    tabs: list[rrb.Container | rrb.View] = [*recording_tabs(contents), *feature_tabs(contents.features),
+                                            *result_tabs(contents.results)]  # fmt: skip
+    if contents.sessions:
+        timeline = "time"
+    elif any(e.experiment is Experiment.FACE_SCAN for e in contents.features):
+        timeline = "z_um"
+    else:
+        timeline = "time"
+    return rrb.Blueprint(
+        rrb.Tabs(*tabs, name="tactool") if tabs else rrb.TextDocumentView(name="empty"),
+        rrb.TimePanel(timeline=timeline),
+        collapse_panels=False,
+    )
+
+
+def tab_key(entry: SessionEntry) -> str:
+    """Face scans: one tab per face. Taps: one tab per scenario, both classes together."""
+    return entry.group if entry.experiment is Experiment.FACE_SCAN else entry.group.rsplit("/", 1)[0]
+
+
+def recording_tabs(contents: Contents) -> list[rrb.Container]:
+    by_tab: dict[str, list[SessionEntry]] = defaultdict(list)
+    for entry in contents.sessions:
+        by_tab[tab_key(entry)].append(entry)
+    tabs = []
+    for key, entries in by_tab.items():
+        title = key.strip("/").replace("faces/", "").replace("/", " ")
+        joint_fingers = list(dict.fromkeys(f for e in entries for f in e.joint_fingers))
+        fingers = list(dict.fromkeys(f for e in entries for f in e.fingers))
+        row1 = [rrb.TimeSeriesView(name=f"{title}: {f} joint angles (rad)",
+                                   contents=[f"{e.path}/joints/{f}" for e in entries if f in e.joint_fingers])
+                for f in joint_fingers]  # fmt: skip
+        row2 = [rrb.TimeSeriesView(name=f"{title}: {f} taxel pressure",
+                                   contents=[f"{e.path}/taxels/{f}" for e in entries if f in e.fingers])
+                for f in fingers]  # fmt: skip
+        if fingers:
+            row2.append(rrb.TimeSeriesView(name=f"{title}: mean pressure s_f (Eq. 1)",
+                                           contents=[f"{e.path}/pressure/**" for e in entries]))  # fmt: skip
+        row3: list[rrb.View] = []
+        if any(e.has_pose for e in entries):
+            row3.append(rrb.TimeSeriesView(name=f"{title}: hand z (m)",
+                                           contents=[f"{e.path}/hand_z" for e in entries if e.has_pose]))  # fmt: skip
+        if fingers:
+            row3.append(rrb.Spatial2DView(name=f"{title}: taxels now (colour = pressure)",
+                                          contents=[f"{e.path}/layout/**" for e in entries]))  # fmt: skip
+        scene = [f"{e.path}/scene/**" for e in entries if e.has_pose]
+        if key in contents.surfaces:
+            scene.insert(0, f"{key}/scene/**")
+        if scene:
+            row3.append(rrb.Spatial3DView(name=f"{title}: scene", contents=scene))
+        if key in contents.first_taps:
+            row3.append(rrb.BarChartView(name=f"{title}: mean taxel pressure, first tap (tap paper Fig. 4)",
+                                         contents=[f"{key}/first_tap/**"]))  # fmt: skip
+        rows = [rrb.Horizontal(*row) for row in (row1, row2, row3) if row]
+        tabs.append(rrb.Vertical(*rows, name=title))
+    return tabs
+
+
+def _first(entries: list[FeatureEntry], n: int) -> list[FeatureEntry]:
+    """The first ``n`` trajectories of each label, by trajectory index."""
+    by_label: dict[str, list[FeatureEntry]] = defaultdict(list)
+    for e in sorted(entries, key=lambda e: e.index):
+        by_label[e.label].append(e)
+    return [e for group in by_label.values() for e in group[:n]]
+
+
+def feature_tabs(features: list[FeatureEntry]) -> list[rrb.Container]:
+    faces = [e for e in features if e.experiment is Experiment.FACE_SCAN]
+    taps = [e for e in features if e.experiment is Experiment.TAP]
+    inner: list[rrb.Container | rrb.View] = []
+    if faces:
+        channels = list(dict.fromkeys(c for e in faces for c in e.channels))
+        fig9 = _first(faces, FIG9_TRAJECTORIES)
+        inner.append(rrb.Vertical(*[
+            rrb.TimeSeriesView(name=f"Fig. 9: slope dx/dz, {c}, first {FIG9_TRAJECTORIES} of each face (timeline z_um)",
+                               contents=[f"{e.path}/slope/{c}" for e in fig9 if c in e.channels])
+            for c in channels], name="Fig. 9 slopes"))  # fmt: skip
+        labels = list(dict.fromkeys(e.label for e in faces))
+        for label in labels:
+            mine = [e for e in faces if e.label == label]
+            fig6 = _first(mine, FIG6_TRAJECTORIES)
+            fingers = [c for c in channels if any(c in e.raw_fingers for e in fig6)]
+            rows = [rrb.Horizontal(
+                rrb.TimeSeriesView(name=f"Fig. 6 {label}: raw theta, {c} (rad)",
+                                   contents=[f"{e.path}/raw/{c}" for e in fig6 if c in e.raw_fingers]),
+                rrb.TimeSeriesView(name=f"Fig. 6 {label}: preprocessed dx/dz, {c}",
+                                   contents=[f"{e.path}/slope/{c}" for e in fig6 if c in e.channels]),
+            ) for c in fingers]  # fmt: skip
+            if rows:
+                inner.append(rrb.Vertical(*rows, name=f"Fig. 6 {label}"))
+            fig5 = _first(mine, FIG5_TRAJECTORIES)
+            what = "rebuilt vs true depth (m)" if any(e.has_true_profile for e in fig5) else "rebuilt (zero mean)"
+            inner.append(rrb.Grid(*[
+                rrb.TimeSeriesView(name=f"Fig. 5 {label} {e.path.rsplit('/', 1)[-1]} {c}: profile {what}",
+                                   contents=[f"{e.path}/profile/{c}/**"])
+                for e in fig5 for c in e.channels], name=f"Fig. 5 {label}"))  # fmt: skip
+    if taps:
+        by_group: dict[str, list[FeatureEntry]] = defaultdict(list)
+        for e in taps:
+            by_group[group_of(e)].append(e)
+        inner.append(rrb.Vertical(*[
+            rrb.TimeSeriesView(name=f"{group.strip('/')}: drift-compensated pressure (tap window)",
+                               contents=[f"{e.path}/pressure" for e in entries])
+            for group, entries in by_group.items()], name="Tap features"))  # fmt: skip
+    return [rrb.Tabs(*inner, name="Features")] if inner else []
+
+
+def result_tabs(results: list[ResultEntry]) -> list[rrb.Container]:
+    tabs = []
+    for r in results:
+        views: list[rrb.View] = []
+        if r.kind is ResultKind.CROSSVAL:
+            if "boxplot" in r.views:
+                views.append(rrb.Spatial2DView(name="accuracy per label over runs, % (face paper Fig. 7)",
+                                               contents=[f"{r.path}/boxplot/**"]))  # fmt: skip
+            views.append(rrb.BarChartView(name="accuracy per label, all runs", contents=[f"{r.path}/accuracy"]))
+            if "confusion" in r.views:
+                views.append(rrb.TensorView(name="confusion (rows true, columns predicted)",
+                                            contents=[f"{r.path}/confusion"]))  # fmt: skip
+                views.append(rrb.TextDocumentView(name="confusion", contents=[f"{r.path}/confusion_table"]))
+            for v in r.views:
+                if v.startswith("taps/"):
+                    views.append(rrb.BarChartView(name=f"{v.split('/', 1)[1]}: +1 edge, -1 plane along x mm (tap paper Fig. 5)",
+                                                  contents=[f"{r.path}/{v}/**"]))  # fmt: skip
+        else:
+            views.append(rrb.BarChartView(name="margin per trajectory, run 1; negative in red (face paper Fig. 8)",
+                                          contents=[f"{r.path}/margin_run1/**"]))  # fmt: skip
+            views.append(rrb.BarChartView(name="mean margin per label (Table I)", contents=[f"{r.path}/mean_margin"]))
+        views.append(rrb.TextDocumentView(name="summary", contents=[f"{r.path}/summary"]))
+        tabs.append(rrb.Grid(*views, name=f"{r.kind.value}: {r.title}"))
+    return tabs

@@ -1,0 +1,245 @@
+"""Features in Rerun, as in the face paper's Figs. 5, 6 and 9, and the tap features.
+
+Face features (slopes dx~/dz of Eq. (3) of the face paper, one channel per finger) are indexed
+by the ``z_um`` timeline: the vertical coordinate z in micrometres (Rerun's sequence
+timelines are integers; the paper's plots run over z). Entities of one trajectory ``F`` =
+``/features/faces/<label>/traj_<NN>``:
+
+* ``F/slope/<finger>``: Scalars, the preprocessed slope (Figs. 6 right and 9);
+* ``F/raw/<finger>``: Scalars, the raw joint angles theta of that finger in rad, placed at the
+  hand's z at each sample (Fig. 6 left), when the raw recording is among the inputs;
+* ``F/profile/<finger>/rebuilt``: Scalars, the profile rebuilt by integrating the slope over z
+  (Fig. 5: "sufficient to recreate the original face profiles ... by integrating the slope");
+* ``F/profile/<finger>/true``: Scalars, the true depth of the simulated face along the same
+  vertical line, metres (from :mod:`tactool.sim.faces`). The rebuilt profile is in units of
+  x = sin(theta) (Eq. 2) up to an unknown constant, so it is drawn after the least-squares
+  affine fit ``a * rebuilt + b`` to the true profile; without a true profile it is drawn with
+  zero mean.
+
+Tap features (drift-compensated pressure per taxel, over time) go to
+``/features/taps/<scenario>/<label>/tap_<NN>/pressure`` on the ``time`` timeline.
+
+Raw face recordings without a feature file among the inputs are preprocessed here with the
+default parameters (:func:`tactool.preprocess.preprocess_session`), as the other commands do.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+
+from tactool.session import Experiment, FeatureSet, Session
+from tactool.view import surfaces
+from tactool.view.inputs import session_path
+from tactool.view.recordings import joints_by_finger
+
+log = logging.getLogger(__name__)
+
+#: Keys under which a face session's params may hold the trajectory's horizontal offset, metres.
+OFFSET_KEYS = ("horizontal_offset_m", "offset_m", "x_offset_m", "horizontal_offset_m", "offset", "x_m")
+
+#: Colours of the faces (Fig. 9 colours the curves by face); other labels cycle through the rest.
+PALETTE = [[31, 119, 180], [255, 127, 14], [44, 160, 44], [214, 39, 40], [148, 103, 189],
+           [140, 86, 75], [227, 119, 194], [127, 127, 127], [188, 189, 34], [23, 190, 207]]  # fmt: skip
+
+
+@dataclass
+class FeatureEntry:
+    """What was logged for one feature sequence; the blueprint picks its views from these."""
+
+    path: str  # /features/faces/<label>/traj_NN
+    label: str
+    index: int
+    experiment: Experiment
+    channels: list[str] = field(default_factory=list)
+    raw_fingers: list[str] = field(default_factory=list)
+    has_true_profile: bool = False
+
+
+def label_color(labels: list[str], label: str) -> list[int]:
+    return PALETTE[labels.index(label) % len(PALETTE)] if label in labels else PALETTE[-1]
+
+
+def z_index(z_m: np.ndarray) -> rr.TimeColumn:
+    """The ``z_um`` timeline: z in integer micrometres."""
+    return rr.TimeColumn("z_um", sequence=np.round(np.asarray(z_m, dtype=np.float64) * 1e6).astype(np.int64))
+
+
+def rebuild_profile(z_m: np.ndarray, slope: np.ndarray) -> np.ndarray:
+    """Integrate dx~/dz over z (trapezoids), the inverse of Eq. (3) of the face paper, up to a
+    constant. Shapes (G,) and (G,) -> (G,), in units of x = sin(theta)."""
+    z = np.asarray(z_m, dtype=np.float64)
+    s = np.asarray(slope, dtype=np.float64)
+    steps = 0.5 * (s[1:] + s[:-1]) * np.diff(z)
+    return np.concatenate([[0.0], np.cumsum(steps)])
+
+
+def fit_affine(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """``a * x + b`` with (a, b) the least-squares fit of ``x`` to ``y``; zero-mean ``x`` if degenerate."""
+    good = np.isfinite(x) & np.isfinite(y)
+    if good.sum() < 2 or np.ptp(x[good]) == 0:
+        return x - np.nanmean(x)
+    a, b = np.polyfit(x[good], y[good], 1)
+    return a * x + b
+
+
+def offset_of(session_params: dict) -> float | None:
+    for key in OFFSET_KEYS:
+        value = session_params.get(key)
+        if isinstance(value, int | float):
+            return float(value)
+    return None
+
+
+def gather(features: list[tuple[Path, FeatureSet]], sessions: list[tuple[Path, Session]]
+           ) -> list[tuple[Path, FeatureSet, Session | None]]:  # fmt: skip
+    """Each feature sequence with its raw session when that is among the inputs; face
+    recordings without a feature file are preprocessed here (guarded: without the face
+    pipeline, there are no face features to show)."""
+    raw = {(s.meta.experiment, s.meta.label, s.meta.index): (p, s) for p, s in sessions}
+    out: list[tuple[Path, FeatureSet, Session | None]] = []
+    seen = set()
+    for path, fs in features:
+        key = (fs.meta.experiment, fs.meta.label, fs.meta.index)
+        seen.add(key)
+        raw_path, session = raw.get(key, (path, None))
+        out.append((raw_path, fs, session))
+    missing = [(k, ps) for k, ps in raw.items() if k not in seen and k[0] is Experiment.FACE_SCAN]
+    if missing:
+        try:
+            from tactool.preprocess import preprocess_session
+        except ImportError:
+            log.info("tactool.preprocess is not available: face features are not shown")
+            return out
+        for _key, (path, session) in missing:
+            try:
+                out.append((path, preprocess_session(session), session))
+            except Exception as exc:  # one bad recording must not hide the rest
+                log.warning("%s: not preprocessed, its features are not shown: %s", path, exc)
+    return out
+
+
+def feature_path(fs: FeatureSet, path: Path) -> str:
+    return "/features" + session_path(fs.meta, path)
+
+
+def log_features(rec: rr.RecordingStream, items: list[tuple[Path, FeatureSet, Session | None]]) -> list[FeatureEntry]:
+    """Log every feature sequence (see the module docstring). Returns what was logged."""
+    labels = list(dict.fromkeys(fs.meta.label for _, fs, _ in items))
+    entries = []
+    for path, fs, session in items:
+        entry = FeatureEntry(feature_path(fs, path), fs.meta.label, fs.meta.index, fs.meta.experiment)
+        color = label_color(labels, fs.meta.label)
+        if fs.meta.experiment is Experiment.FACE_SCAN:
+            _log_face(rec, entry, fs, session, color)
+        else:
+            _log_tap(rec, entry, fs)
+        entries.append(entry)
+    return entries
+
+
+def _log_face(rec: rr.RecordingStream, entry: FeatureEntry, fs: FeatureSet, session: Session | None,
+              color: list[int]) -> None:  # fmt: skip
+    name = entry.path.rsplit("/", 1)[-1]
+    z = fs.coordinate  # (G,) metres
+    index = [z_index(z)]
+    truth = true_profiles(fs, session)
+    for c, channel in enumerate(fs.channel_names):
+        slope = fs.values[:, c]  # (G,)
+        path = f"{entry.path}/slope/{channel}"
+        rec.log(path, rr.SeriesLines(names=[f"{fs.meta.label} {name}"], colors=[color]), static=True)
+        rec.send_columns(path, indexes=index, columns=rr.Scalars.columns(scalars=slope))
+        entry.channels.append(channel)
+
+        rebuilt = rebuild_profile(z, slope)
+        true = truth.get(channel)
+        if true is not None and np.isfinite(true).sum() > 1:
+            entry.has_true_profile = True
+            rebuilt = fit_affine(rebuilt, true)
+            rec.log(f"{entry.path}/profile/{channel}/true", rr.SeriesLines(names=[f"{name} true"], colors=[[40, 40, 40]]),
+                    static=True)  # fmt: skip
+            rec.send_columns(f"{entry.path}/profile/{channel}/true", indexes=index, columns=rr.Scalars.columns(scalars=true))
+        else:
+            rebuilt = rebuilt - rebuilt.mean()
+        rec.log(f"{entry.path}/profile/{channel}/rebuilt", rr.SeriesLines(names=[f"{name} rebuilt"], colors=[color]),
+                static=True)  # fmt: skip
+        rec.send_columns(f"{entry.path}/profile/{channel}/rebuilt", indexes=index, columns=rr.Scalars.columns(scalars=rebuilt))
+    if session is not None and len(session.joint_t) and len(session.pose_t) > 1:
+        _log_raw(rec, entry, session, color)
+
+
+def true_profiles(fs: FeatureSet, session: Session | None) -> dict[str, np.ndarray]:
+    """The true face depth (m) under each finger at the feature grid's hand heights (G,).
+
+    With the raw simulated session, the fingertip pads' own path (forward kinematics) gives
+    each finger's x and the pad's z for every hand z; without it, the trajectory's horizontal
+    offset and the hand's z stand in for both (an approximation: the pads are above the hand
+    and either side of the offset)."""
+    z_hand = np.asarray(fs.coordinate, dtype=np.float64)
+    tips = None if session is None else surfaces.fingertip_positions(session)
+    out: dict[str, np.ndarray] = {}
+    if tips is not None:
+        t, pads = tips  # (N,), (N, F, 3)
+        order = np.argsort(session.pose_t)
+        hz = np.interp(t, session.pose_t[order], session.position[order, 2])  # hand z at each sample
+        by_z = np.argsort(hz)
+        for f, finger in enumerate(session.finger_names[: pads.shape[1]]):
+            if finger not in fs.channel_names:
+                continue
+            x_pad = float(np.median(pads[:, f, 0]))
+            z_pad = np.interp(z_hand, hz[by_z], pads[by_z, f, 2])
+            depth = surfaces.true_profile(fs.meta.label, x_pad, z_pad)
+            if depth is not None:
+                out[finger] = depth
+        return out
+    offset = offset_of(fs.meta.params)
+    if offset is not None:
+        depth = surfaces.true_profile(fs.meta.label, offset, z_hand)
+        if depth is not None:
+            out = {c: depth for c in fs.channel_names}
+    return out
+
+
+def raw_joints(session: Session) -> dict[str, list[int]]:
+    """The joint columns that the face preprocessing reads per finger (the proximal joint,
+    :func:`tactool.preprocess.face.finger_joint_indices`), else every joint of the finger."""
+    try:
+        from tactool.preprocess.face import finger_joint_indices
+
+        return {f: [j] for f, j in finger_joint_indices(session.joint_names).items()}
+    except Exception:  # no face pipeline, or joints it does not recognise
+        groups = joints_by_finger(session.joint_names, session.finger_names)
+        groups.pop("other", None)
+        return groups
+
+
+def _log_raw(rec: rr.RecordingStream, entry: FeatureEntry, session: Session, color: list[int]) -> None:
+    name = entry.path.rsplit("/", 1)[-1]
+    order = np.argsort(session.pose_t)
+    z = np.interp(session.joint_t, session.pose_t[order], session.position[order, 2])  # hand z at each joint sample
+    indexes = [z_index(z), rr.TimeColumn("time", duration=(session.joint_t - session.joint_t[0]) / 1e9)]
+    for finger, cols in raw_joints(session).items():
+        path = f"{entry.path}/raw/{finger}"
+        names = [f"{session.meta.label} {name} {session.joint_names[j]}" for j in cols]
+        rec.log(path, rr.SeriesLines(names=names, colors=[color] * len(cols)), static=True)
+        rec.send_columns(path, indexes=indexes, columns=rr.Scalars.columns(scalars=session.joint_position[:, cols]))
+        entry.raw_fingers.append(finger)
+
+
+def _log_tap(rec: rr.RecordingStream, entry: FeatureEntry, fs: FeatureSet) -> None:
+    name = entry.path.rsplit("/", 1)[-1]
+    path = f"{entry.path}/pressure"
+    rec.log(path, rr.SeriesLines(names=[f"{name} {c}" for c in fs.channel_names]), static=True)
+    t = np.asarray(fs.coordinate, dtype=np.float64)
+    rec.send_columns(path, indexes=[rr.TimeColumn("time", duration=t - t[0])], columns=rr.Scalars.columns(scalars=fs.values))
+    entry.channels = list(fs.channel_names)
+
+
+def group_of(entry: FeatureEntry) -> str:
+    """``/features/faces/Doll1/traj_03`` -> ``/faces/Doll1``."""
+    return entry.path.removeprefix("/features").rsplit("/", 1)[0]
+

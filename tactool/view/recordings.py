@@ -1,0 +1,292 @@
+"""Raw recordings in Rerun: joints, taxels, the taxel layout, hand z and the 3D scene.
+
+Every stream goes in with one ``send_columns`` call per entity; things that do not change
+(series names, taxel positions, the face surface, the hand's whole path) are logged once as
+static. Two timelines index every row: ``time``, the duration since the session's first
+message (shared by all sessions, so that scrubbing walks through every trajectory of a label
+at once), and ``log_time``, the absolute timestamp of the message.
+
+Entities of one session ``S`` (see :mod:`tactool.view.inputs` for ``S``):
+
+* ``S/joints/<finger>``: Scalars, one series per joint of that finger, rad;
+* ``S/taxels/<finger>``: Scalars, 12 series, pressure (see :func:`pressure`);
+* ``S/pressure/<finger>``: Scalars, the mean pressure s_f of Eq. (1) of the face paper;
+* ``S/layout/<finger>``: Points2D at the taxel positions (static), coloured by pressure at the
+  current time; ``S/layout/pads`` names each pad;
+* ``S/hand_z``: Scalars, hand height in metres;
+* ``S/scene/hand``: Points3D, the hand now; ``S/scene/hand_path``: LineStrips3D, static;
+* ``S/scene/fingertips``: Points3D and ``S/scene/fingertip_paths`` LineStrips3D when the
+  fingertip positions can be computed (:mod:`tactool.view.surfaces`).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+
+from tactool.session import Experiment, Session, TaxelEncoding
+from tactool.view import surfaces
+from tactool.view.inputs import group_path, session_path
+
+log = logging.getLogger(__name__)
+
+#: Raw capacitive value of a taxel without contact (tap paper, Sec. 2A).
+CAPACITIVE_NO_CONTACT = 244.0
+
+#: Full scale of the pressure of each encoding, for the layout's colour map.
+PRESSURE_FULL_SCALE = {TaxelEncoding.PRESSURE_0_255: 255.0, TaxelEncoding.CAPACITIVE_0_244: 244.0}
+
+#: Spacing of the pads in the layout view, mm: sessions along x, fingers along y.
+PAD_SPACING_MM = (20.0, 20.0)
+
+# Viridis at five stops: dark blue = no pressure, yellow = full scale.
+_VIRIDIS = np.array([[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [253, 231, 37]], dtype=np.float64)
+
+
+@dataclass
+class SessionEntry:
+    """What was logged for one session; the blueprint lays its views out from these."""
+
+    path: str  # entity path of the session
+    group: str  # entity path of its label group
+    name: str  # short name, e.g. "traj_03"
+    label: str
+    experiment: Experiment
+    joint_fingers: list[str] = field(default_factory=list)
+    fingers: list[str] = field(default_factory=list)
+    has_pose: bool = False
+
+
+def pressure(session: Session) -> np.ndarray:
+    """Taxel pressure, shape (M, F, P): larger is more pressure, 0 is no contact.
+
+    ``pressure-0-255`` is pressure already; ``capacitive-0-244`` falls with pressure (tap
+    paper, Sec. 2A), so it becomes ``244 - raw``.
+    """
+    values = np.asarray(session.taxels, dtype=np.float64)
+    if session.taxel_encoding is TaxelEncoding.CAPACITIVE_0_244:
+        return CAPACITIVE_NO_CONTACT - values
+    return values
+
+
+def colormap(values: np.ndarray, full_scale: float) -> np.ndarray:
+    """Viridis RGB (uint8) of ``values / full_scale`` clipped to [0, 1]; shape values.shape + (3,)."""
+    u = np.clip(np.asarray(values, dtype=np.float64) / full_scale, 0.0, 1.0) * (len(_VIRIDIS) - 1)
+    lo = np.minimum(u.astype(int), len(_VIRIDIS) - 2)
+    frac = (u - lo)[..., None]
+    return np.round(_VIRIDIS[lo] * (1 - frac) + _VIRIDIS[lo + 1] * frac).astype(np.uint8)
+
+
+def time_indexes(t_ns: np.ndarray, t0_ns: int) -> list[rr.TimeColumn]:
+    """The two timelines of a stream: ``time`` since the session's start, and ``log_time``."""
+    t_ns = np.asarray(t_ns, dtype=np.int64)
+    return [
+        rr.TimeColumn("time", duration=(t_ns - t0_ns) / 1e9),
+        # an int64 array would be read as seconds (rerun-sdk 0.41): pass datetime64[ns]
+        rr.TimeColumn("log_time", timestamp=t_ns.astype("datetime64[ns]")),
+    ]
+
+
+def start_ns(session: Session) -> int:
+    stamps = [int(a[0]) for a in (session.joint_t, session.taxel_t, session.pose_t) if len(a)]
+    return min(stamps) if stamps else 0
+
+
+#: Other spellings of finger names in joint names (the iCub URDF calls the middle finger "medium").
+FINGER_ALIASES = {"middle": ("middle", "medium"), "little": ("little", "pinky")}
+
+
+def joints_by_finger(joint_names: tuple[str, ...], finger_names: tuple[str, ...]) -> dict[str, list[int]]:
+    """Joint columns per finger: a joint belongs to the finger whose name (or alias) it contains
+    (``l_hand_medium_distal_joint`` -> ``middle``); the rest go to ``other``."""
+    groups: dict[str, list[int]] = {}
+    fingers = [f for f in finger_names if f]
+
+    def owns(finger: str, joint: str) -> bool:
+        return any(a in joint.lower() for a in FINGER_ALIASES.get(finger.lower(), (finger.lower(),)))
+
+    for j, name in enumerate(joint_names):
+        owner = next((f for f in fingers if owns(f, name)), "other")
+        groups.setdefault(owner, []).append(j)
+    return groups
+
+
+def layout_2d_mm(session: Session) -> np.ndarray:
+    """Taxel centres on the pad, mm, shape (P, 2): x across the pad, y towards the base (the tip
+    is up in Rerun's y-down 2D views). Falls back to the iCub fingertip layout file when the
+    recording carries none (all zeros)."""
+    layout = np.asarray(session.taxel_layout, dtype=np.float64)
+    if not np.any(layout):
+        from tactool.sim.layout import fingertip_layout
+
+        layout = fingertip_layout().positions
+    return np.column_stack([layout[:, 1], -layout[:, 0]]) * 1000.0
+
+
+def log_session(rec: rr.RecordingStream, path: Path, session: Session, slot: int) -> SessionEntry:
+    """Log one session. ``slot`` is its place among its group's pads in the layout view."""
+    meta = session.meta
+    entry = SessionEntry(
+        path=session_path(meta, path),
+        group=group_path(meta, path),
+        name=session_path(meta, path).rsplit("/", 1)[-1],
+        label=meta.label,
+        experiment=meta.experiment,
+    )
+    t0 = start_ns(session)
+    _log_joints(rec, entry, session, t0)
+    _log_taxels(rec, entry, session, t0, slot)
+    _log_pose(rec, entry, session, t0)
+    return entry
+
+
+def _log_joints(rec: rr.RecordingStream, entry: SessionEntry, session: Session, t0: int) -> None:
+    if not len(session.joint_t):
+        return
+    indexes = time_indexes(session.joint_t, t0)
+    for finger, cols in joints_by_finger(session.joint_names, session.finger_names).items():
+        path = f"{entry.path}/joints/{finger}"
+        names = [f"{entry.name} {session.joint_names[j]}" for j in cols]
+        rec.log(path, rr.SeriesLines(names=names), static=True)
+        rec.send_columns(path, indexes=indexes, columns=rr.Scalars.columns(scalars=session.joint_position[:, cols]))
+        entry.joint_fingers.append(finger)
+
+
+def _log_taxels(rec: rr.RecordingStream, entry: SessionEntry, session: Session, t0: int, slot: int) -> None:
+    if not len(session.taxel_t):
+        return
+    p = pressure(session)  # (M, F, P)
+    n_rows, n_fingers, n_taxels = p.shape
+    indexes = time_indexes(session.taxel_t, t0)
+    xy = layout_2d_mm(session)[:n_taxels]
+    full_scale = PRESSURE_FULL_SCALE[session.taxel_encoding]
+    fingers = list(session.finger_names) or [f"finger{f}" for f in range(n_fingers)]
+    centres = []
+    for f, finger in enumerate(fingers):
+        taxels = f"{entry.path}/taxels/{finger}"
+        rec.log(taxels, rr.SeriesLines(names=[f"{entry.name} taxel {k + 1}" for k in range(n_taxels)]), static=True)
+        rec.send_columns(taxels, indexes=indexes, columns=rr.Scalars.columns(scalars=p[:, f, :]))
+
+        mean = f"{entry.path}/pressure/{finger}"  # Eq. (1) of the face paper: s_f
+        rec.log(mean, rr.SeriesLines(names=[f"{entry.name} {finger}"]), static=True)
+        rec.send_columns(mean, indexes=indexes, columns=rr.Scalars.columns(scalars=p[:, f, :].mean(axis=1)))
+
+        centre = np.array([slot * PAD_SPACING_MM[0], f * PAD_SPACING_MM[1]])
+        centres.append(centre)
+        layout = f"{entry.path}/layout/{finger}"
+        rec.log(layout, rr.Points2D(xy + centre, radii=1.6, labels=[str(k + 1) for k in range(n_taxels)],
+                                    show_labels=False), static=True)  # fmt: skip
+        colors = colormap(p[:, f, :], full_scale).reshape(-1, 3)
+        rec.send_columns(layout, indexes=indexes,
+                         columns=rr.Points2D.columns(colors=colors).partition(np.full(n_rows, n_taxels)))  # fmt: skip
+        entry.fingers.append(finger)
+    rec.log(f"{entry.path}/layout/pads", rr.Boxes2D(
+        centers=np.array(centres), sizes=[[17.0, 17.0]] * len(centres),
+        labels=[f"{entry.name} {finger}" for finger in fingers], colors=[[128, 128, 128]],
+    ), static=True)  # fmt: skip
+
+
+def _log_pose(rec: rr.RecordingStream, entry: SessionEntry, session: Session, t0: int) -> None:
+    if not len(session.pose_t):
+        return
+    entry.has_pose = True
+    indexes = time_indexes(session.pose_t, t0)
+    rec.log(f"{entry.path}/hand_z", rr.SeriesLines(names=[f"{entry.name} z"]), static=True)
+    rec.send_columns(f"{entry.path}/hand_z", indexes=indexes, columns=rr.Scalars.columns(scalars=session.position[:, 2]))
+    rec.log(f"{entry.path}/scene/hand_path", rr.LineStrips3D([session.position], radii=0.0005), static=True)
+    rec.send_columns(f"{entry.path}/scene/hand", indexes=indexes,
+                     columns=rr.Points3D.columns(positions=session.position))  # fmt: skip
+    rec.log(f"{entry.path}/scene/hand", rr.Points3D.from_fields(radii=0.003), static=True)
+    tips = surfaces.fingertip_positions(session)
+    if tips is None:
+        return
+    t_ns, positions = tips  # (N,), (N, F, 3)
+    n_rows, n_fingers = positions.shape[:2]
+    rec.log(f"{entry.path}/scene/fingertip_paths", rr.LineStrips3D(list(positions.transpose(1, 0, 2)), radii=0.0004),
+            static=True)  # fmt: skip
+    rec.send_columns(f"{entry.path}/scene/fingertips", indexes=time_indexes(t_ns, t0),
+                     columns=rr.Points3D.columns(positions=positions.reshape(-1, 3)).partition(np.full(n_rows, n_fingers)))  # fmt: skip
+
+
+def log_surfaces(rec: rr.RecordingStream, groups: dict[str, Session]) -> list[str]:
+    """The face surface of each face group, once (static). Returns the groups that have one."""
+    logged = []
+    for group, session in groups.items():
+        if session.meta.experiment is not Experiment.FACE_SCAN:
+            continue
+        mesh = surfaces.face_mesh(session.meta.label)
+        if mesh is None:
+            continue
+        vertices, triangles = mesh
+        rec.log(f"{group}/scene/surface", rr.Mesh3D(vertex_positions=vertices, triangle_indices=triangles,
+                                                    albedo_factor=[200, 190, 170, 255]), static=True)  # fmt: skip
+        logged.append(group)
+    return logged
+
+
+def log_first_taps(rec: rr.RecordingStream, sessions: list[tuple[Path, Session]]) -> list[str]:
+    """Tap paper Fig. 4: the mean pressure of each taxel over the first tap of each class, as a
+    BarChart per class at ``/taps/<scenario>/first_tap/<label>``. Returns the scenario paths.
+
+    The pressure is the drift-compensated contact window of the tap preprocessing when it is
+    available, else ``pressure()`` less its median (the no-contact level dominates a tap file).
+    """
+    first: dict[str, Session] = {}
+    for path, session in sessions:
+        if session.meta.experiment is Experiment.TAP:
+            key = group_path(session.meta, path)
+            if key not in first or session.meta.index < first[key].meta.index:
+                first[key] = session
+    scenarios = []
+    for group, session in sorted(first.items()):
+        scenario, label = group.rsplit("/", 1)
+        values = _tap_window_means(session)
+        if values is None:
+            continue
+        rec.log(f"{scenario}/first_tap/{label}", rr.BarChart(values, color=_label_color(label)), static=True)
+        if scenario not in scenarios:
+            scenarios.append(scenario)
+    return scenarios
+
+
+def _tap_window_means(session: Session) -> np.ndarray | None:
+    if not len(session.taxel_t):
+        return None
+    try:
+        from tactool.preprocess.tap import preprocess_tap
+
+        return preprocess_tap(session).values.mean(axis=0)
+    except ImportError:
+        pass
+    except Exception as exc:  # a tap the preprocessing refuses still gets its raw bars
+        log.info("first tap of %s: preprocessing failed (%s); raw pressure shown", session.meta.label, exc)
+    p = pressure(session).reshape(len(session.taxel_t), -1)
+    return (p - np.median(p, axis=0)).mean(axis=0)
+
+
+def _label_color(label: str) -> list[int]:
+    return {"plane": [70, 130, 220], "edge": [230, 120, 40]}.get(label, [150, 150, 150])
+
+
+def log_recordings(rec: rr.RecordingStream, sessions: list[tuple[Path, Session]]) -> tuple[list[SessionEntry], list[str], list[str]]:
+    """Log every session, the face surfaces and the tap paper's Fig. 4.
+
+    Returns the session entries, the groups with a face surface and the tap scenarios with Fig. 4.
+    """
+    entries: list[SessionEntry] = []
+    slots: dict[str, int] = {}
+    first_of_group: dict[str, Session] = {}
+    for path, session in sessions:
+        group = group_path(session.meta, path)
+        scene = group.rsplit("/", 1)[0] if session.meta.experiment is Experiment.TAP else group
+        slot = slots.get(scene, 0)
+        slots[scene] = slot + 1
+        entries.append(log_session(rec, path, session, slot))
+        first_of_group.setdefault(group, session)
+    with_surface = log_surfaces(rec, first_of_group)
+    tap_scenarios = log_first_taps(rec, sessions)
+    return entries, with_surface, tap_scenarios

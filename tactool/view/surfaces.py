@@ -1,0 +1,145 @@
+"""Face geometry for the 3D scene and the true profiles, from the simulator's own face definitions.
+
+The face simulator (:mod:`tactool.sim.faces`) is imported lazily and guarded: recordings from a
+device, or a tactool without the simulator, still view, only without the surface.
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+import weakref
+from typing import Any
+
+import numpy as np
+
+from tactool.session import Experiment, Session
+
+log = logging.getLogger(__name__)
+
+
+@functools.cache
+def _face(label: str) -> Any | None:
+    try:
+        from tactool.sim import faces
+    except ImportError:
+        log.debug("tactool.sim.faces is not available: no face surfaces")
+        return None
+    try:
+        return faces.load_face(label)
+    except Exception as exc:  # an unknown face name (a device session's own label)
+        log.debug("no face definition for %r: %s", label, exc)
+        return None
+
+
+def face_mesh(label: str) -> tuple[np.ndarray, np.ndarray] | None:
+    """The face surface as (vertices (V, 3) metres, triangles (T, 3) int), or None if unknown."""
+    face = _face(label)
+    if face is None:
+        return None
+    mesh = getattr(face, "mesh", None)
+    mesh = mesh() if callable(mesh) else mesh
+    if mesh is None:
+        return None
+    if isinstance(mesh, tuple):
+        vertices, triangles = mesh[:2]
+    else:
+        vertices = getattr(mesh, "vertices", None)
+        triangles = getattr(mesh, "triangles", getattr(mesh, "faces", None))
+    if vertices is None or triangles is None:
+        return None
+    return np.asarray(vertices, dtype=np.float64), np.asarray(triangles, dtype=np.uint32)
+
+
+def true_profile(label: str, offset_m: float, z_m: np.ndarray) -> np.ndarray | None:
+    """Depth of the face surface along the vertical line at horizontal ``offset_m``, metres,
+    at heights ``z_m`` (G,); None for a face the simulator does not know."""
+    face = _face(label)
+    if face is None or not hasattr(face, "depth"):
+        return None
+    z = np.asarray(z_m, dtype=np.float64)
+    try:
+        return np.asarray(face.depth(np.full_like(z, offset_m), z), dtype=np.float64)
+    except Exception as exc:
+        log.debug("depth of %s failed: %s", label, exc)
+        return None
+
+
+class _Kinematics:
+    """The simulator's hand, loaded once into a PyBullet DIRECT world, for forward kinematics."""
+
+    def __init__(self) -> None:
+        import pybullet as p
+
+        from tactool.sim import hand
+
+        self.p = p
+        self.hand_module = hand
+        self.client = p.connect(p.DIRECT)
+        self.hand = hand.load_hand(self.client, np.zeros(3))
+        self.joints = self.hand.joint_ids(hand.JOINT_NAMES)
+        self.tips = [self.hand.links[hand.FINGERTIP_LINK[f]] for f in hand.FINGERS]
+
+    def pads(self, base: np.ndarray, orientation: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """Pad centres (N, F, 3) in metres for base positions (N, 3), quaternions (N, 4) and
+        joint angles (N, J) in the order of ``JOINT_NAMES``."""
+        p, body, client = self.p, self.hand.body, self.client
+        pad_in_link = self.hand_module.PAD_ORIGIN_IN_LINK
+        out = np.zeros((len(base), len(self.tips), 3))
+        for i in range(len(base)):
+            p.resetBasePositionAndOrientation(body, base[i].tolist(), orientation[i].tolist(), physicsClientId=client)
+            for j, angle in zip(self.joints, q[i].tolist(), strict=True):
+                p.resetJointState(body, j, angle, physicsClientId=client)
+            for f, state in enumerate(p.getLinkStates(body, self.tips, computeForwardKinematics=1,
+                                                      physicsClientId=client)):  # fmt: skip
+                rot = np.array(p.getMatrixFromQuaternion(state[5])).reshape(3, 3)
+                out[i, f] = np.asarray(state[4]) + rot @ pad_in_link
+        return out
+
+
+@functools.cache
+def _kinematics() -> _Kinematics | None:
+    try:
+        return _Kinematics()
+    except Exception as exc:  # no pybullet, no icub-models: the hand path is shown instead
+        log.info("no hand kinematics (%s): fingertip paths are not shown", exc)
+        return None
+
+
+_TIPS: dict[int, tuple[Any, tuple[np.ndarray, np.ndarray] | None]] = {}
+
+
+def fingertip_positions(session: Session) -> tuple[np.ndarray, np.ndarray] | None:
+    """:func:`compute_fingertips`, computed once per session object (recordings and features both use it)."""
+    hit = _TIPS.get(id(session))
+    if hit is not None and hit[0]() is session:
+        return hit[1]
+    result = compute_fingertips(session)
+    _TIPS[id(session)] = (weakref.ref(session), result)
+    return result
+
+
+def compute_fingertips(session: Session) -> tuple[np.ndarray, np.ndarray] | None:
+    """Fingertip pad centres over time, ``(t_ns (N,), positions (N, F, 3) metres)``, by forward
+    kinematics of the simulator's own hand model from the recorded hand pose and joint angles.
+
+    None when the recording is not from that hand model (a device, another simulator): then
+    only the hand's path is shown."""
+    if session.meta.experiment is not Experiment.FACE_SCAN or not len(session.joint_t) or len(session.pose_t) < 2:
+        return None
+    try:
+        from tactool.sim import hand
+    except ImportError:
+        return None
+    if session.meta.params.get("hand_model") != hand.MODEL or tuple(session.joint_names) != hand.JOINT_NAMES:
+        return None
+    kin = _kinematics()
+    if kin is None:
+        return None
+    t = session.joint_t
+    order = np.argsort(session.pose_t)
+    pose_t = session.pose_t[order]
+    base = np.column_stack([np.interp(t, pose_t, session.position[order, k]) for k in range(3)])
+    nearest = np.clip(np.searchsorted(pose_t, t), 0, len(pose_t) - 1)
+    orientation = session.orientation[order][nearest] if len(session.orientation) else np.tile(hand.HAND_ORIENTATION, (len(t), 1))
+    return t, kin.pads(base, np.asarray(orientation, dtype=np.float64), session.joint_position)

@@ -1,0 +1,312 @@
+"""tactool view: the saved .rrd, read back with Rerun's own reader, holds what the inputs hold.
+
+Everything runs offline: ``--save`` only (no viewer, no sockets), with ``CI=1`` and private
+XDG folders so that no Rerun tool writes analytics or config into the home folder.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from tactool.cli import cli
+from tactool.io import write_session
+from tactool.session import SIM_EPOCH_NS, Experiment, Session, SessionMeta, TaxelEncoding
+
+SEED = 20261213
+REPO = Path(__file__).resolve().parent.parent
+RECORDINGS = REPO / "recordings"
+JOINTS = ("l_hand_index_proximal_joint", "l_hand_index_distal_joint",
+          "l_hand_medium_proximal_joint", "l_hand_medium_distal_joint")  # fmt: skip
+
+
+@pytest.fixture(autouse=True)
+def offline(tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest.MonkeyPatch) -> None:
+    home = tmp_path_factory.mktemp("xdg")
+    monkeypatch.setenv("CI", "1")
+    monkeypatch.setenv("XDG_CONFIG_HOME", str(home / "config"))
+    monkeypatch.setenv("XDG_DATA_HOME", str(home / "data"))
+
+
+def face_session(label: str, index: int, n: int, rng: np.random.Generator) -> Session:
+    """A face scan: the hand moves down 15 cm at 50 Hz while the fingers follow a bumpy profile."""
+    t = SIM_EPOCH_NS + np.arange(n, dtype=np.int64) * 20_000_000
+    z = np.linspace(0.20, 0.05, n)
+    prox = 0.5 + 0.2 * np.sin(40 * z + index) + rng.normal(0, 0.002, n)
+    q = np.column_stack([prox, 1.1 * prox, prox + 0.1, 1.1 * (prox + 0.1)])
+    return Session(
+        meta=SessionMeta(label=label, experiment=Experiment.FACE_SCAN, index=index, seed=SEED,
+                         params={"horizontal_offset_m": 0.01 * index}),
+        joint_names=JOINTS, joint_t=t, joint_position=q, finger_names=("index", "middle"),
+        taxel_t=t, taxels=rng.uniform(0, 120, (n, 2, 12)).astype(np.float32),
+        pose_t=t, position=np.column_stack([np.zeros(n), np.full(n, 0.1), z]),
+        orientation=np.tile([0.0, 0.0, 0.0, 1.0], (n, 1)),
+    )  # fmt: skip
+
+
+def tap_session(label: str, index: int, n: int, rng: np.random.Generator) -> Session:
+    """One tap: capacitive readings, 244 without contact, falling by ~80 during the contact."""
+    t = SIM_EPOCH_NS + np.arange(n, dtype=np.int64) * 20_000_000
+    raw = 243.0 - rng.uniform(0, 1, (n, 1, 12))
+    raw[n // 3 : 2 * n // 3, 0, :] -= 80.0 if label == "plane" else np.linspace(20, 120, 12)
+    return Session(
+        meta=SessionMeta(label=label, experiment=Experiment.TAP, index=index, seed=SEED,
+                         params={"x_mm": float(index), "scenario": "backward"}),
+        joint_names=("table_x", "table_y", "table_z"), joint_t=t, joint_position=np.zeros((n, 3)),
+        finger_names=("fingertip",), taxel_encoding=TaxelEncoding.CAPACITIVE_0_244, taxel_t=t,
+        taxels=raw.astype(np.float32), pose_t=t, position=np.column_stack([np.full(n, index / 1000), np.zeros(n), np.zeros(n)]),
+    )  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    """Faces Doll1 and HOAP (2 trajectories each, different lengths), 4 taps, and one result of each kind."""
+    print(f"seed {SEED}")
+    rng = np.random.default_rng(SEED)
+    root = tmp_path_factory.mktemp("view")
+    sessions = {}
+    for label in ("Doll1", "HOAP"):
+        for i, n in enumerate((120, 150)):
+            sessions[f"/faces/{label}/traj_{i:02d}"] = s = face_session(label, i, n, rng)
+            write_session(root / "rec" / "faces" / label / f"{label}_{i:02d}.mcap", s)
+    for i, label in enumerate(("plane", "plane", "edge", "edge")):
+        sessions[f"/taps/backward/{label}/tap_{i:02d}"] = s = tap_session(label, i, 90, rng)
+        write_session(root / "rec" / "taps" / "backward" / f"tap_{i:02d}.mcap", s)
+    crossval = {
+        "classifier": "hmm", "protocol": "leave-one-out", "runs": 2, "labels": ["Doll1", "HOAP"], "accuracy": 0.75,
+        "per_label": {"Doll1": {"accuracy": 0.5, "median": 0.5, "q1": 0.25, "q3": 0.75, "min": 0.0, "max": 1.0},
+                      "HOAP": {"accuracy": 1.0, "median": 1.0, "q1": 1.0, "q3": 1.0, "min": 1.0, "max": 1.0}},
+        "misclassified": {"mean": 1.0, "std": 1.0, "best_run": 0},
+        "confusion": {"labels": ["Doll1", "HOAP"], "counts": [[2, 2], [0, 4]]},
+        "trajectories": [{"file": "a.mcap", "label": "Doll1", "correct_runs": 1, "predicted": {"HOAP": 1}}],
+        "seconds": 1.0,
+    }  # fmt: skip
+    margin = {
+        "per_label": {"Doll1": {"mean": 2.0, "std": 3.0}, "HOAP": {"mean": 500.0, "std": 10.0}},
+        "trajectories": [{"file": "d0.mcap", "label": "Doll1", "margins": [5.0, 4.0]},
+                         {"file": "d1.mcap", "label": "Doll1", "margins": [-1.5, 2.0]},
+                         {"file": "h0.mcap", "label": "HOAP", "margins": [510.0, 490.0]}],
+    }  # fmt: skip
+    taps = {
+        "classifier": "histogram", "protocol": "first-tap", "runs": 1, "labels": ["edge", "plane"], "accuracy": 0.5,
+        "per_label": {"edge": {"accuracy": 1.0}, "plane": {"accuracy": 0.0}},
+        "confusion": {"labels": ["edge", "plane"], "counts": [[1, 0], [1, 0]]},
+        "trajectories": [{"file": "t1.mcap", "label": "plane", "runs": 1, "correct_runs": 0, "predicted": {"edge": 1},
+                          "x_mm": 1.0, "scenario": "backward"},
+                         {"file": "t3.mcap", "label": "edge", "runs": 1, "correct_runs": 1, "predicted": {},
+                          "x_mm": 3.0, "scenario": "backward"}],
+    }  # fmt: skip
+    for name, doc in (("crossval", crossval), ("margin", margin), ("taps_crossval", taps)):
+        (root / f"{name}.json").write_text(json.dumps(doc))
+    return {"root": root, "sessions": sessions, "crossval": crossval, "margin": margin}
+
+
+def read_rrd(path: Path) -> tuple[Counter, Counter, dict[str, set[str]], int]:
+    """Rows per entity (temporal, static), component columns per entity, and blueprint count,
+    read back with rerun.chunk.RrdReader."""
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(path)
+    temporal: Counter = Counter()
+    static: Counter = Counter()
+    columns: dict[str, set[str]] = {}
+    for chunk in reader.stream():
+        (static if chunk.is_static else temporal)[chunk.entity_path] += chunk.num_rows
+        columns.setdefault(chunk.entity_path, set()).update(
+            n for n in chunk.to_record_batch().schema.names if ":" in n)  # fmt: skip
+    return temporal, static, columns, len(reader.blueprints())
+
+
+def view_save(args: list[str], out: Path) -> tuple[Counter, Counter, dict[str, set[str]], int]:
+    result = CliRunner().invoke(cli, ["view", *args, "--save", str(out)], catch_exceptions=False)
+    assert result.exit_code == 0, result.output
+    assert f"open it with: rerun {out}" in result.output
+    return read_rrd(out)
+
+
+def test_recordings_rows_match_the_inputs(dataset: dict, tmp_path: Path) -> None:
+    temporal, static, columns, blueprints = view_save([str(dataset["root"] / "rec")], tmp_path / "rec.rrd")
+    assert blueprints == 1
+    for path, s in dataset["sessions"].items():
+        n = len(s.taxel_t)
+        for finger in s.finger_names:
+            assert temporal[f"{path}/taxels/{finger}"] == n
+            assert temporal[f"{path}/pressure/{finger}"] == n
+            assert temporal[f"{path}/layout/{finger}"] == n  # colours over time
+            assert static[f"{path}/layout/{finger}"] == 1  # positions once
+            assert "Points2D:positions" in columns[f"{path}/layout/{finger}"]
+        assert temporal[f"{path}/hand_z"] == len(s.pose_t)
+        assert temporal[f"{path}/scene/hand"] == len(s.pose_t)
+        assert static[f"{path}/scene/hand_path"] == 1
+    doll = dataset["sessions"]["/faces/Doll1/traj_01"]
+    # joints are grouped per finger; the iCub's "medium" is the middle finger
+    assert temporal["/faces/Doll1/traj_01/joints/index"] == len(doll.joint_t)
+    assert temporal["/faces/Doll1/traj_01/joints/middle"] == len(doll.joint_t)
+    assert "/faces/Doll1/traj_01/joints/other" not in temporal
+    assert static["/taps/backward/first_tap/plane"] == 1 and static["/taps/backward/first_tap/edge"] == 1
+    assert "BarChart:values" in columns["/taps/backward/first_tap/edge"]
+
+
+def test_face_features_are_shown_for_raw_recordings(dataset: dict, tmp_path: Path) -> None:
+    pytest.importorskip("tactool.preprocess")
+    temporal, static, _, _ = view_save([str(dataset["root"] / "rec" / "faces")], tmp_path / "faces.rrd")
+    for label in ("Doll1", "HOAP"):
+        for i, n in enumerate((120, 150)):
+            f = f"/features/faces/{label}/traj_{i:02d}"
+            for finger in ("index", "middle"):
+                g = temporal[f"{f}/slope/{finger}"]
+                assert g > 20  # G grid points (140 by default)
+                assert temporal[f"{f}/profile/{finger}/rebuilt"] == g
+                assert temporal[f"{f}/raw/{finger}"] == n  # the proximal joint, every sample
+    assert not any(p.startswith("/taps") for p in temporal)
+
+
+def test_results_documents(dataset: dict, tmp_path: Path) -> None:
+    root = dataset["root"]
+    _, static, columns, _ = view_save([str(root / "crossval.json"), str(root / "margin.json"),
+                                       str(root / "taps_crossval.json")], tmp_path / "results.rrd")  # fmt: skip
+    assert not any(p.startswith(("/faces", "/taps")) for p in static)
+    for part in ("accuracy", "confusion", "confusion_table", "summary", "boxplot/median", "boxplot/quartiles"):
+        assert static[f"/results/crossval/{part}"] == 1, part
+    assert "Tensor:data" in columns["/results/crossval/confusion"]
+    for part in ("margin_run1/Doll1", "margin_run1/HOAP", "margin_run1/negative", "mean_margin", "summary"):
+        assert static[f"/results/margin/{part}"] == 1, part
+    assert static["/results/taps_crossval/taps/backward/plane"] == 1
+    assert static["/results/taps_crossval/taps/backward/edge"] == 1
+
+
+def tensor_buffers(path: Path, component: str) -> dict[str, list]:
+    """Entity path -> the flat buffer of ``component`` (a Tensor-like column) in its first row."""
+    from rerun.chunk import RrdReader
+
+    out = {}
+    for chunk in RrdReader(path).stream():
+        row = chunk.to_record_batch().to_pylist()[0]
+        if row.get(component):
+            out[chunk.entity_path] = row[component][0]["buffer"]
+    return out
+
+
+def test_results_values(dataset: dict, tmp_path: Path) -> None:
+    root = dataset["root"]
+    out = tmp_path / "values.rrd"
+    view_save([str(root / "crossval.json"), str(root / "margin.json")], out)
+    tensors = tensor_buffers(out, "Tensor:data")
+    assert tensors["/results/crossval/confusion"] == [2, 2, 0, 4]  # rows true, columns predicted
+    bars = tensor_buffers(out, "BarChart:values")
+    assert bars["/results/crossval/accuracy"] == [0.5, 1.0]
+    # run 1: Doll1 trajectories 1 and 2 (the second negative), HOAP trajectory 3 (Fig. 8)
+    assert bars["/results/margin/margin_run1/Doll1"] == [5.0, 0.0]
+    assert bars["/results/margin/margin_run1/HOAP"] == [510.0]
+    assert bars["/results/margin/margin_run1/negative"] == [0.0, -1.5, 0.0]
+    assert bars["/results/margin/mean_margin"] == [2.0, 500.0]
+
+
+def test_capacitive_taxels_become_pressure() -> None:
+    from tactool.view.recordings import colormap, pressure
+
+    s = tap_session("edge", 0, 30, np.random.default_rng(SEED))
+    p = pressure(s)
+    np.testing.assert_allclose(p, 244.0 - s.taxels)
+    assert p[15].mean() > p[0].mean() + 50  # contact is more pressure, not less
+    rgb = colormap(np.array([0.0, 244.0, 1e6]), 244.0)
+    assert rgb.dtype == np.uint8 and (rgb[1] == rgb[2]).all() and not (rgb[0] == rgb[1]).all()
+
+
+def test_rebuilt_profile_integrates_the_slope() -> None:
+    from tactool.view.features import fit_affine, rebuild_profile
+
+    z = np.linspace(0.0, 0.2, 141)
+    x = 0.01 * np.sin(30 * z)
+    slope = np.gradient(x, z)
+    rebuilt = rebuild_profile(z, slope)
+    np.testing.assert_allclose(rebuilt - rebuilt[0], x - x[0], atol=2e-5)
+    depth = -3.0 * x + 0.05  # the true profile is an affine image of x (Eq. 2: x is linear in distance)
+    np.testing.assert_allclose(fit_affine(rebuilt, depth), depth, atol=1e-4)
+
+
+def test_bad_inputs_exit_2_and_name_the_file(dataset: dict, tmp_path: Path) -> None:
+    bogus = tmp_path / "other.json"
+    bogus.write_text('{"hello": 1}')
+    result = CliRunner().invoke(cli, ["view", str(bogus), "--save", str(tmp_path / "x.rrd")])
+    assert result.exit_code == 2 and "other.json" in result.output
+    assert not (tmp_path / "x.rrd").exists()
+    existing = tmp_path / "exists.rrd"
+    existing.write_bytes(b"keep")
+    result = CliRunner().invoke(cli, ["view", str(dataset["root"] / "margin.json"), "--save", str(existing)])
+    assert result.exit_code == 2 and "--force" in result.output
+    assert existing.read_bytes() == b"keep"
+    assert not list(tmp_path.glob(".*.tmp"))
+
+
+def test_help_has_examples() -> None:
+    result = CliRunner().invoke(cli, ["view", "--help"])
+    assert result.exit_code == 0 and "Examples:" in result.output and "--save" in result.output
+
+
+def test_simulated_scan_has_surface_and_fingertip_paths(tmp_path: Path) -> None:
+    face_scan = pytest.importorskip("tactool.sim.face_scan")
+    session = face_scan.simulate_scan("Doll1", 3, seed=0, trajectories=10)
+    write_session(tmp_path / "Doll1_03.mcap", session)
+    temporal, static, columns, _ = view_save([str(tmp_path / "Doll1_03.mcap")], tmp_path / "sim.rrd")
+    assert static["/faces/Doll1/scene/surface"] == 1
+    assert "Mesh3D:vertex_positions" in columns["/faces/Doll1/scene/surface"]
+    assert temporal["/faces/Doll1/traj_03/scene/fingertips"] == len(session.joint_t)
+    assert static["/faces/Doll1/traj_03/scene/fingertip_paths"] == 1
+    if "/features/faces/Doll1/traj_03/profile/index/true" in temporal:  # with the face pipeline
+        assert temporal["/features/faces/Doll1/traj_03/profile/index/true"] == temporal[
+            "/features/faces/Doll1/traj_03/profile/index/rebuilt"]  # fmt: skip
+
+
+def rerun_cli() -> str | None:
+    candidate = Path(sys.executable).with_name("rerun")
+    return str(candidate) if candidate.exists() else shutil.which("rerun")
+
+
+def test_rerun_mcap_convert_shows_joint_states_natively(dataset: dict, tmp_path: Path) -> None:
+    exe = rerun_cli()
+    if exe is None:
+        pytest.skip("the rerun CLI is not installed")
+    src = dataset["root"] / "rec" / "faces" / "Doll1" / "Doll1_01.mcap"
+    out = tmp_path / "converted.rrd"
+    subprocess.run([exe, "mcap", "convert", str(src), "-o", str(out)], env=dict(os.environ), capture_output=True,
+                   timeout=120)  # fmt: skip
+    # it exits 0 even when it fails: judge it by what it wrote
+    assert out.exists() and out.stat().st_size > 0
+    temporal, _, columns, _ = read_rrd(out)
+    n = len(dataset["sessions"]["/faces/Doll1/traj_01"].joint_t)
+    assert temporal["/hand/joint_states/position"] == n
+    assert any(c.startswith("Scalars:") for c in columns["/hand/joint_states/position"])
+    assert temporal["/hand/taxels"] == n and temporal["/hand/pose"] == n
+
+
+@pytest.mark.slow
+def test_the_sample_dataset(tmp_path: Path) -> None:
+    files = sorted(RECORDINGS.rglob("*.mcap"))
+    if not files:
+        pytest.skip("no sample recordings in recordings/ yet")
+    from tactool.io import read_session
+
+    temporal, static, _, _ = view_save([str(RECORDINGS)], tmp_path / "dataset.rrd")
+    faces = [f for f in files if "faces" in f.parts]
+    for f in faces[:: max(1, len(faces) // 6)]:
+        s = read_session(f)
+        path = f"/faces/{s.meta.label}/traj_{s.meta.index:02d}"
+        assert temporal[f"{path}/joints/index"] == len(s.joint_t)
+        assert temporal[f"{path}/taxels/middle"] == len(s.taxel_t)
+        assert temporal[f"{path}/scene/fingertips"] == len(s.joint_t)
+        assert static[f"/faces/{s.meta.label}/scene/surface"] == 1
+    taps = [f for f in files if "taps" in f.parts]
+    for f in taps[:: max(1, len(taps) // 4)]:
+        s = read_session(f)
+        scenario = s.meta.params.get("scenario", f.parent.name)
+        assert temporal[f"/taps/{scenario}/{s.meta.label}/tap_{s.meta.index:02d}/taxels/{s.finger_names[0]}"] == len(s.taxel_t)
