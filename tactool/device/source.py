@@ -282,9 +282,11 @@ def record_device(
             report.ending = Ending.SIGNAL if stop.is_set() else Ending.DISCONNECT
     finally:
         report.seconds = time.monotonic() - first if writer is not None else 0.0
-        if writer is not None:
-            report.path = writer.close()
-        port.close()  # after the file: pyserial's socket close() sleeps 0.3 s
+        try:
+            if writer is not None:
+                report.path = writer.close()
+        finally:
+            port.close()  # after the file: pyserial's socket close() sleeps 0.3 s
     if report.malformed:
         log.warning("%s: %d of %d lines were malformed and skipped", url, report.malformed, report.lines)
     if clock.resets:
