@@ -1,1 +1,442 @@
-"""Commands of this module are added by the issue that owns them."""
+"""Analysis commands: preprocess, export, train, classify, crossval, margin (../shared/CLI.md).
+
+Each command parses its options, calls the library (tactool.preprocess, tactool.evaluate) and
+prints a table, or with --json one JSON document. Progress bars go to stderr.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import sys
+from pathlib import Path
+from typing import Any
+
+import click
+
+from tactool.cli import cli, common_options
+from tactool.cli._shared import (
+    emit_json,
+    force_option,
+    format_table,
+    json_option,
+    paths_argument,
+    positive,
+    progress,
+    seed_option,
+)
+
+ENGINES = ("hmmlearn", "fast")
+
+
+# -- shared options ----------------------------------------------------------------------------
+def _grid_frac_options(fn: Any) -> Any:
+    fn = click.option("--frac", type=float, default=None,
+                      help="lowess span, fraction of the grid points in each local fit (face scans; default 0.05).")(fn)  # fmt: skip
+    fn = click.option("--grid", type=int, default=None, callback=positive,
+                      help="G, points of the regular z grid (face scans; default 140, the paper's).")(fn)  # fmt: skip
+    return fn
+
+
+def _classifier_option(fn: Any) -> Any:
+    return click.option("--classifier", type=click.Choice(["hmm", "histogram"]), default=None,
+                        help="hmm (face scans) or histogram (taps). Default: from the sessions' experiment.")(fn)  # fmt: skip
+
+
+def _hmm_options(grid: bool) -> Any:
+    states_help = "HMM states, or A:B for a grid search" if grid else "HMM states (same for every label)"
+    mix_help = "Gaussians per state, or A:B for a grid search" if grid else "Gaussians per state"
+
+    def deco(fn: Any) -> Any:
+        fn = click.option("--restarts", type=int, default=1, show_default=True, callback=positive,
+                          help="Fit K HMMs per label from different seeds; keep the best training likelihood.")(fn)  # fmt: skip
+        fn = click.option("--engine", type=click.Choice(ENGINES), default="hmmlearn", show_default=True,
+                          help="EM implementation (fast: planned, not available yet).")(fn)  # fmt: skip
+        fn = click.option("--mix", "mix", default="2", show_default=True, help=mix_help)(fn)
+        fn = click.option("--states", "states", default="7", show_default=True, help=states_help)(fn)
+        return fn
+
+    return deco
+
+
+def _bins_option(fn: Any) -> Any:
+    return click.option("--bins", type=int, default=None, callback=positive,
+                        help="Histogram bins per taxel (histogram classifier; default 20).")(fn)  # fmt: skip
+
+
+def _parallel_options(fn: Any) -> Any:
+    fn = click.option("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                      help="Send the model fits to this Dask distributed scheduler (needs tactool[dask]).")(fn)  # fmt: skip
+    fn = click.option("--jobs", type=int, default=1, show_default=True, callback=positive,
+                      help="Worker processes for the model fits.")(fn)  # fmt: skip
+    return fn
+
+
+def _load(ctx: click.Context, paths: tuple[Path, ...], **params: Any) -> list[Any]:
+    from tactool.io import expand_paths
+    from tactool.preprocess import load_features
+
+    files = expand_paths(paths)
+    with progress(ctx, len(files), "reading") as advance:
+        return load_features(files, advance=advance, **params)
+
+
+def _single(value: str, name: str) -> int:
+    from tactool.evaluate.crossval import parse_range
+
+    values = parse_range(value)
+    if len(values) != 1:
+        raise click.BadParameter(f"one value expected, got {value!r}", param_hint=name)
+    return values[0]
+
+
+# -- preprocess / export -------------------------------------------------------------------------
+@cli.command()
+@paths_argument
+@click.option("--out", "out", required=True, type=click.Path(path_type=Path), help="Folder for the feature files.")
+@_grid_frac_options
+@force_option
+@common_options
+@click.pass_context
+def preprocess(ctx: click.Context, paths: tuple[Path, ...], out: Path, grid: int | None, frac: float | None,
+               force: bool) -> None:  # fmt: skip
+    """Turn raw recordings into feature files, one per session (OUT/<label>/<name>.mcap).
+
+    Face scans: x = sin(θ) of each finger's proximal joint (Eq. 2 of the face paper), resampled
+    on G points of the hand's z, d x̃/dz (Eq. 3), lowess. Taps: drift compensation, pressure,
+    contact window. The experiment in each session's metadata picks the steps. Feature files
+    keep the session metadata and record the input's SHA-256 and the parameters.
+
+    \b
+    Examples:
+      tactool preprocess recordings/faces --out features/faces
+      tactool preprocess recordings/faces/Doll1 --out features --grid 100 --frac 0.1 --force
+    """
+    from tactool.io import expand_paths
+    from tactool.preprocess import preprocess_files
+
+    files = expand_paths(paths)
+    with progress(ctx, len(files), "preprocessing") as advance:
+        written = preprocess_files(files, out, force=force, advance=advance, grid=grid, frac=frac)
+    click.echo(f"{len(written)} feature files written to {out}")
+
+
+@cli.command()
+@paths_argument
+@click.option("--format", "fmt", type=click.Choice(["csv"]), default="csv", show_default=True, help="Output format.")
+@click.option("--out", "out", type=click.Path(path_type=Path), default=None, help="Output file (default: stdout).")
+@_grid_frac_options
+@force_option
+@common_options
+@click.pass_context
+def export(ctx: click.Context, paths: tuple[Path, ...], fmt: str, out: Path | None, grid: int | None,
+           frac: float | None, force: bool) -> None:  # fmt: skip
+    """Write features as a table: file,label,finger,g,z,value (one row per value).
+
+    For taps the `finger` column holds the channel (taxel) name and `z` the time in seconds.
+    Raw recordings are preprocessed on the fly. Load it with pandas.read_csv.
+
+    \b
+    Examples:
+      tactool export recordings/faces --out faces.csv
+      tactool export features/faces/Doll1 | head
+    """
+    features = _load(ctx, paths, grid=grid, frac=frac)
+    from tactool.evaluate.algorithm1 import sequence_name
+
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(["file", "label", "finger", "g", "z", "value"])
+    for fs in features:
+        name = sequence_name(fs)
+        for c, channel in enumerate(fs.channel_names):
+            for g in range(len(fs.coordinate)):
+                writer.writerow([name, fs.label, channel, g, repr(float(fs.coordinate[g])), repr(float(fs.values[g, c]))])
+    if out is None:
+        sys.stdout.write(buf.getvalue())
+        return
+    from tactool.io._files import atomic_write_text
+
+    atomic_write_text(out, buf.getvalue(), force=force)
+    click.echo(f"{out}: {sum(f.values.size for f in features)} values from {len(features)} sessions", err=True)
+
+
+# -- train / classify ----------------------------------------------------------------------------
+@cli.command()
+@paths_argument
+@click.option("--out", "out", required=True, type=click.Path(path_type=Path), help="Model file to write (JSON).")
+@_classifier_option
+@_hmm_options(grid=False)
+@_bins_option
+@seed_option
+@force_option
+@json_option
+@common_options
+@click.pass_context
+def train(ctx: click.Context, paths: tuple[Path, ...], out: Path, classifier: str | None, states: str, mix: str,
+          engine: str, restarts: int, bins: int | None, seed: int, force: bool, as_json: bool) -> None:  # fmt: skip
+    """Fit one model per label on every session and save it as a safe JSON model file.
+
+    hmm: one GMM-HMM per face (7 states, 2 Gaussians, full covariance, K-means init).
+    histogram: per-class taxel histograms (tap paper). Degenerate fits are floored and retried,
+    never fatal; their counts are printed.
+
+    \b
+    Examples:
+      tactool train recordings/faces --out faces.model.json
+      tactool train features/faces --out m.json --states 5 --mix 1 --restarts 5 --seed 3
+      tactool train recordings/taps/backward --out taps.model.json --bins 20
+    """
+    from tactool.evaluate.classify import train as do_train
+    from tactool.models.persist import save_model
+
+    n_states, n_mix = _single(states, "--states"), _single(mix, "--mix")
+    if engine != "hmmlearn":
+        from tactool.models.hmm import get_engine
+
+        get_engine(engine)
+    features = _load(ctx, paths)
+    clf, finfo, training = do_train(features, classifier=classifier, n_states=n_states, n_mix=n_mix, engine=engine,
+                                    restarts=restarts, bins=bins, seed=seed)  # fmt: skip
+    save_model(out, clf, features=finfo, training=training, force=force)
+    if as_json:
+        emit_json({"model": str(out), "kind": clf.kind, "params": clf.get_params(), **training})
+        return
+    rows = [[label, n] for label, n in training["sequences"].items()]
+    click.echo(format_table(["label", "sessions"], rows, title=f"{clf.kind} model written to {out}"))
+    degenerate = training.get("degenerate")
+    if degenerate:
+        click.echo("degenerate fits handled: " + ", ".join(f"{k} {v}" for k, v in sorted(degenerate.items())))
+
+
+@cli.command()
+@click.option("--model", "model_path", required=True, type=click.Path(path_type=Path), help="Model file from train.")
+@paths_argument
+@click.option("--window", default=None, metavar="A:B",
+              help="Score only part of each scan: fractions of it (0:0.5 = first half) or z in metres (0.20m:0.25m).")  # fmt: skip
+@click.option("--threshold", type=float, default=None, metavar="P",
+              help="Decide as soon as the top posterior reaches P (histogram models); adds samples_used.")  # fmt: skip
+@json_option
+@common_options
+@click.pass_context
+def classify(ctx: click.Context, model_path: Path, paths: tuple[Path, ...], window: str | None,
+             threshold: float | None, as_json: bool) -> None:  # fmt: skip
+    """Classify sessions by maximum likelihood: predicted label, log-likelihood per label, margin.
+
+    The margin is the true label's log-likelihood minus the best other (face paper, footnote
+    4; positive = correct), or top minus runner-up when the session's label is not a model label.
+    Raw recordings are preprocessed with the parameters the model was trained with.
+
+    \b
+    Examples:
+      tactool classify --model faces.model.json recordings/faces/Doll1
+      tactool classify --model faces.model.json recordings/faces --window 0:0.5 --json
+      tactool classify --model taps.model.json recordings/taps/lateral --threshold 0.99
+    """
+    from tactool.evaluate.classify import Window, classify as do_classify
+    from tactool.models.persist import load_model
+
+    clf, doc = load_model(model_path)
+    win = Window.parse(window) if window else None
+    pre = (doc.get("features") or {}).get("preprocess") or {}
+    features = _load(ctx, paths, **{k: v for k, v in pre.items() if k in ("grid", "frac")})
+    results = do_classify(clf, doc, features, window=win, threshold=threshold)
+    if as_json:
+        emit_json(results)
+        return
+    labels = list(clf.labels_)
+    headers = ["file", "label", "predicted", *(f"loglik {lab}" for lab in labels), "margin"]
+    if threshold is not None:
+        headers.append("samples_used")
+    rows = []
+    for r in results:
+        row = [r["file"], r["label"], r["predicted"], *(round(r["loglik"][lab], 2) for lab in labels), round(r["margin"], 2)]
+        if threshold is not None:
+            row.append(r["samples_used"])
+        rows.append(row)
+    click.echo(format_table(headers, rows))
+    known = [r for r in results if r["label"] in labels]
+    if known:
+        ok = sum(r["predicted"] == r["label"] for r in known)
+        click.echo(f"\n{ok} of {len(known)} correct ({100 * ok / len(known):.1f}%)")
+
+
+# -- crossval / margin ---------------------------------------------------------------------------
+def _spec(**kw: Any) -> Any:
+    from tactool.evaluate.crossval import CrossvalSpec, parse_range
+
+    return CrossvalSpec(
+        classifier=kw.get("classifier"), protocol=kw.get("protocol"), runs=kw.get("runs"),
+        states=parse_range(kw.get("states", "7")), mixes=parse_range(kw.get("mix", "2")),
+        engine=kw.get("engine", "hmmlearn"), restarts=kw.get("restarts", 1), bins=kw.get("bins"),
+        seed=kw.get("seed", 0), jobs=kw.get("jobs", 1), scheduler=kw.get("scheduler"),
+    )  # fmt: skip
+
+
+def _run_crossval(ctx: click.Context, features: list[Any], spec: Any) -> Any:
+    from tactool.evaluate.crossval import crossval as do_crossval
+    from tactool.evaluate.crossval import total_fits
+
+    with progress(ctx, total_fits(features, spec), "fitting models") as advance:
+        return do_crossval(features, spec, advance=advance)
+
+
+def _pct(x: float) -> float:
+    return round(100 * x, 1)
+
+
+def format_crossval(summary: dict[str, Any]) -> str:
+    """The readable crossval report: per label, misclassified, confusion, trajectories, grid."""
+    p = summary.get("params", {})
+    model = f"{p.get('n_states')} states x {p.get('n_mix')} Gaussians" if summary["classifier"] == "hmm" else f"{p.get('bins')} bins"
+    title = (f"{summary['classifier']} ({model}), {summary['protocol']}, {summary['runs']} run(s): "
+             f"accuracy {_pct(summary['accuracy'])}%")  # fmt: skip
+    rows = [[lab, _pct(v["accuracy"]), _pct(v["median"]), _pct(v["q1"]), _pct(v["q3"]), _pct(v["min"]), _pct(v["max"])]
+            for lab, v in summary["per_label"].items()]  # fmt: skip
+    parts = [format_table(["label", "accuracy %", "median", "q1", "q3", "min", "max"], rows, title=title)]
+    mis = summary["misclassified"]
+    parts.append(f"misclassified per run: {mis['mean']:.1f} ± {mis['std']:.1f} of {mis['out_of']}, best run {mis['best_run']}")
+    labels = summary["confusion"]["labels"]
+    conf = [[lab, *row] for lab, row in zip(labels, summary["confusion"]["counts"], strict=True)]
+    parts.append(format_table(["true \\ predicted", *labels], conf, title="confusion (summed over runs)"))
+    wrong = [t for t in summary["trajectories"] if t["correct_runs"] < t["runs"]]
+    if wrong:
+        trows = [[t["file"], t["label"], f"{t['runs'] - t['correct_runs']}/{t['runs']}",
+                  ", ".join(f"{k} {v}" for k, v in t["predicted"].items())] for t in wrong]  # fmt: skip
+        parts.append(format_table(["file", "label", "wrong runs", "predicted as"], trows, title="misclassified sessions"))
+    else:
+        parts.append("no session was misclassified")
+    if summary.get("grid"):
+        grows = [[c["states"], c["mix"], _pct(c["accuracy"]), _pct(c["std"]), c["degenerate"]] for c in summary["grid"]]
+        parts.append(format_table(["states", "mix", "accuracy %", "std", "degenerate"], grows,
+                                  title="grid (ranked by mean leave-one-out accuracy)"))  # fmt: skip
+    if summary.get("degenerate"):
+        parts.append("degenerate fits handled: " + ", ".join(f"{k} {v}" for k, v in sorted(summary["degenerate"].items())))
+    if "seconds" in summary:
+        parts.append(f"{summary['seconds']:.1f} s")
+    return "\n\n".join(parts)
+
+
+def _thresholds(text: str | None) -> list[float] | None:
+    if text is None:
+        return None
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise click.BadParameter(f"expected P[,P...], got {text!r}", param_hint="--threshold") from None
+    if not values:
+        raise click.BadParameter("no threshold given", param_hint="--threshold")
+    return values
+
+
+@cli.command()
+@paths_argument
+@click.option("--runs", type=int, default=None, callback=positive,
+              help="Repetitions with different seeds (default 10 for hmm, 1 for the deterministic histogram).")  # fmt: skip
+@_classifier_option
+@click.option("--protocol", type=click.Choice(["leave-one-out", "first-tap"]), default=None,
+              help="leave-one-out (Algorithm 1; default for hmm) or first-tap (default for histogram).")  # fmt: skip
+@_hmm_options(grid=True)
+@_bins_option
+@click.option("--threshold", default=None, metavar="P[,P...]",
+              help="Histogram: also sweep decide-when-sure thresholds (accuracy vs samples used).")  # fmt: skip
+@_parallel_options
+@seed_option
+@json_option
+@common_options
+@click.pass_context
+def crossval(ctx: click.Context, paths: tuple[Path, ...], runs: int | None, classifier: str | None,
+             protocol: str | None, states: str, mix: str, engine: str, restarts: int, bins: int | None,
+             threshold: str | None, jobs: int, scheduler: str | None, seed: int, as_json: bool) -> None:  # fmt: skip
+    """Cross-validate: Algorithm 1 of the face paper (hmm) or the tap paper's first-tap protocol.
+
+    Algorithm 1: in each run, fit every label's model on all its sessions, and score each
+    session against the other labels' models and a leave-one-out model of its own label.
+    Reports accuracy per label (mean, median, quartiles over runs), misclassified per run,
+    the confusion matrix and the misclassified sessions. --states A:B / --mix A:B search a
+    grid, ranked by mean leave-one-out accuracy. The full protocol on 4 × 10 scans is 440 fits
+    (about 3 s each with hmmlearn): use --jobs or --scheduler.
+
+    \b
+    Examples:
+      tactool crossval recordings/faces --runs 10 --jobs 2
+      tactool crossval recordings/faces --runs 2 --states 3:8 --mix 1:3 --json
+      tactool crossval recordings/faces --scheduler tcp://127.0.0.1:8786
+      tactool crossval recordings/taps/backward
+      tactool crossval recordings/taps/lateral --threshold 0.9,0.99,0.999
+    """
+    spec = _spec(classifier=classifier, protocol=protocol, runs=runs, states=states, mix=mix, engine=engine,
+                 restarts=restarts, bins=bins, seed=seed, jobs=jobs, scheduler=scheduler)  # fmt: skip
+    features = _load(ctx, paths)
+    result = _run_crossval(ctx, features, spec)
+    summary = result.summary
+    sweep = None
+    levels = _thresholds(threshold)
+    if levels is not None:
+        from tactool.evaluate.active import threshold_sweep
+        from tactool.evaluate.crossval import _histogram_bins
+
+        if summary["classifier"] != "histogram":
+            raise click.UsageError("--threshold needs the histogram classifier (tap sessions)")
+        sweep = threshold_sweep(features, levels, bins=_histogram_bins(bins), seed=seed, protocol=summary["protocol"])
+        summary["threshold_sweep"] = sweep
+    if as_json:
+        emit_json(summary)
+        return
+    if summary["classifier"] == "histogram":
+        try:
+            from tactool.evaluate.first_tap import format_tap_report
+        except ImportError:
+            click.echo(format_crossval(summary))
+        else:
+            click.echo(format_tap_report(summary, features))
+    else:
+        click.echo(format_crossval(summary))
+    if sweep:
+        keys = list(sweep[0])
+        click.echo("")
+        click.echo(format_table(keys, [[row[k] for k in keys] for row in sweep], title="decide when sure: speed vs accuracy"))
+
+
+def format_margins(doc: dict[str, Any], runs: int) -> str:
+    rows = [[lab, f"{v['mean']:.2f} ± {v['std']:.2f}", v["n"], v["negative"]] for lab, v in doc["per_label"].items()]
+    return format_table(["label", "margin of log-likelihood", "scored", "negative"], rows,
+                        title=f"margin = log-likelihood of the true label minus the best other, over {runs} run(s) "
+                              "(face paper, Table I)")  # fmt: skip
+
+
+@cli.command()
+@paths_argument
+@click.option("--runs", type=int, default=None, callback=positive, help="Repetitions with different seeds (default 10 for hmm).")
+@_classifier_option
+@_hmm_options(grid=False)
+@_bins_option
+@_parallel_options
+@seed_option
+@json_option
+@common_options
+@click.pass_context
+def margin(ctx: click.Context, paths: tuple[Path, ...], runs: int | None, classifier: str | None, states: str,
+           mix: str, engine: str, restarts: int, bins: int | None, jobs: int, scheduler: str | None, seed: int,
+           as_json: bool) -> None:  # fmt: skip
+    """Margins of log-likelihood per label, as the face paper's Table I (mean ± std).
+
+    Runs the same cross-validation as `crossval` and, for each session and run, takes its true
+    label's log-likelihood minus the best other one (footnote 4: positive means correct).
+
+    \b
+    Examples:
+      tactool margin recordings/faces --runs 10 --jobs 2
+      tactool margin features/faces --runs 2 --json
+    """
+    from tactool.evaluate.margin import margins
+
+    spec = _spec(classifier=classifier, runs=runs, states=states, mix=mix, engine=engine, restarts=restarts,
+                 bins=bins, seed=seed, jobs=jobs, scheduler=scheduler)  # fmt: skip
+    features = _load(ctx, paths)
+    result = _run_crossval(ctx, features, spec)
+    doc = margins(result.predictions)
+    if as_json:
+        emit_json(doc)
+        return
+    click.echo(format_margins(doc, result.summary["runs"]))

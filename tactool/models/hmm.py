@@ -128,6 +128,18 @@ class HMMEngine(Protocol):
     def score(self, params: GMMHMMParams, X: np.ndarray) -> float: ...
 
 
+def _one_thread() -> Any:
+    """Native thread pools limited to 1 during a fit: K-means' OpenMP threads on ~1000 samples
+    cost more in contention than they gain (5× slower measured on a loaded 2-core machine)."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - threadpoolctl comes with scikit-learn
+        import contextlib
+
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=1)
+
+
 class HmmlearnEngine:
     """hmmlearn's GMMHMM: full covariance, K-means initialisation (its ``_init``), Baum-Welch."""
 
@@ -147,7 +159,7 @@ class HmmlearnEngine:
         # hmmlearn's K-means init falls back to the global np.random for a near-empty cluster;
         # seed it too, so that the same seed gives the same model.
         np.random.seed(seed % 2**32)
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), _one_thread():
             warnings.simplefilter("ignore")  # sklearn/hmmlearn chatter; problems are counted instead
             model.fit(X, lengths)
             params = GMMHMMParams(model.startprob_.copy(), model.transmat_.copy(), model.weights_.copy(),

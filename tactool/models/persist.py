@@ -137,8 +137,10 @@ def load_model(path: str | Path) -> tuple[PerClassClassifier, dict[str, Any]]:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ModelError("no such model file", path) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ModelError(f"cannot be read: {exc}", path) from None
+    except UnicodeDecodeError:
+        raise ModelError("not valid JSON (not UTF-8 text; model files are JSON, never pickle)", path) from None
+    except OSError as exc:
+        raise ModelError(f"cannot be read: {exc.strerror}", path) from None
     try:
         doc = json.loads(text, parse_constant=lambda c: (_ for _ in ()).throw(ValueError(f"{c} is not allowed")))
     except ValueError as exc:

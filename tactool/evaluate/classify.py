@@ -1,0 +1,137 @@
+"""``train`` and ``classify``: fit one model per label on every session, and score new sessions.
+
+A model file (:mod:`tactool.models.persist`) records how its training features were made
+(experiment, coordinate, channels, preprocessing parameters), so that raw recordings given to
+``classify`` are preprocessed the same way and mismatched features are refused.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from tactool.errors import InputError, ModelError
+from tactool.evaluate.algorithm1 import check_features, sequence_name
+from tactool.evaluate.crossval import infer_classifier
+from tactool.evaluate.report import predicted_label
+from tactool.models.base import PerClassClassifier
+from tactool.models.base import margin as margin_of
+from tactool.session import FeatureSet
+
+
+def features_description(features: Sequence[FeatureSet]) -> dict[str, Any]:
+    first = features[0]
+    return {
+        "experiment": first.meta.experiment.value,
+        "coordinate_name": first.coordinate_name,
+        "channels": list(first.channel_names),
+        "preprocess": first.provenance.get("params", {}),
+    }
+
+
+def train(features: Sequence[FeatureSet], *, classifier: str | None = None, n_states: int = 7, n_mix: int = 2,
+          engine: str = "hmmlearn", restarts: int = 1, bins: int | None = None,
+          seed: int = 0) -> tuple[PerClassClassifier, dict[str, Any], dict[str, Any]]:  # fmt: skip
+    """Fit one model per label on all ``features``. Returns (classifier, features info, training info)."""
+    from tactool.models.persist import make_classifier
+
+    check_features(features, min_per_label=1)
+    kind = infer_classifier(features, classifier)
+    if kind == "hmm":
+        from tactool.models.hmm import get_engine
+
+        get_engine(engine)
+    clf = make_classifier(kind, n_states=n_states, n_mix=n_mix, engine=engine, restarts=restarts, bins=bins, seed=seed)
+    clf.fit([fs.values for fs in features], [fs.label for fs in features])
+    training = {
+        "files": [sequence_name(fs) for fs in features],
+        "sequences": dict(sorted(Counter(fs.label for fs in features).items())),
+    }
+    if hasattr(clf, "degenerate_counts"):
+        training["degenerate"] = clf.degenerate_counts()
+    return clf, features_description(features), training
+
+
+@dataclass(frozen=True)
+class Window:
+    """A part of a sequence to score: fractions of its rows (``unit="fraction"``) or a z-range in metres."""
+
+    start: float
+    stop: float
+    unit: str = "fraction"
+
+    @classmethod
+    def parse(cls, text: str) -> "Window":
+        """``"0:0.5"`` (fractions of the scan, 0 = where it starts) or ``"0.20m:0.25m"`` (coordinate values)."""
+        try:
+            a, b = text.split(":", 1)
+            unit = "m" if a.strip().endswith("m") or b.strip().endswith("m") else "fraction"
+            start, stop = float(a.strip().rstrip("m")), float(b.strip().rstrip("m"))
+        except ValueError:
+            raise InputError(f"--window expects A:B (fractions, e.g. 0:0.5) or A m:B m (e.g. 0.20m:0.25m), got {text!r}") from None
+        if unit == "fraction" and not (0 <= start < stop <= 1):
+            raise InputError(f"--window fractions need 0 <= A < B <= 1, got {text!r}")
+        if unit == "m" and start == stop:
+            raise InputError(f"--window range is empty: {text!r}")
+        return cls(start, stop, unit)
+
+    def rows(self, fs: FeatureSet) -> np.ndarray:
+        """Indices of the rows of ``fs`` inside the window; InputError if none."""
+        n = len(fs.values)
+        if self.unit == "fraction":
+            from tactool.evaluate.algorithm1 import window_rows
+
+            sl = window_rows(n, (self.start, self.stop))
+            return np.arange(n)[sl]
+        lo, hi = sorted((self.start, self.stop))
+        idx = np.flatnonzero((fs.coordinate >= lo) & (fs.coordinate <= hi))
+        if idx.size == 0:
+            raise InputError(f"no rows with {fs.coordinate_name} in [{lo}, {hi}] m "
+                             f"(the scan covers {fs.coordinate.min():.4f}..{fs.coordinate.max():.4f})", sequence_name(fs))  # fmt: skip
+        return idx
+
+
+def check_compatible(doc: dict[str, Any], fs: FeatureSet) -> None:
+    """Refuse features made differently from the model's training features."""
+    info = doc.get("features") or {}
+    channels = info.get("channels")
+    if channels and list(fs.channel_names) != list(channels):
+        raise ModelError(f"features have channels {list(fs.channel_names)}, the model was trained on {channels}",
+                         sequence_name(fs))  # fmt: skip
+
+
+def classify(clf: PerClassClassifier, doc: dict[str, Any], features: Sequence[FeatureSet], *,
+             window: Window | None = None, threshold: float | None = None) -> list[dict[str, Any]]:  # fmt: skip
+    """The ``classify --json`` list of ../shared/CLI.md: one object per session.
+
+    ``margin`` is footnote 4's (true label minus best other) when the session's label is one of
+    the model's labels, else the top log-likelihood minus the runner-up (how sure the decision is).
+    With ``threshold``, evidence is accumulated sample by sample (tap side's
+    :func:`tactool.evaluate.active.classify_until_sure`) and ``samples_used`` is added.
+    """
+    out = []
+    for fs in features:
+        check_compatible(doc, fs)
+        X = fs.values if window is None else fs.values[window.rows(fs)]
+        loglik = dict(sorted(clf.loglik(X).items()))
+        item: dict[str, Any] = {"file": sequence_name(fs), "label": fs.label}
+        if threshold is not None:
+            from tactool.evaluate.active import classify_until_sure
+
+            predicted, posterior, used = classify_until_sure(clf, X, threshold)
+            item.update(predicted=predicted, loglik=loglik, samples_used=int(used), posterior=posterior)
+        else:
+            item.update(predicted=predicted_label(loglik), loglik=loglik)
+        if fs.label in loglik:
+            item["margin"] = float(margin_of(loglik, fs.label))
+        else:
+            top = sorted(loglik.values(), reverse=True)
+            item["margin"] = float(top[0] - top[1]) if len(top) > 1 else 0.0
+        if window is not None:
+            item["rows"] = int(len(X))
+        out.append(item)
+    return out

@@ -1,0 +1,162 @@
+"""``crossval`` and ``margin`` for both experiments: pick the classifier and protocol, run, summarize.
+
+* face-scan features → ``hmm`` with Algorithm 1 (``leave-one-out``, :mod:`.algorithm1`), optionally a
+  grid search over (states, mix);
+* tap features → ``histogram`` with the tap paper's ``first-tap`` protocol
+  (:mod:`tactool.evaluate.first_tap`, the tap side's module), or ``leave-one-out``.
+
+The classifier is inferred from the sessions' experiment when not given; the protocol from the
+classifier. Everything ends in :func:`tactool.evaluate.report.summarize`'s dictionary.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from tactool.errors import InputError
+from tactool.evaluate.algorithm1 import Window, algorithm1, grid_search, n_fits
+from tactool.evaluate.report import Prediction, summarize
+from tactool.session import Experiment, FeatureSet
+
+CLASSIFIERS = ("hmm", "histogram")
+PROTOCOLS = ("leave-one-out", "first-tap")
+DEFAULT_CLASSIFIER = {Experiment.FACE_SCAN: "hmm", Experiment.TAP: "histogram"}
+DEFAULT_PROTOCOL = {"hmm": "leave-one-out", "histogram": "first-tap"}
+#: Runs when --runs is not given: the paper's 10 for the HMM; 1 for the deterministic histograms.
+DEFAULT_RUNS = {"hmm": 10, "histogram": 1}
+
+
+def infer_classifier(features: Sequence[FeatureSet], classifier: str | None = None) -> str:
+    """``classifier`` if given, else the default for the sessions' experiment (all must agree)."""
+    if classifier is not None:
+        return classifier
+    experiments = {fs.meta.experiment for fs in features}
+    if len(experiments) != 1:
+        raise InputError(f"the sessions mix experiments ({', '.join(sorted(e.value for e in experiments))}); "
+                         "give --classifier or pass one experiment's files")  # fmt: skip
+    return DEFAULT_CLASSIFIER[experiments.pop()]
+
+
+def parse_range(text: str | int | Sequence[int]) -> list[int]:
+    """``"7"`` → [7]; ``"3:10"`` → [3, 4, ..., 10] (inclusive, as the paper's grid)."""
+    if isinstance(text, int):
+        return [text]
+    if not isinstance(text, str):
+        return [int(v) for v in text]
+    try:
+        if ":" in text:
+            a, b = (int(v) for v in text.split(":", 1))
+            if a > b:
+                raise ValueError
+            values = list(range(a, b + 1))
+        else:
+            values = [int(text)]
+    except ValueError:
+        raise InputError(f"expected N or A:B with A <= B, got {text!r}") from None
+    if min(values) < 1:
+        raise InputError(f"values must be positive, got {text!r}")
+    return values
+
+
+@dataclass
+class CrossvalSpec:
+    """What to run. ``states``/``mixes``: one value each, or several for a grid search (HMM only)."""
+
+    classifier: str | None = None
+    protocol: str | None = None
+    runs: int | None = None
+    states: list[int] = field(default_factory=lambda: [7])
+    mixes: list[int] = field(default_factory=lambda: [2])
+    engine: str = "hmmlearn"
+    restarts: int = 1
+    bins: int | None = None
+    seed: int = 0
+    jobs: int = 1
+    scheduler: str | None = None
+    windows: list[Window] = field(default_factory=list)
+
+    def resolved(self, features: Sequence[FeatureSet]) -> "CrossvalSpec":
+        classifier = infer_classifier(features, self.classifier)
+        protocol = self.protocol or DEFAULT_PROTOCOL[classifier]
+        if classifier == "hmm" and protocol != "leave-one-out":
+            raise InputError(f"protocol {protocol!r} is for the histogram classifier; the HMM uses leave-one-out (Algorithm 1)")
+        if classifier == "histogram" and (len(self.states) > 1 or len(self.mixes) > 1):
+            raise InputError("a --states/--mix grid is for the HMM classifier")
+        runs = self.runs if self.runs is not None else DEFAULT_RUNS[classifier]
+        if runs < 1:
+            raise InputError(f"--runs must be positive, got {runs}")
+        return CrossvalSpec(classifier, protocol, runs, self.states, self.mixes, self.engine, self.restarts,
+                            self.bins, self.seed, self.jobs, self.scheduler, self.windows)  # fmt: skip
+
+    def hmm_params(self) -> dict[str, Any]:
+        return {"n_states": self.states[0], "n_mix": self.mixes[0], "engine": self.engine, "restarts": self.restarts}
+
+
+def total_fits(features: Sequence[FeatureSet], spec: CrossvalSpec) -> int:
+    """Length of the progress bar: model fits the run will make (0 when not counted)."""
+    spec = spec.resolved(features)
+    if spec.classifier != "hmm":
+        return 0
+    return n_fits(features, spec.runs or 1) * len(spec.states) * len(spec.mixes)
+
+
+@dataclass
+class CrossvalResult:
+    summary: dict[str, Any]
+    predictions: list[Prediction]
+    windowed: dict[Window, list[Prediction]] = field(default_factory=dict)
+
+
+def _histogram_bins(bins: int | None) -> int:
+    if bins is not None:
+        return bins
+    from tactool.evaluate.first_tap import DEFAULT_BINS
+
+    return DEFAULT_BINS
+
+
+def crossval(features: Sequence[FeatureSet], spec: CrossvalSpec,
+             advance: Callable[[int], None] | None = None) -> CrossvalResult:  # fmt: skip
+    """Run the protocol of ``spec`` on ``features`` and summarize it (../shared/CLI.md shape)."""
+    spec = spec.resolved(features)
+    started = time.perf_counter()
+    grid = None
+    degenerate = None
+    windowed: dict[Window, list[Prediction]] = {}
+    if spec.classifier == "hmm":
+        from tactool.models.hmm import get_engine
+
+        get_engine(spec.engine)  # refuse an unavailable engine before any work
+        params = spec.hmm_params()
+        if len(spec.states) > 1 or len(spec.mixes) > 1:
+            result, grid = grid_search(features, spec.states, spec.mixes, params=params, runs=spec.runs or 1,
+                                       seed=spec.seed, jobs=spec.jobs, scheduler=spec.scheduler, advance=advance)  # fmt: skip
+            params.update(n_states=grid[0]["states"], n_mix=grid[0]["mix"])
+        else:
+            result = algorithm1(features, kind="hmm", params=params, runs=spec.runs or 1, seed=spec.seed,
+                                jobs=spec.jobs, scheduler=spec.scheduler, windows=spec.windows, advance=advance)  # fmt: skip
+            windowed = result.windowed
+        predictions, degenerate = result.predictions, result.degenerate
+        described = {**params, "runs": spec.runs, "seed": spec.seed}
+    else:
+        from tactool.evaluate import first_tap
+
+        bins = _histogram_bins(spec.bins)
+        predictions = first_tap.crossval(list(features), bins=bins, seed=spec.seed, protocol=spec.protocol)
+        described = {"bins": bins, "seed": spec.seed}
+    summary = summarize(predictions, classifier=spec.classifier or "", protocol=spec.protocol or "", grid=grid,
+                        seconds=time.perf_counter() - started, degenerate=degenerate, params=described)  # fmt: skip
+    return CrossvalResult(summary, predictions, windowed)
+
+
+def window_curve(result: CrossvalResult) -> list[dict[str, Any]]:
+    """Accuracy of the same leave-one-out models on each scored window (partial trajectories)."""
+    rows = []
+    for (a, b), preds in sorted(result.windowed.items()):
+        s = summarize(preds, classifier="hmm", protocol="leave-one-out")
+        rows.append({"window": [a, b], "fraction": round(b - a, 6), "accuracy": s["accuracy"],
+                     "per_label": {k: v["accuracy"] for k, v in s["per_label"].items()}})  # fmt: skip
+    return rows
