@@ -289,7 +289,8 @@ def test_no_valid_frame_is_exit_2_naming_the_port(tmp_path: Path) -> None:
     result = CliRunner().invoke(cli, ["record", "device", "--port", device.url, "--label", "x", "--out", str(out)])
     assert result.exit_code == 2, result.output
     assert result.stderr.strip() == (
-        f"tactool: error: {device.url}: no valid jsonl frame arrived (2 lines, all malformed; check --format, see docs/device.md)"
+        f"tactool: error: {device.url}: no valid jsonl frame arrived "
+        "(2 lines, all malformed; check --format, see docs/device.md)"
     )
     assert not out.exists() and not out.with_name("none.mcap.part").exists()
 
@@ -309,11 +310,13 @@ def closed_port() -> int:
         return s.getsockname()[1]  # nothing listens here once the socket closes
 
 
-@pytest.mark.parametrize("url", ["socket://127.0.0.1:{port}", "socket://127.0.0.1", "/dev/tactool-no-such-port", "bogus://x"])
+@pytest.mark.parametrize(
+    "url", ["socket://127.0.0.1:{port}", "socket://127.0.0.1", "/dev/tactool-no-such-port", "bogus://x"]
+)
 def test_port_that_cannot_be_opened_is_one_line_exit_2(url: str, tmp_path: Path) -> None:
     url = url.format(port=closed_port())
-    proc = subprocess.run([TACTOOL, "record", "device", "--port", url, "--label", "x", "--out", str(tmp_path / "o.mcap")],
-                          capture_output=True, text=True, timeout=30)  # fmt: skip
+    cmd = [TACTOOL, "record", "device", "--port", url, "--label", "x", "--out", str(tmp_path / "o.mcap")]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=30)
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
     assert proc.stderr.startswith(f"tactool: error: {url}: cannot be opened")
@@ -359,7 +362,9 @@ def test_a_silent_device_ends_at_duration_with_exit_2(tmp_path: Path) -> None:
     result = CliRunner().invoke(cli, ["record", "device", "--port", "loop://", "--label", "x", "--duration", "0.3",
                                       "--out", str(tmp_path / "silent.mcap")])  # fmt: skip
     assert result.exit_code == 2
-    assert result.stderr.strip() == "tactool: error: loop://: no valid jsonl frame arrived (no data; check --format, see docs/device.md)"
+    assert result.stderr.strip() == (
+        "tactool: error: loop://: no valid jsonl frame arrived (no data; check --format, see docs/device.md)"
+    )
 
 
 # --- real subprocess recorders, stopped by signals -----------------------------------------------
@@ -408,7 +413,8 @@ def test_sigkill_leaves_a_part_file_that_info_reads_and_recover_mends(emulator: 
     (row,) = json.loads(info.stdout)
     assert row["clean"] is False and row["source"] == "device"
     mended = tmp_path / "mended.mcap"
-    rec = subprocess.run([TACTOOL, "recover", str(part), "--out", str(mended)], capture_output=True, text=True, timeout=30)
+    rec = subprocess.run([TACTOOL, "recover", str(part), "--out", str(mended)], capture_output=True, text=True,
+                         timeout=30)  # fmt: skip
     assert rec.returncode == 0, rec.stderr
     frames = file_info(mended)["messages"]["/hand/joint_states"]
     print(f"sent {sent} frames, recovered {frames}")
@@ -454,9 +460,6 @@ def test_emulator_refuses_bad_speed_and_a_busy_address(original: Path) -> None:
         with pytest.raises(DeviceError, match=f"{host}:{port}: cannot listen"):
             DeviceEmulator(session, host, port)
 
-
-if os.name != "posix":  # pragma: no cover - signals and /dev paths are POSIX
-    pytestmark = pytest.mark.skip("POSIX only")
 
 
 def test_the_bridge_script_in_the_docs_records(tmp_path: Path) -> None:

@@ -408,11 +408,13 @@ def session_lines(session: Session, fmt: LineFormat) -> Iterator[tuple[int, str]
         yield t0, csv_header(joints, fingers if per_finger else (), per_finger, pose, orientation) + "\n"
         n_taxels = len(fingers) * per_finger
         for frame in frames:
-            yield frame.t_ns, format_csv_row(frame, len(joints), n_taxels, pose, orientation, (frame.t_ns - t0) / 1e9) + "\n"
+            row = format_csv_row(frame, len(joints), n_taxels, pose, orientation, (frame.t_ns - t0) / 1e9)
+            yield frame.t_ns, row + "\n"
         return
     encoding: TaxelEncoding | None = session.taxel_encoding
     for frame in frames:
-        line = format_jsonl_line(frame, joints, fingers, (frame.t_ns - t0) / 1e9, encoding if frame.taxels is not None else None)
+        said = encoding if frame.taxels is not None else None
+        line = format_jsonl_line(frame, joints, fingers, (frame.t_ns - t0) / 1e9, said)
         if frame.taxels is not None:
             encoding = None  # said once is enough
         yield frame.t_ns, line + "\n"

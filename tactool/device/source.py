@@ -27,7 +27,15 @@ from typing import Any
 
 import serial
 
-from tactool.device.lines import CsvParser, DeviceSample, JsonlParser, LineFormat, MalformedLine, StreamNames, make_parser
+from tactool.device.lines import (
+    CsvParser,
+    DeviceSample,
+    JsonlParser,
+    LineFormat,
+    MalformedLine,
+    StreamNames,
+    make_parser,
+)
 from tactool.errors import DeviceDisconnected, DeviceError, OutputError
 from tactool.io import SessionWriter
 from tactool.io._files import check_output, partial_path
@@ -315,7 +323,9 @@ def _parse(parser: CsvParser | JsonlParser, line: str, url: str, report: RecordR
         return None
 
 
-def _open_writer(out: Path, meta: SessionMeta, names: StreamNames, encoding: TaxelEncoding, force: bool) -> SessionWriter:
+def _open_writer(
+    out: Path, meta: SessionMeta, names: StreamNames, encoding: TaxelEncoding, force: bool
+) -> SessionWriter:
     return SessionWriter(
         out,
         meta,
