@@ -211,6 +211,37 @@ def test_results_values(dataset: dict, tmp_path: Path) -> None:
     assert bars["/results/margin/mean_margin"] == [2.0, 500.0]
 
 
+def blueprint_parts(path: Path) -> tuple[list[str], list[str], list[str]]:
+    """The blueprint's view names, content queries and selected timeline."""
+    from rerun.chunk import RrdReader
+
+    reader = RrdReader(path)
+    names, queries, timeline = [], [], []
+    for chunk in reader.stream(store=reader.blueprints()[0]):
+        for row in chunk.to_record_batch().to_pylist():
+            names += row.get("ViewBlueprint:display_name") or []
+            queries += row.get("ViewContents:query") or []
+            timeline += row.get("TimePanelBlueprint:timeline") or []
+    return names, queries, timeline
+
+
+def test_blueprint_views_show_logged_entities(dataset: dict, tmp_path: Path) -> None:
+    root = dataset["root"]
+    out = tmp_path / "all.rrd"
+    temporal, static, _, _ = view_save([str(root)], out)  # the folder: recordings and the three JSON files
+    names, queries, timeline = blueprint_parts(out)
+    assert timeline == ["time"]
+    entities = set(temporal) | set(static)
+    for query in queries:
+        base = query.removesuffix("/**")
+        assert any(e == base or e.startswith(base + "/") for e in entities), f"view shows nothing: {query}"
+    for figure in ("Fig. 7", "Fig. 8", "tap paper Fig. 4", "tap paper Fig. 5"):
+        assert any(figure in n for n in names), figure
+    if "/features/faces/Doll1/traj_00/slope/index" in entities:
+        for figure in ("Fig. 9", "Fig. 6 Doll1", "Fig. 5 Doll1"):
+            assert any(n.startswith(figure) for n in names), figure
+
+
 def test_capacitive_taxels_become_pressure() -> None:
     from tactool.view.recordings import colormap, pressure
 
