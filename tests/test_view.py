@@ -170,6 +170,18 @@ def test_face_features_are_shown_for_raw_recordings(dataset: dict, tmp_path: Pat
     assert not any(p.startswith("/taps") for p in temporal)
 
 
+def test_feature_files_find_their_raw_recording(dataset: dict, tmp_path: Path) -> None:
+    preprocess = pytest.importorskip("tactool.preprocess")
+    raw = dataset["root"] / "rec" / "faces" / "HOAP"
+    preprocess.preprocess_files([raw], tmp_path / "features")
+    temporal, _, _, _ = view_save([str(tmp_path / "features")], tmp_path / "features.rrd")
+    assert not any(p.startswith("/faces") for p in temporal)  # feature files only: no recording views
+    for i, n in enumerate((120, 150)):
+        f = f"/features/faces/HOAP/traj_{i:02d}"
+        assert temporal[f"{f}/slope/index"] > 20
+        assert temporal[f"{f}/raw/middle"] == n  # read from the provenance's source_file
+
+
 def test_results_documents(dataset: dict, tmp_path: Path) -> None:
     root = dataset["root"]
     _, static, columns, _ = view_save([str(root / "crossval.json"), str(root / "margin.json"),

@@ -66,7 +66,8 @@ def recording_tabs(contents: Contents) -> list[rrb.Container]:
         title = key.strip("/").replace("faces/", "").replace("/", " ")
         joint_fingers = list(dict.fromkeys(f for e in entries for f in e.joint_fingers))
         fingers = list(dict.fromkeys(f for e in entries for f in e.fingers))
-        row1 = [rrb.TimeSeriesView(name=f"{title}: {f} joint angles (rad)",
+        what = "joint angles (rad)" if entries[0].experiment is Experiment.FACE_SCAN else "joints"
+        row1 = [rrb.TimeSeriesView(name=f"{title}: {f} {what}",
                                    contents=[f"{e.path}/joints/{f}" for e in entries if f in e.joint_fingers])
                 for f in joint_fingers]  # fmt: skip
         row2 = [rrb.TimeSeriesView(name=f"{title}: {f} taxel pressure",

@@ -25,6 +25,7 @@ default parameters (:func:`tactool.preprocess.preprocess_session`), as the other
 
 from __future__ import annotations
 
+import hashlib
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,6 +33,8 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 
+from tactool.errors import TactoolError
+from tactool.io import read_session
 from tactool.session import Experiment, FeatureSet, Session
 from tactool.view import surfaces
 from tactool.view.inputs import session_path
@@ -107,6 +110,8 @@ def gather(features: list[tuple[Path, FeatureSet]], sessions: list[tuple[Path, S
         key = (fs.meta.experiment, fs.meta.label, fs.meta.index)
         seen.add(key)
         raw_path, session = raw.get(key, (path, None))
+        if session is None and fs.meta.experiment is Experiment.FACE_SCAN:
+            session = source_session(fs, path)
         out.append((raw_path, fs, session))
     missing = [(k, ps) for k, ps in raw.items() if k not in seen and k[0] is Experiment.FACE_SCAN]
     if missing:
@@ -121,6 +126,27 @@ def gather(features: list[tuple[Path, FeatureSet]], sessions: list[tuple[Path, S
             except Exception as exc:  # one bad recording must not hide the rest
                 log.warning("%s: not preprocessed, its features are not shown: %s", path, exc)
     return out
+
+
+def source_session(fs: FeatureSet, path: Path) -> Session | None:
+    """The raw recording a feature file was made from (its provenance's ``source_file``, as
+    given or beside the feature file), if it is still there and unchanged (same SHA-256)."""
+    source = fs.provenance.get("source_file")
+    if not isinstance(source, str):
+        return None
+    for candidate in (Path(source), path.parent / source):
+        if not candidate.is_file():
+            continue
+        digest = fs.provenance.get("source_sha256")
+        if digest and hashlib.sha256(candidate.read_bytes()).hexdigest() != digest:
+            log.info("%s: its source %s has changed; raw angles are not shown", path, candidate)
+            return None
+        try:
+            return read_session(candidate)
+        except TactoolError as exc:
+            log.info("%s: its source %s cannot be read: %s", path, candidate, exc)
+            return None
+    return None
 
 
 def feature_path(fs: FeatureSet, path: Path) -> str:
