@@ -1,1 +1,43 @@
-"""A `tactool record` subcommand; see tactool/cli/record.py."""
+"""`tactool record sim-tap`: the tap paper's rig in PyBullet (tactool.sim.tap)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from tactool.cli import common_options
+from tactool.cli._shared import force_option, progress, seed_option
+from tactool.cli.record import record
+
+SCENARIOS = ("backward", "lateral")  # tactool.sim.tap.SCENARIOS, without importing PyBullet for --help
+
+
+@record.command("sim-tap")
+@click.option("--scenario", required=True, type=click.Choice(SCENARIOS),
+              help="backward: 20 taps 1 mm apart, 10 on the plane then 10 on the edge; "
+                   "lateral: 6 positions 10 mm apart along the edge, on the plane and on the edge.")  # fmt: skip
+@seed_option
+@click.option("--out", "out", required=True, type=click.Path(path_type=Path),
+              help="Folder for the recordings, one tap_NN.mcap per tap.")  # fmt: skip
+@force_option
+@common_options
+@click.pass_context
+def sim_tap(ctx: click.Context, scenario: str, seed: int, out: Path, force: bool) -> None:
+    """Simulate the tap paper's xy-table rig: an iCub fingertip taps a plastic wall.
+
+    Each tap is one MCAP file, DIR/tap_NN.mcap in the order taken, labelled plane or edge
+    from where the table put the fingertip: 1 s of approach, 5 s (250 samples) of contact
+    and 1 s of release at 50 Hz, raw capacitive readings 0..244 (244 = no contact) that
+    drift slowly. The rig, taxel model and drift are described in docs/tap-rig.md.
+
+    \b
+    Examples:
+      tactool record sim-tap --scenario backward --out recordings/taps/backward
+      tactool record sim-tap --scenario lateral --seed 3 --out /tmp/lateral --force
+    """
+    from tactool.sim.tap import record_taps, scenario_taps
+
+    with progress(ctx, len(scenario_taps(scenario)), f"sim-tap {scenario}") as advance:
+        paths = record_taps(scenario, out, seed=seed, force=force, advance=advance)
+    click.echo(f"{out}: {len(paths)} taps ({scenario}, seed {seed})")

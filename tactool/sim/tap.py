@@ -1,0 +1,504 @@
+"""The tap rig of the tap paper, simulated with PyBullet (docs/tap-rig.md).
+
+An iCub fingertip mounted on an xy-table taps a 6 × 19.5 cm plastic wall laid flat, once
+per table position, on the wall's flat face (label ``plane``) or where the pad meets the
+wall's edge (label ``edge``); Martinez-Hernandez et al., Sec. 2B and 3A. The label comes
+from the table position alone; the readings come from the contact geometry:
+
+1. PyBullet (DIRECT) holds the wall, a box, and the fingertip, a kinematic body that the
+   table moves: a capsule of the layout's radius with a grid of small sphere *load probes*
+   on its pad. ``getClosestPoints`` gives each probe's penetration into the wall δ_j (m).
+2. The pad is a soft layer (Winkler foundation): probe pressure p_j = k δ_j. The table's
+   vertical axis presses until the pad's load Σ_j A_j p_j reaches a set force, calibrated
+   so that the pad sinks ``reference_depth_m`` on the flat face. Over the edge, part of the
+   pad has no support, so the same force sinks it deeper and loads the taxels next to the
+   edge harder: the edge's pattern differs in shape and in level.
+3. Each taxel integrates the load around it with a Gaussian kernel (electrode area and the
+   dielectric's spread), P_i = Σ_j exp(-|x_i - x_j|² / 2σ²) A_j p_j, and the capacitive
+   reading falls from its baseline by D (1 - exp(-P_i / P_sat)) (the CDC saturates).
+4. Readings are raw capacitive values 0..244 (244 = no contact): a per-taxel baseline just
+   below 244 that drifts (offset, slope and random walk), minus the pressure term with
+   the dielectric's creep, plus white noise, rounded to integers.
+
+Every random choice flows from ``np.random.SeedSequence(seed)``: the fingertip's
+per-taxel gains from the first child (shared by both scenarios, as it is the same sensor),
+and each tap's noise, drift and table jitter from the tap's own child.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import logging
+import math
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pybullet as pb
+from scipy.spatial.transform import Rotation
+
+from tactool.errors import InputError, OutputError
+from tactool.io.writer import SessionWriter, session_frames
+from tactool.session import SIM_EPOCH_NS, Experiment, Session, SessionMeta, Source, TaxelEncoding
+from tactool.sim.layout import DATA, TaxelLayout, fingertip_layout
+
+log = logging.getLogger(__name__)
+
+SCENARIOS: tuple[str, ...] = ("backward", "lateral")
+FINGER_NAMES: tuple[str, ...] = ("fingertip",)
+TABLE_AXES: tuple[str, ...] = ("table_x", "table_y", "table_z")
+#: Raw value of a taxel with no contact (TaxelEncoding.CAPACITIVE_0_244).
+NO_CONTACT: int = 244
+
+
+@dataclass(frozen=True)
+class TapModel:
+    """Parameters of the taxel, drift and timing models (units in the names; see docs/tap-rig.md).
+
+    Readings are in raw capacitive units (0..244); times in seconds; lengths in metres.
+    """
+
+    rate_hz: float = 50.0
+    approach_samples: int = 50  # 1 s of no contact before the tap
+    contact_samples: int = 250  # 5 s of contact (the paper's 250 samples)
+    release_samples: int = 50  # 1 s of no contact after
+    ramp_samples: int = 5  # press and release, inside the contact window
+    hover_m: float = 0.004  # table height above touch at the start and end of a tap
+    reference_depth_m: float = 0.0010  # pad depth on the flat face at the set force
+    max_depth_m: float = 0.0030  # the table's force loop never presses deeper
+    kernel_sigma_m: float = 0.0015  # taxel's spatial integration, Gaussian σ
+    drop_max: float = 200.0  # largest fall of a reading below baseline (CDC range)
+    drop_ref: float = 80.0  # fall of the most loaded taxel on the flat face at the reference depth
+    gain_sd: float = 0.06  # per-taxel gain spread of this fingertip (fraction)
+    creep: float = 0.06  # dielectric creep: the fall grows by this fraction during a press
+    creep_tau_s: float = 1.2
+    dither_sd: float = 0.02  # the force loop's depth dither (fraction of depth), AR(1)
+    dither_ar: float = 0.9
+    table_jitter_m: float = 0.00005  # xy-table positioning error, σ per axis
+    baseline_offset_lo: float = 0.5  # baseline = 244 - offset, offset ~ U(lo, hi) per tap
+    baseline_offset_hi: float = 2.5
+    drift_slope_sd: float = 0.15  # baseline drift, units per second, σ across taxels and taps
+    drift_walk_sd: float = 0.04  # baseline random walk, units per sample
+    noise_sd: float = 0.6  # white sensor noise, units
+
+
+@dataclass(frozen=True)
+class TapSpec:
+    """One tap of a scenario: its index (order taken), label, and table position."""
+
+    index: int
+    region: str  # "plane" or "edge"
+    x_mm: float  # table position along the scan
+    edge_line_mm: float  # where the wall's edge crosses the fingertip's axis, fingertip frame
+
+
+@functools.cache
+def rig() -> dict[str, Any]:
+    """The rig's geometry and scenarios, from ``data/wall.json``."""
+    return json.loads((DATA / "wall.json").read_text())
+
+
+def _scenario(name: str) -> dict[str, Any]:
+    try:
+        return rig()["scenarios"][name]
+    except KeyError:
+        raise InputError(f"unknown tap scenario {name!r} (choose from {', '.join(SCENARIOS)})") from None
+
+
+def scenario_taps(scenario: str) -> list[TapSpec]:
+    """The taps of ``scenario`` in the order taken (plane first, then edge, as in the paper)."""
+    doc = _scenario(scenario)
+    taps: list[TapSpec] = []
+    for block in doc["taps"]:
+        for x in block["x_mm"]:
+            if "edge_line_mm" in block:
+                edge = float(block["edge_line_mm"])
+            else:
+                sign = -1.0 if doc.get("tip", "over-edge") == "over-edge" else 1.0
+                edge = float(doc["edge_line_mm_at_x0"]) + sign * float(x)
+            taps.append(TapSpec(len(taps), block["region"], float(x), edge))
+    return taps
+
+
+def _finger_rotation(doc: dict[str, Any]) -> Rotation:
+    """Fingertip frame → wall frame (u across the edge, wall at u < 0; v along it; z up).
+
+    The pad faces down and the tip points out over the edge (+u); then the mount's pitch (tip
+    down), roll (about the finger's axis) and yaw (about the vertical).
+    """
+    if doc.get("tip", "over-edge") == "over-edge":
+        down = Rotation.from_matrix(np.diag([1.0, -1.0, -1.0]))  # x→u, y→-v, z→-z
+    else:
+        down = Rotation.from_matrix(np.diag([-1.0, 1.0, -1.0]))  # x→-u, y→v, z→-z
+    # Intrinsic, in the fingertip frame: a negative turn about y lowers the tip (+x towards +z_f).
+    mount = Rotation.from_euler("ZYX", [doc["yaw_deg"], -doc["pitch_deg"], doc["roll_deg"]], degrees=True)
+    return down * mount
+
+
+def _table_rotation(doc: dict[str, Any]) -> Rotation:
+    """Wall frame → table frame. Backward: the table's x crosses the edge (x = u). Lateral:
+    the table's x runs along the edge (x = v, y = -u)."""
+    if doc["finger_axis"] == "along-scan":
+        return Rotation.identity()
+    return Rotation.from_euler("z", -90, degrees=True)
+
+
+@dataclass(frozen=True)
+class _Pad:
+    """Load probes on the pad in the fingertip frame: surface points (J, 3) m, outward normals
+    (J, 3), areas (J,) m²."""
+
+    points: np.ndarray
+    normals: np.ndarray
+    areas: np.ndarray
+
+
+@functools.cache
+def _pad(radius: float) -> _Pad:
+    doc = rig()["pad"]
+    base, tip, step = doc["base_x_m"], doc["tip_x_m"], doc["probe_step_m"]
+    dth = math.radians(doc["probe_angle_step_deg"])
+    angles = np.arange(-doc["probe_max_angle_deg"], doc["probe_max_angle_deg"] + 1e-9, doc["probe_angle_step_deg"])
+    th = np.radians(angles)
+    pts, nrm, area = [], [], []
+    # The cylinder: axis along x at z = -radius (the layout's taxels sit on it).
+    for x in np.arange(base, tip + 1e-12, step):
+        for t in th:
+            n = np.array([0.0, math.sin(t), math.cos(t)])
+            pts.append(np.array([x, 0.0, -radius]) + radius * n)
+            nrm.append(n)
+            area.append(step * radius * dth)
+    # The round tip: a quarter sphere beyond tip_x, polar angle phi from the pad's normal
+    # towards the tip, azimuth as on the cylinder.
+    for phi in np.radians(np.arange(step / radius * 180 / math.pi, 80.0, 10.0)):
+        for t in th:
+            n = np.array([math.sin(phi), math.cos(phi) * math.sin(t), math.cos(phi) * math.cos(t)])
+            pts.append(np.array([tip, 0.0, -radius]) + radius * n)
+            nrm.append(n)
+            area.append(radius * math.radians(10.0) * radius * math.cos(phi) * dth)
+    return _Pad(np.array(pts), np.array(nrm), np.array(area))
+
+
+PROBE_RADIUS_M = 0.0005
+PROBES_PER_BODY = 120
+
+
+class _Scene:
+    """A PyBullet DIRECT world with the wall and the fingertip for one tap."""
+
+    def __init__(self, doc: dict[str, Any], layout: TaxelLayout, pad: _Pad) -> None:
+        self.client = pb.connect(pb.DIRECT)
+        c = self.client
+        wall = rig()["wall"]
+        half = [wall["depth_from_edge_m"] / 2, wall["length_along_edge_m"] / 2, wall["thickness_m"] / 2]
+        box = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=c)
+        # Top face at z = 0, edge along v at u = 0, centred on the lateral scan's range.
+        self.wall_centre = np.array([-half[0], 0.025, -half[2]])
+        self.wall = pb.createMultiBody(0, box, basePosition=self.wall_centre.tolist(), physicsClientId=c)
+        self.rotation = _finger_rotation(doc)
+        length = rig()["pad"]["tip_x_m"] - rig()["pad"]["base_x_m"]
+        capsule = pb.createCollisionShape(
+            pb.GEOM_CAPSULE, radius=layout.radius, height=length,
+            collisionFramePosition=[(rig()["pad"]["tip_x_m"] + rig()["pad"]["base_x_m"]) / 2, 0, -layout.radius],
+            collisionFrameOrientation=pb.getQuaternionFromEuler([0, math.pi / 2, 0]),
+            physicsClientId=c,
+        )  # fmt: skip
+        sphere = pb.createCollisionShape(pb.GEOM_SPHERE, radius=PROBE_RADIUS_M, physicsClientId=c)
+        centres = pad.points - PROBE_RADIUS_M * pad.normals  # each probe touches the pad's surface
+        self.n_probes = len(centres)
+        quat = self.rotation.as_quat().tolist()
+        # The pad is the capsule; its probes ride on it as fixed links. PyBullet allows at most
+        # 128 links per body, so the probes are spread over several bodies moved together.
+        self.finger = pb.createMultiBody(0, capsule, -1, [0, 0, 0], quat, physicsClientId=c)
+        self.probe_bodies: list[tuple[int, int]] = []  # (body, first probe index)
+        for first in range(0, self.n_probes, PROBES_PER_BODY):
+            part = centres[first : first + PROBES_PER_BODY].tolist()
+            n = len(part)
+            body = pb.createMultiBody(
+                0, -1, -1, [0, 0, 0], quat,
+                linkMasses=[0.0] * n, linkCollisionShapeIndices=[sphere] * n, linkVisualShapeIndices=[-1] * n,
+                linkPositions=part, linkOrientations=[[0, 0, 0, 1]] * n,
+                linkInertialFramePositions=[[0, 0, 0]] * n, linkInertialFrameOrientations=[[0, 0, 0, 1]] * n,
+                linkParentIndices=[0] * n, linkJointTypes=[pb.JOINT_FIXED] * n, linkJointAxis=[[0, 0, 1]] * n,
+                physicsClientId=c,
+            )  # fmt: skip
+            self.probe_bodies.append((body, first))
+
+    def place(self, u: float, v: float, z: float) -> None:
+        """Put the fingertip frame's origin at (u, v, z) in the wall frame (metres).
+
+        The simulation runs in the table carriage's frame: the fingertip (hundreds of probe
+        links) stays at the origin and the wall, one box, takes the opposite displacement,
+        which is the same relative motion and far cheaper for PyBullet to update."""
+        pb.resetBasePositionAndOrientation(self.wall, (self.wall_centre - [u, v, z]).tolist(), [0, 0, 0, 1],
+                                           physicsClientId=self.client)  # fmt: skip
+
+    def penetrations(self, u: float, v: float, z: float) -> np.ndarray:
+        """Each load probe's penetration into the wall, metres, shape (J,); 0 where apart."""
+        self.place(u, v, z)
+        out = np.zeros(self.n_probes)
+        for body, first in self.probe_bodies:
+            for point in pb.getClosestPoints(body, self.wall, 0.0, physicsClientId=self.client):
+                link, distance = point[3], point[8]
+                if link >= 0 and distance < 0:
+                    out[first + link] = max(out[first + link], -distance)
+        return out
+
+    def gap(self, u: float, v: float, z: float) -> float:
+        """Distance from the capsule to the wall, metres (negative when they overlap)."""
+        self.place(u, v, z)
+        points = pb.getClosestPoints(self.finger, self.wall, 0.05, linkIndexA=-1, physicsClientId=self.client)
+        return min((p[8] for p in points), default=0.05)
+
+    def distances(self, u: float, v: float, z: float, reach: float) -> np.ndarray:
+        """Each probe's signed distance to the wall, metres (J,), up to ``reach``."""
+        self.place(u, v, z)
+        out = np.full(self.n_probes, reach)
+        for body, first in self.probe_bodies:
+            for point in pb.getClosestPoints(body, self.wall, reach, physicsClientId=self.client):
+                if point[3] >= 0:
+                    out[first + point[3]] = min(out[first + point[3]], point[8])
+        return out
+
+    def touch_height(self, u: float, v: float, start: float = 0.01) -> float:
+        """Table height at which the pad first touches the wall, metres.
+
+        Lowering by the smallest probe distance never overshoots (a vertical drop of h brings
+        no point closer than h), so the steps converge on the touch from above."""
+        z = start
+        for _ in range(12):
+            gap = float(self.distances(u, v, z, 0.02).min())
+            if gap < 1e-8:
+                break
+            z -= gap
+        return z
+
+    def close(self) -> None:
+        pb.disconnect(self.client)
+
+
+@functools.cache
+def _kernel(sigma: float) -> np.ndarray:
+    """Taxel-from-probe weights, shape (P, J): a Gaussian of the distance on the fingertip
+    times each probe's area."""
+    layout, pad = fingertip_layout(), _pad(fingertip_layout().radius)
+    d2 = ((layout.positions[:, None, :] - pad.points[None, :, :]) ** 2).sum(-1)
+    return np.exp(-d2 / (2 * sigma**2)) * pad.areas[None, :]
+
+
+@functools.cache
+def _fingertip_gains(seed: int, sd: float) -> np.ndarray:
+    """This fingertip's per-taxel gains (P,), the same in every scenario for one seed."""
+    child = np.random.SeedSequence(seed).spawn(1)[0]
+    return 1.0 + sd * np.random.default_rng(child).standard_normal(fingertip_layout().count)
+
+
+class _Profile:
+    """Pad load and taxel loads as functions of the table's depth below touch, from PyBullet
+    penetrations on a grid of depths (the motion is vertical, so depth is one coordinate)."""
+
+    def __init__(self, scene: _Scene, u: float, v: float, model: TapModel, levels: int = 16) -> None:
+        self.z_touch = scene.touch_height(u, v)
+        self.depths = np.linspace(0.0, model.max_depth_m, levels)  # (L,)
+        pen = np.stack([scene.penetrations(u, v, self.z_touch - s) for s in self.depths])  # (L, J)
+        pad = _pad(fingertip_layout().radius)
+        # Winkler layer: pressure ∝ penetration; the unit of k cancels in the calibration.
+        self.load = pen @ pad.areas  # (L,) pad load, arbitrary units
+        self.taxel_load = pen @ _kernel(model.kernel_sigma_m).T  # (L, P)
+
+    def depth_for(self, load: float) -> float:
+        """Depth below touch at which the pad carries ``load`` (the force loop's set point)."""
+        if load >= self.load[-1]:
+            return float(self.depths[-1])
+        return float(np.interp(load, self.load, self.depths))
+
+    def taxels_at(self, depth: np.ndarray) -> np.ndarray:
+        """Taxel loads at depths (N,) below touch, shape (N, P); 0 above touch."""
+        d = np.clip(depth, 0.0, self.depths[-1])
+        out = np.stack([np.interp(d, self.depths, self.taxel_load[:, i]) for i in range(self.taxel_load.shape[1])], 1)
+        out[depth <= 0] = 0.0
+        return out
+
+
+@functools.cache
+def _calibration(scenario: str, model: TapModel) -> tuple[float, float]:
+    """Set force and saturation load of ``scenario``'s mount: on the flat face (edge far behind
+    the pad), the force at ``reference_depth_m``, times the scenario's ``press_scale``, and
+    the load at which the most loaded taxel falls by ``drop_ref``."""
+    doc = _scenario(scenario)
+    scene = _Scene(doc, fingertip_layout(), _pad(fingertip_layout().radius))
+    try:
+        prof = _Profile(scene, -0.03 if doc.get("tip", "over-edge") == "over-edge" else -0.04, 0.0, model)
+    finally:
+        scene.close()
+    force = float(np.interp(model.reference_depth_m, prof.depths, prof.load))
+    top = float(np.interp(model.reference_depth_m, prof.depths, prof.taxel_load.max(1)))
+    p_sat = top / -math.log(1.0 - model.drop_ref / model.drop_max)
+    return force * float(doc["press_scale"]), p_sat
+
+
+def _tap_seed(seed: int, index: int) -> np.random.SeedSequence:
+    # Child 0 is the fingertip's gains; tap i uses child i + 1.
+    return np.random.SeedSequence(seed).spawn(index + 2)[index + 1]
+
+
+def simulate_tap(scenario: str, index: int, seed: int = 0, model: TapModel | None = None) -> Session:
+    """Simulate tap ``index`` (from 0, in the order taken) of ``scenario``.
+
+    Returns a :class:`Session` with ``approach + contact + release`` samples at 50 Hz:
+    taxels (N, 1, 12) raw capacitive units, the table position (N, 3) metres in the table
+    frame (x along the scan, z the pad centre's height above the wall's face), and the
+    table axes as joints (N, 3) metres. Timestamps count from :data:`SIM_EPOCH_NS`.
+    """
+    model = model or TapModel()
+    doc = _scenario(scenario)
+    taps = scenario_taps(scenario)
+    if not 0 <= index < len(taps):
+        raise InputError(f"tap index {index} out of range for scenario {scenario!r} (0..{len(taps) - 1})")
+    spec = taps[index]
+    layout = fingertip_layout()
+    rng = np.random.default_rng(_tap_seed(seed, index))
+    force, p_sat = _calibration(scenario, model)
+    gains = _fingertip_gains(seed, model.gain_sd)
+
+    # Where the table puts the fingertip, in the wall frame: the edge crosses the finger's
+    # axis at edge_line_mm, so the fingertip's origin is that far behind the edge (u < 0).
+    jitter = model.table_jitter_m * rng.standard_normal(2)
+    sign = -1.0 if doc.get("tip", "over-edge") == "over-edge" else 1.0
+    u = sign * spec.edge_line_mm / 1000 + jitter[0]
+    v = (0.0 if doc["finger_axis"] == "along-scan" else spec.x_mm / 1000) + jitter[1]
+
+    scene = _Scene(doc, layout, _pad(layout.radius))
+    try:
+        prof = _Profile(scene, u, v, model)
+    finally:
+        scene.close()
+    hold = prof.depth_for(force)
+
+    n_pre, n_con, n_post, n_ramp = model.approach_samples, model.contact_samples, model.release_samples, model.ramp_samples
+    n = n_pre + n_con + n_post
+    t = np.arange(n) / model.rate_hz  # (N,) s
+    depth = np.empty(n)  # (N,) m below touch; negative in the air
+    depth[:n_pre] = -np.linspace(model.hover_m, 0.05 * model.hover_m, n_pre)
+    depth[n_pre + n_con :] = -np.linspace(0.05 * model.hover_m, model.hover_m, n_post)
+    ramp = np.arange(1, n_ramp + 1) / (n_ramp + 1)
+    dither = np.empty(n_con)
+    e = 0.0
+    for k in range(n_con):  # AR(1): the force loop wanders slowly around its set point
+        e = model.dither_ar * e + math.sqrt(1 - model.dither_ar**2) * model.dither_sd * rng.standard_normal()
+        dither[k] = e
+    press = hold * (1.0 + dither)
+    press[:n_ramp] *= ramp
+    press[-n_ramp:] *= ramp[::-1]
+    depth[n_pre : n_pre + n_con] = press
+
+    load = prof.taxels_at(depth)  # (N, P)
+    since = np.clip(t - t[n_pre], 0.0, None)
+    creep = 1.0 + model.creep * (1.0 - np.exp(-since / model.creep_tau_s))  # (N,)
+    drop = model.drop_max * (1.0 - np.exp(-load / p_sat)) * gains[None, :] * creep[:, None]
+
+    p = layout.count
+    offset = rng.uniform(model.baseline_offset_lo, model.baseline_offset_hi, p)  # (P,)
+    slope = model.drift_slope_sd * rng.standard_normal(p)  # (P,) units/s
+    walk = np.cumsum(model.drift_walk_sd * rng.standard_normal((n, p)), axis=0)  # (N, P)
+    baseline = np.minimum(NO_CONTACT - offset[None, :] - slope[None, :] * t[:, None] - walk, NO_CONTACT)
+    noise = model.noise_sd * rng.standard_normal((n, p))
+    raw = np.clip(np.rint(baseline - drop + noise), 0, NO_CONTACT)  # (N, P)
+
+    # The table frame: backward x = u (so x_mm grows with u), lateral x = v, y = -u.
+    wall_xyz = np.stack([np.full(n, u), np.full(n, v), prof.z_touch - depth], 1)  # (N, 3)
+    table = _table_rotation(doc)
+    position = table.apply(wall_xyz)
+    if doc["finger_axis"] == "along-scan":
+        position[:, 0] += float(doc["edge_line_mm_at_x0"]) / 1000  # x counts from the scan's start
+    quat = (table * scene.rotation).as_quat()
+    stamps = SIM_EPOCH_NS + np.rint(t * 1e9).astype(np.int64)
+
+    params = {
+        "scenario": scenario,
+        "x_mm": spec.x_mm,
+        "region": spec.region,
+        "edge_line_mm": spec.edge_line_mm,
+        "contact_start": n_pre,
+        "contact_samples": n_con,
+        "hold_depth_mm": round(hold * 1000, 4),
+        "pitch_deg": doc["pitch_deg"],
+        "roll_deg": doc["roll_deg"],
+        "yaw_deg": doc["yaw_deg"],
+        "press_scale": doc["press_scale"],
+        **{f"model.{k}": v for k, v in asdict(model).items()},
+    }
+    meta = SessionMeta(label=spec.region, experiment=Experiment.TAP, index=index, source=Source.SIM,
+                       seed=seed, params=params)  # fmt: skip
+    return Session(
+        meta=meta,
+        joint_names=TABLE_AXES,
+        joint_t=stamps,
+        joint_position=position.copy(),
+        finger_names=FINGER_NAMES,
+        taxel_encoding=TaxelEncoding.CAPACITIVE_0_244,
+        taxel_t=stamps,
+        taxels=raw[:, None, :],
+        taxel_layout=layout.positions,
+        taxel_normals=layout.normals,
+        pose_t=stamps,
+        position=position,
+        orientation=np.tile(quat, (n, 1)),
+    )
+
+
+def tap_path(out_dir: Path, index: int) -> Path:
+    return Path(out_dir) / f"tap_{index:02d}.mcap"
+
+
+def record_taps(
+    scenario: str,
+    out_dir: str | Path,
+    seed: int = 0,
+    force: bool = False,
+    advance: Callable[[int], None] | None = None,
+) -> list[Path]:
+    """Simulate every tap of ``scenario`` into ``out_dir/tap_NN.mcap``; returns the paths.
+
+    Refuses (OutputError) before simulating anything if an output exists without ``force``
+    or the folder cannot be made. ``advance(1)`` is called after each tap.
+    """
+    out_dir = Path(out_dir)
+    taps = scenario_taps(scenario)
+    paths = [tap_path(out_dir, t.index) for t in taps]
+    if out_dir.exists() and not out_dir.is_dir():
+        raise OutputError("is a file, expected a folder", out_dir)
+    if not force:
+        existing = [p for p in paths if p.exists()]
+        if existing:
+            raise OutputError(f"exists already, as do {len(existing) - 1} more taps (use --force to overwrite)"
+                              if len(existing) > 1 else "exists already (use --force to overwrite)", existing[0])  # fmt: skip
+    for spec, path in zip(taps, paths, strict=True):
+        session = simulate_tap(scenario, spec.index, seed)
+        write_tap(path, session, force=force)
+        log.debug("%s: %s tap at x = %.1f mm", path, spec.region, spec.x_mm)
+        if advance is not None:
+            advance(1)
+    return paths
+
+
+def write_tap(path: Path, session: Session, force: bool = False) -> Path:
+    """Write one tap. Chunks are closed by size only (no wall-clock flushes), so that the same
+    seed gives the same bytes; a tap takes well under a second to write."""
+    with SessionWriter(
+        path,
+        session.meta,
+        joint_names=session.joint_names,
+        finger_names=session.finger_names,
+        taxel_encoding=session.taxel_encoding,
+        taxel_layout=session.taxel_layout,
+        taxel_normals=session.taxel_normals,
+        force=force,
+        flush_interval_s=math.inf,
+    ) as writer:
+        for frame in session_frames(session):
+            writer.write(frame)
+    return path
