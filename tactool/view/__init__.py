@@ -10,8 +10,8 @@ The flow, as :func:`build_recording` reads::
 
 :func:`save_rrd`, :func:`spawn_viewer` and :func:`serve_viewer` choose where the data goes:
 a ``.rrd`` file (no viewer, for CI and sharing), a native viewer, or a browser viewer. The SDK
-sends no analytics; the native viewer is started with ``CI=1`` in its environment, which turns
-the viewer's own analytics off.
+sends no analytics; the native viewer is started as a child process with ``CI=1`` in its own
+environment (not this process's), which turns the viewer's analytics off.
 """
 
 from __future__ import annotations
@@ -19,15 +19,21 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import shutil
+import socket
+import subprocess
+import sys
 import tempfile
+import time
 import urllib.parse
 import uuid
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable
 from pathlib import Path
+from typing import IO
 
 import rerun as rr
 
-from tactool.errors import OutputError
+from tactool.errors import OutputError, TactoolError
 from tactool.io._files import check_output
 from tactool.view.blueprint import Contents, build_blueprint
 from tactool.view.features import gather, log_features
@@ -38,6 +44,9 @@ from tactool.view.results import log_results
 log = logging.getLogger(__name__)
 
 APPLICATION_ID = "tactool"
+
+#: How long a freshly started viewer must stay up after it listens, seconds.
+VIEWER_GRACE_S = 1.0
 
 __all__ = ["Contents", "build_blueprint", "build_recording", "load_inputs", "new_recording", "save_rrd",
            "serve_viewer", "spawn_viewer"]  # fmt: skip
@@ -92,19 +101,58 @@ def save_rrd(paths: Iterable[str | Path], out: str | Path, *, force: bool = Fals
     return contents
 
 
-@contextlib.contextmanager
-def _env(**values: str) -> Iterator[None]:
-    """Set environment variables for a child process started inside the block."""
-    old = {k: os.environ.get(k) for k in values}
-    os.environ.update(values)
-    try:
-        yield
-    finally:
-        for k, v in old.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
+def rerun_executable() -> str:
+    """The ``rerun`` viewer installed with rerun-sdk: beside this Python, else on PATH."""
+    beside = Path(sys.executable).with_name("rerun")
+    found = str(beside) if beside.exists() else shutil.which("rerun")
+    if found is None:
+        raise TactoolError("the Rerun viewer (`rerun`, from rerun-sdk) is not installed; use --save OUT.rrd or --serve")
+    return found
+
+
+def _listening(port: int) -> bool:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.settimeout(0.2)
+        return s.connect_ex(("127.0.0.1", port)) == 0
+
+
+def start_viewer(port: int = 9876, timeout_s: float = 20.0) -> str:
+    """Start a native viewer listening on ``port`` unless one is already there; returns its gRPC URL.
+
+    The viewer is our own child process, started with ``CI=1`` in its environment only (no
+    viewer analytics) and in its own session, so that it outlives this command."""
+    url = f"rerun+http://127.0.0.1:{port}/proxy"
+    if _listening(port):
+        return url
+    env = {**os.environ, "CI": "1", "RERUN_APP_ONLY": "true"}
+    log_file = tempfile.TemporaryFile()  # not a pipe: a pipe nobody reads would block the viewer
+    viewer = subprocess.Popen([rerun_executable(), "--port", str(port)], env=env, stdin=subprocess.DEVNULL,
+                              stdout=subprocess.DEVNULL, stderr=log_file, start_new_session=True)  # fmt: skip
+    with log_file:
+        _wait_for_viewer(viewer, log_file, port, timeout_s)
+    return url
+
+
+def _wait_for_viewer(viewer: subprocess.Popen, log_file: IO[bytes], port: int, timeout_s: float) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not _listening(port):
+        _check_alive(viewer, log_file)
+        if time.monotonic() > deadline:
+            viewer.kill()
+            raise TactoolError(f"the Rerun viewer did not listen on port {port} within {timeout_s:.0f} s")
+        time.sleep(0.1)
+    # it listens before it opens its window, and exits if it cannot (no display)
+    time.sleep(VIEWER_GRACE_S)
+    _check_alive(viewer, log_file)
+
+
+def _check_alive(viewer: subprocess.Popen, log_file: IO[bytes]) -> None:
+    if viewer.poll() is None:
+        return
+    log_file.seek(0)
+    err = log_file.read().decode(errors="replace").strip().splitlines()
+    why = err[-1].strip() if err else f"exit code {viewer.returncode}"
+    raise TactoolError(f"the Rerun viewer did not start ({why}); without a display, use --save OUT.rrd or --serve")
 
 
 def spawn_viewer(paths: Iterable[str | Path], *, port: int = 9876) -> Contents:
@@ -112,8 +160,7 @@ def spawn_viewer(paths: Iterable[str | Path], *, port: int = 9876) -> Contents:
     paths = list(paths)
     inputs = load_inputs(paths)
     rec = new_recording(paths)
-    with _env(CI="1"):  # the viewer process sends no analytics when CI is set
-        rec.spawn(port=port)
+    rec.connect_grpc(start_viewer(port))
     contents = build_recording(inputs, rec)
     rec.flush()
     return contents
