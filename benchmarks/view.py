@@ -23,7 +23,6 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
 import rerun as rr
 
 from tactool.io import expand_paths, read_any, read_session

@@ -38,7 +38,7 @@ from tactool.io import read_session
 from tactool.session import Experiment, FeatureSet, Session
 from tactool.view import surfaces
 from tactool.view.inputs import session_path
-from tactool.view.recordings import joints_by_finger
+from tactool.view.recordings import joints_by_finger, start_ns
 
 log = logging.getLogger(__name__)
 
@@ -247,7 +247,7 @@ def _log_raw(rec: rr.RecordingStream, entry: FeatureEntry, session: Session, col
     name = entry.path.rsplit("/", 1)[-1]
     order = np.argsort(session.pose_t)
     z = np.interp(session.joint_t, session.pose_t[order], session.position[order, 2])  # hand z at each joint sample
-    indexes = [z_index(z), rr.TimeColumn("time", duration=(session.joint_t - session.joint_t[0]) / 1e9)]
+    indexes = [z_index(z), rr.TimeColumn("time", duration=(session.joint_t - start_ns(session)) / 1e9)]
     for finger, cols in raw_joints(session).items():
         path = f"{entry.path}/raw/{finger}"
         names = [f"{session.meta.label} {name} {session.joint_names[j]}" for j in cols]
