@@ -353,3 +353,14 @@ def test_the_sample_dataset(tmp_path: Path) -> None:
         s = read_session(f)
         scenario = s.meta.params.get("scenario", f.parent.name)
         assert temporal[f"/taps/{scenario}/{s.meta.label}/tap_{s.meta.index:02d}/taxels/{s.finger_names[0]}"] == len(s.taxel_t)
+
+
+def test_rerun_verifies_the_saved_file(dataset: dict, tmp_path: Path) -> None:
+    exe = rerun_cli()
+    if exe is None:
+        pytest.skip("the rerun CLI is not installed")
+    out = tmp_path / "verify.rrd"
+    view_save([str(dataset["root"])], out)
+    done = subprocess.run([exe, "rrd", "verify", str(out)], env=dict(os.environ), capture_output=True, text=True,
+                          timeout=120)  # fmt: skip
+    assert done.returncode == 0 and "verified without error" in done.stdout + done.stderr, done.stderr
