@@ -30,16 +30,16 @@ def test_two_known_distributions_are_told_apart() -> None:
 
 def test_eq1_equals_a_hand_computation() -> None:
     """Two taxels, two bins, α = 1: every number below is worked out by hand."""
-    a = np.array([[0.0, 10.0], [0.0, 10.0], [1.0, 20.0]])  # class a
-    b = np.array([[2.0, 20.0]])  # class b
+    a = np.array([[0.0, 0.5], [0.5, 0.0], [1.5, 2.0]])  # class a
+    b = np.array([[2.0, 1.5]])  # class b
     clf = HistogramClassifier(bins=2, alpha=1.0).fit([a, b], ["a", "b"])
-    # Shared edges over both classes' range: taxel 0 [0, 1, 2], taxel 1 [10, 15, 20].
-    np.testing.assert_allclose(clf.edges_, [[0, 1, 2], [10, 15, 20]])
+    # Edges shared by both classes and both taxels, over the training range [0, 2].
+    np.testing.assert_allclose(clf.edges_, [[0, 1, 2], [0, 1, 2]])
     # Class a counts: taxel 0 bins (2, 1) -> (3/5, 2/5); taxel 1 bins (2, 1) -> (3/5, 2/5).
     np.testing.assert_allclose(clf.models_["a"].prob, [[0.6, 0.4], [0.6, 0.4]])
     # Class b counts: taxel 0 (0, 1) -> (1/3, 2/3); taxel 1 (0, 1) -> (1/3, 2/3).
     np.testing.assert_allclose(clf.models_["b"].prob, [[1 / 3, 2 / 3], [1 / 3, 2 / 3]])
-    x = np.array([[0.5, 18.0], [5.0, 0.0]])  # second sample outside the range: clamps to (bin 1, bin 0)
+    x = np.array([[0.5, 1.8], [5.0, -3.0]])  # second sample outside the range: clamps to (bin 1, bin 0)
     expect_a = math.log(0.6) + math.log(0.4) + math.log(0.4) + math.log(0.6)
     expect_b = math.log(1 / 3) + math.log(2 / 3) + math.log(2 / 3) + math.log(1 / 3)
     scores = clf.loglik(x)
@@ -63,11 +63,23 @@ def test_smoothing_keeps_every_likelihood_above_zero() -> None:
     assert clf.models_["b"].prob.min() == pytest.approx(0.5 / 45)
 
 
-def test_bins_clamp_outside_the_range() -> None:
-    edges = bin_edges([np.array([[0.0], [4.0]])], 4)
-    np.testing.assert_allclose(edges, [[0, 1, 2, 3, 4]])
-    idx = bin_index(np.array([[-9.0], [0.0], [0.99], [1.0], [3.99], [4.0], [9.0]]), edges)
+def test_bins_clamp_outside_the_range_and_are_shared_by_taxels() -> None:
+    edges = bin_edges([np.array([[0.0, 1.0], [2.0, 4.0]])], 4)
+    np.testing.assert_allclose(edges, [[0, 1, 2, 3, 4], [0, 1, 2, 3, 4]])
+    idx = bin_index(np.array([[-9.0], [0.0], [0.99], [1.0], [3.99], [4.0], [9.0]]), edges[:1])
     assert idx[:, 0].tolist() == [0, 0, 0, 1, 3, 3, 3]
+
+
+def test_a_taxel_that_only_sees_noise_carries_little_evidence() -> None:
+    """Taxel 0 tells the classes apart; taxel 1 is the same N(0, 0.5) noise in both. With the
+    shared range its noise falls into the bins around 0 for both classes alike."""
+    rng = np.random.default_rng(SEED)
+    a = np.column_stack([rng.normal(0, 0.5, 250), rng.normal(0, 0.5, 250)])
+    b = np.column_stack([rng.normal(50, 0.5, 250), rng.normal(0, 0.5, 250)])
+    clf = HistogramClassifier(bins=20).fit([a, b], ["a", "b"])
+    llr = np.log(clf.models_["a"].prob[1]) - np.log(clf.models_["b"].prob[1])  # (bins,) noise taxel
+    fresh = bin_index(rng.normal(0, 0.5, (2000, 1)), clf.edges_[1:])[:, 0]
+    assert np.mean(np.abs(llr[fresh])) < 0.02  # nats per sample, on average
 
 
 def test_refitting_one_class_keeps_the_shared_edges() -> None:

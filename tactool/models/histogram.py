@@ -1,9 +1,9 @@
 """Histogram naive Bayes over taxel samples: the tap paper's maximum likelihood classifier.
 
 Each class's model holds, for each taxel (channel) d, a histogram of that taxel's training
-sample values: ``bins`` bins between edges that are shared by every class (the training data's
-range per taxel, over all classes), with additive (Laplace) smoothing ``alpha`` so that no bin
-has probability 0. A value outside the training range counts in the nearest edge bin.
+sample values: ``bins`` equal bins between edges shared by every class and every taxel (the
+training data's range, :func:`bin_edges`), with additive (Laplace) smoothing ``alpha`` so
+that no bin has probability 0. A value outside the training range counts in the nearest edge bin.
 
 The samples of a tap are taken as conditionally independent, over time and over taxels, so
 the log-likelihood of a sequence ``X`` (T, D) is, by Eq. (1) of the tap paper,
@@ -27,16 +27,20 @@ SUM_TOLERANCE: float = 1e-6
 
 
 def bin_edges(sequences: Sequence[np.ndarray], bins: int) -> np.ndarray:
-    """Per-channel edges (D, bins + 1) spanning the training range of ``sequences``, each (T_n, D).
+    """Bin edges (D, bins + 1) spanning the training range of ``sequences``, each (T_n, D).
 
-    A channel whose training values are all equal gets a range of ±0.5 around that value, so
-    the edges are always strictly increasing.
+    One range for every taxel, from the lowest to the highest training value of any taxel,
+    as the taxels share one sensor scale: a taxel that the stimulus never presses then puts
+    its noise into one or two bins for every class, and carries no evidence, instead of
+    having its noise resolved into ``bins`` bins whose sparse counts differ between classes
+    by chance. The edges are repeated per taxel, so a model file can also hold per-taxel
+    edges. All values equal: a range of ±0.5 around the value, so the edges always increase.
     """
     stacked = np.concatenate([np.asarray(x, dtype=np.float64) for x in sequences], axis=0)  # (ΣT, D)
-    lo, hi = stacked.min(axis=0), stacked.max(axis=0)  # (D,)
-    flat = hi <= lo
-    lo, hi = np.where(flat, lo - 0.5, lo), np.where(flat, hi + 0.5, hi)
-    return np.linspace(lo, hi, bins + 1, axis=1)  # (D, bins + 1)
+    lo, hi = float(stacked.min()), float(stacked.max())
+    if hi <= lo:
+        lo, hi = lo - 0.5, hi + 0.5
+    return np.tile(np.linspace(lo, hi, bins + 1), (stacked.shape[1], 1))  # (D, bins + 1)
 
 
 def bin_index(X: np.ndarray, edges: np.ndarray) -> np.ndarray:
