@@ -49,7 +49,6 @@ log = logging.getLogger(__name__)
 
 SCENARIOS: tuple[str, ...] = ("backward", "lateral")
 FINGER_NAMES: tuple[str, ...] = ("fingertip",)
-TABLE_AXES: tuple[str, ...] = ("table_x", "table_y", "table_z")
 #: Raw value of a taxel with no contact (TaxelEncoding.CAPACITIVE_0_244).
 NO_CONTACT: int = 244
 
@@ -80,9 +79,9 @@ class TapModel:
     table_jitter_m: float = 0.00005  # xy-table positioning error, σ per axis
     baseline_offset_lo: float = 0.5  # baseline = 244 - offset, offset ~ U(lo, hi) per tap
     baseline_offset_hi: float = 2.5
-    drift_slope_sd: float = 0.15  # baseline drift, units per second, σ across taxels and taps
+    drift_slope_sd: float = 0.3  # baseline drift, units per second, σ across taxels and taps
     drift_walk_sd: float = 0.04  # baseline random walk, units per sample
-    noise_sd: float = 0.6  # white sensor noise, units
+    noise_sd: float = 1.0  # white sensor noise, units
 
 
 @dataclass(frozen=True)
@@ -91,8 +90,9 @@ class TapSpec:
 
     index: int
     region: str  # "plane" or "edge"
-    x_mm: float  # table position along the scan
-    edge_line_mm: float  # where the wall's edge crosses the fingertip's axis, fingertip frame
+    x_mm: float  # table position along the scan (along the wall's edge)
+    inside_mm: float  # pad centre's distance from the edge into the wall; < 0 over the void
+    block_x_mm: float  # x of the first tap of this tap's block, where inside_mm was set
 
 
 @functools.cache
@@ -109,41 +109,36 @@ def _scenario(name: str) -> dict[str, Any]:
 
 
 def scenario_taps(scenario: str) -> list[TapSpec]:
-    """The taps of ``scenario`` in the order taken (plane first, then edge, as in the paper)."""
-    doc = _scenario(scenario)
+    """The taps of ``scenario`` in the order taken (plane first, then edge, as in Sec. 2B)."""
     taps: list[TapSpec] = []
-    for block in doc["taps"]:
+    for block in _scenario(scenario)["taps"]:
         for x in block["x_mm"]:
-            if "edge_line_mm" in block:
-                edge = float(block["edge_line_mm"])
-            else:
-                sign = -1.0 if doc.get("tip", "over-edge") == "over-edge" else 1.0
-                edge = float(doc["edge_line_mm_at_x0"]) + sign * float(x)
-            taps.append(TapSpec(len(taps), block["region"], float(x), edge))
+            taps.append(TapSpec(len(taps), block["region"], float(x), float(block["inside_mm"]),
+                                float(block["x_mm"][0])))  # fmt: skip
     return taps
 
 
 def _finger_rotation(doc: dict[str, Any]) -> Rotation:
-    """Fingertip frame → wall frame (u across the edge, wall at u < 0; v along it; z up).
+    """Fingertip frame → wall frame (u across the edge, the wall at u < 0; v along the edge;
+    z up; the table's x is v).
 
-    The pad faces down and the tip points out over the edge (+u); then the mount's pitch (tip
-    down), roll (about the finger's axis) and yaw (about the vertical).
+    The pad faces down. ``along-edge`` (backward): the finger's axis runs along the edge
+    (x_f → +v), so the fingertip's -y side (taxels 1, 2, 5, 6, 9, 10) faces the wall.
+    ``across-edge`` (lateral): the axis crosses the edge with the tip over it (x_f → +u).
+    Then the mount's pitch (tip down), roll (about the finger's axis) and yaw (about z).
     """
-    if doc.get("tip", "over-edge") == "over-edge":
-        down = Rotation.from_matrix(np.diag([1.0, -1.0, -1.0]))  # x→u, y→-v, z→-z
+    if doc["finger_axis"] == "along-edge":
+        down = Rotation.from_matrix(np.array([[0.0, 1, 0], [1, 0, 0], [0, 0, -1]]))  # x→v, y→u, z→-z
     else:
-        down = Rotation.from_matrix(np.diag([-1.0, 1.0, -1.0]))  # x→-u, y→v, z→-z
+        down = Rotation.from_matrix(np.diag([1.0, -1.0, -1.0]))  # x→u, y→-v, z→-z
     # Intrinsic, in the fingertip frame: a negative turn about y lowers the tip (+x towards +z_f).
     mount = Rotation.from_euler("ZYX", [doc["yaw_deg"], -doc["pitch_deg"], doc["roll_deg"]], degrees=True)
     return down * mount
 
 
-def _table_rotation(doc: dict[str, Any]) -> Rotation:
-    """Wall frame → table frame. Backward: the table's x crosses the edge (x = u). Lateral:
-    the table's x runs along the edge (x = v, y = -u)."""
-    if doc["finger_axis"] == "along-scan":
-        return Rotation.identity()
-    return Rotation.from_euler("z", -90, degrees=True)
+#: Wall frame → table frame: the table's x runs along the edge (x = v), y into the wall (y = -u)
+#: (up to the wall's small misalignment, ``wall_yaw_deg``).
+TABLE_FROM_WALL = Rotation.from_matrix(np.array([[0.0, 1, 0], [-1, 0, 0], [0, 0, 1]]))
 
 
 @dataclass(frozen=True)
@@ -281,6 +276,14 @@ class _Scene:
 
 
 @functools.cache
+def _scene(scenario: str) -> _Scene:
+    """One PyBullet world per scenario and process: building the fingertip's probe bodies
+    costs more than simulating a tap, and nothing in the world changes between taps but
+    the wall's placement."""
+    return _Scene(_scenario(scenario), fingertip_layout(), _pad(fingertip_layout().radius))
+
+
+@functools.cache
 def _kernel(sigma: float) -> np.ndarray:
     """Taxel-from-probe weights, shape (P, J): a Gaussian of the distance on the fingertip
     times each probe's area."""
@@ -329,11 +332,7 @@ def _calibration(scenario: str, model: TapModel) -> tuple[float, float]:
     the pad), the force at ``reference_depth_m``, times the scenario's ``press_scale``, and
     the load at which the most loaded taxel falls by ``drop_ref``."""
     doc = _scenario(scenario)
-    scene = _Scene(doc, fingertip_layout(), _pad(fingertip_layout().radius))
-    try:
-        prof = _Profile(scene, -0.03 if doc.get("tip", "over-edge") == "over-edge" else -0.04, 0.0, model)
-    finally:
-        scene.close()
+    prof = _Profile(_scene(scenario), -0.03, 0.0, model)  # 30 mm inside: the whole pad on the flat face
     force = float(np.interp(model.reference_depth_m, prof.depths, prof.load))
     top = float(np.interp(model.reference_depth_m, prof.depths, prof.taxel_load.max(1)))
     p_sat = top / -math.log(1.0 - model.drop_ref / model.drop_max)
@@ -350,8 +349,9 @@ def simulate_tap(scenario: str, index: int, seed: int = 0, model: TapModel | Non
 
     Returns a :class:`Session` with ``approach + contact + release`` samples at 50 Hz:
     taxels (N, 1, 12) raw capacitive units, the table position (N, 3) metres in the table
-    frame (x along the scan, z the pad centre's height above the wall's face), and the
-    table axes as joints (N, 3) metres. Timestamps count from :data:`SIM_EPOCH_NS`.
+    frame (x along the scan, y into the wall from its edge, z the pad centre's height above
+    the wall's face). There are no joint states: the table's axes are the pose (and leaving
+    the topic out makes recording a third faster). Timestamps count from :data:`SIM_EPOCH_NS`.
     """
     model = model or TapModel()
     doc = _scenario(scenario)
@@ -364,18 +364,19 @@ def simulate_tap(scenario: str, index: int, seed: int = 0, model: TapModel | Non
     force, p_sat = _calibration(scenario, model)
     gains = _fingertip_gains(seed, model.gain_sd)
 
-    # Where the table puts the fingertip, in the wall frame: the edge crosses the finger's
-    # axis at edge_line_mm, so the fingertip's origin is that far behind the edge (u < 0).
+    # The table's setting (metres, table frame): x along the scan; y is where the block's
+    # first tap put the pad centre, ``inside_mm`` into the wall. The wall was laid by hand,
+    # ``wall_yaw_deg`` off the table's x axis, so the pad's distance from the edge changes
+    # slightly along a block.
     jitter = model.table_jitter_m * rng.standard_normal(2)
-    sign = -1.0 if doc.get("tip", "over-edge") == "over-edge" else 1.0
-    u = sign * spec.edge_line_mm / 1000 + jitter[0]
-    v = (0.0 if doc["finger_axis"] == "along-scan" else spec.x_mm / 1000) + jitter[1]
+    table_x = spec.x_mm / 1000 + jitter[0]
+    table_y = spec.inside_mm / 1000 + jitter[1]
+    yaw = math.radians(doc["wall_yaw_deg"])
+    along = table_x - spec.block_x_mm / 1000
+    u = -table_y + along * math.sin(yaw)  # wall frame: u < 0 is on the wall
+    v = table_x
 
-    scene = _Scene(doc, layout, _pad(layout.radius))
-    try:
-        prof = _Profile(scene, u, v, model)
-    finally:
-        scene.close()
+    prof = _Profile(_scene(scenario), u, v, model)
     hold = prof.depth_for(force)
 
     n_pre, n_con, n_post, n_ramp = model.approach_samples, model.contact_samples, model.release_samples, model.ramp_samples
@@ -408,26 +409,22 @@ def simulate_tap(scenario: str, index: int, seed: int = 0, model: TapModel | Non
     noise = model.noise_sd * rng.standard_normal((n, p))
     raw = np.clip(np.rint(baseline - drop + noise), 0, NO_CONTACT)  # (N, P)
 
-    # The table frame: backward x = u (so x_mm grows with u), lateral x = v, y = -u.
-    wall_xyz = np.stack([np.full(n, u), np.full(n, v), prof.z_touch - depth], 1)  # (N, 3)
-    table = _table_rotation(doc)
-    position = table.apply(wall_xyz)
-    if doc["finger_axis"] == "along-scan":
-        position[:, 0] += float(doc["edge_line_mm_at_x0"]) / 1000  # x counts from the scan's start
-    quat = (table * scene.rotation).as_quat()
+    position = np.stack([np.full(n, table_x), np.full(n, table_y), prof.z_touch - depth], 1)  # (N, 3)
+    quat = (TABLE_FROM_WALL * _finger_rotation(doc)).as_quat()  # the fingertip frame in the table frame
     stamps = SIM_EPOCH_NS + np.rint(t * 1e9).astype(np.int64)
 
     params = {
         "scenario": scenario,
         "x_mm": spec.x_mm,
         "region": spec.region,
-        "edge_line_mm": spec.edge_line_mm,
+        "inside_mm": spec.inside_mm,
         "contact_start": n_pre,
         "contact_samples": n_con,
         "hold_depth_mm": round(hold * 1000, 4),
         "pitch_deg": doc["pitch_deg"],
         "roll_deg": doc["roll_deg"],
         "yaw_deg": doc["yaw_deg"],
+        "wall_yaw_deg": doc["wall_yaw_deg"],
         "press_scale": doc["press_scale"],
         **{f"model.{k}": v for k, v in asdict(model).items()},
     }
@@ -435,9 +432,6 @@ def simulate_tap(scenario: str, index: int, seed: int = 0, model: TapModel | Non
                        seed=seed, params=params)  # fmt: skip
     return Session(
         meta=meta,
-        joint_names=TABLE_AXES,
-        joint_t=stamps,
-        joint_position=position.copy(),
         finger_names=FINGER_NAMES,
         taxel_encoding=TaxelEncoding.CAPACITIVE_0_244,
         taxel_t=stamps,
