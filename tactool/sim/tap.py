@@ -64,7 +64,7 @@ class TapModel:
     approach_samples: int = 50  # 1 s of no contact before the tap
     contact_samples: int = 250  # 5 s of contact (the paper's 250 samples)
     release_samples: int = 50  # 1 s of no contact after
-    ramp_samples: int = 5  # press and release, inside the contact window
+    ramp_samples: int = 3  # press and release, inside the contact window
     hover_m: float = 0.004  # table height above touch at the start and end of a tap
     reference_depth_m: float = 0.0010  # pad depth on the flat face at the set force
     max_depth_m: float = 0.0030  # the table's force loop never presses deeper
@@ -385,7 +385,9 @@ def simulate_tap(scenario: str, index: int, seed: int = 0, model: TapModel | Non
     depth = np.empty(n)  # (N,) m below touch; negative in the air
     depth[:n_pre] = -np.linspace(model.hover_m, 0.05 * model.hover_m, n_pre)
     depth[n_pre + n_con :] = -np.linspace(0.05 * model.hover_m, model.hover_m, n_post)
-    ramp = np.arange(1, n_ramp + 1) / (n_ramp + 1)
+    # The table crosses the touch height between two samples and reaches its depth in
+    # ``ramp_samples``, so the first contact sample is already half-way down.
+    ramp = np.sin(0.5 * np.pi * np.arange(1, n_ramp + 1) / n_ramp)
     dither = np.empty(n_con)
     e = 0.0
     for k in range(n_con):  # AR(1): the force loop wanders slowly around its set point

@@ -1,0 +1,158 @@
+"""The tap rig (tactool.sim.tap) and `tactool record sim-tap`: real PyBullet, real MCAP files."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from tactool.cli import cli
+from tactool.io import read_session
+from tactool.session import SIM_EPOCH_NS, Experiment, Source, TaxelEncoding
+from tactool.sim.tap import NO_CONTACT, TapModel, record_taps, scenario_taps, simulate_tap
+
+SEED = 0
+MODEL = TapModel()
+CONTACT = slice(MODEL.approach_samples, MODEL.approach_samples + MODEL.contact_samples)
+
+
+def drop(session) -> np.ndarray:
+    """Fall of each reading below its no-contact baseline (mean of the samples before and
+    after contact), shape (N, 12); higher is more pressure."""
+    x = session.taxels[:, 0, :].astype(float)
+    quiet = np.r_[x[: CONTACT.start], x[CONTACT.stop :]]
+    return quiet.mean(0) - x
+
+
+@pytest.fixture(scope="module")
+def backward() -> list:
+    print(f"seed {SEED}")
+    return [simulate_tap("backward", t.index, SEED) for t in scenario_taps("backward")]
+
+
+@pytest.fixture(scope="module")
+def lateral() -> list:
+    print(f"seed {SEED}")
+    return [simulate_tap("lateral", t.index, SEED) for t in scenario_taps("lateral")]
+
+
+def test_scenarios_labels_and_positions():
+    taps = scenario_taps("backward")
+    assert [t.region for t in taps] == ["plane"] * 10 + ["edge"] * 10
+    assert [t.x_mm for t in taps] == [float(x) for x in range(20)]
+    taps = scenario_taps("lateral")
+    assert [t.region for t in taps] == ["plane"] * 6 + ["edge"] * 6
+    assert [t.x_mm for t in taps] == [float(x) for x in range(0, 60, 10)] * 2
+    assert [t.index for t in taps] == list(range(12))
+
+
+def test_session_metadata_and_streams(backward):
+    for i, session in enumerate(backward):
+        meta = session.meta
+        assert meta.experiment is Experiment.TAP and meta.source is Source.SIM
+        assert meta.index == i and meta.seed == SEED
+        assert meta.label == meta.params["region"] == ("plane" if i < 10 else "edge")
+        assert meta.params["scenario"] == "backward" and meta.params["x_mm"] == float(i)
+        assert "model.noise_sd" in meta.params and "model.drift_slope_sd" in meta.params
+        assert session.taxel_encoding is TaxelEncoding.CAPACITIVE_0_244
+        assert session.taxels.shape == (350, 1, 12) and session.finger_names == ("fingertip",)
+        assert session.taxel_t[0] == SIM_EPOCH_NS
+        assert set(np.diff(session.taxel_t).tolist()) == {20_000_000}  # 50 Hz
+        # The pose is the table's position: x the tap position along the scan, within the
+        # table's positioning error.
+        assert session.position[:, 0] == pytest.approx(i / 1000, abs=3e-4)
+
+
+def test_contact_window_is_250_samples(backward, lateral):
+    noise = MODEL.noise_sd
+    for session in backward + lateral:
+        touching = drop(session).max(1) > 10 * noise  # (N,)
+        assert touching.sum() == 250, session.meta
+        assert np.flatnonzero(touching)[0] == CONTACT.start
+        assert touching[CONTACT].all()
+        # The table is above the wall before and after, and lowest during contact.
+        z = session.position[:, 2]
+        assert z[CONTACT].max() < z[: CONTACT.start].min()
+
+
+def test_no_contact_reads_244_with_noise_and_drift(backward):
+    for session in backward:
+        x = session.taxels[:, 0, :]
+        assert np.array_equal(x, np.rint(x)) and x.max() <= NO_CONTACT and x.min() >= 0
+        quiet = np.r_[x[: CONTACT.start], x[CONTACT.stop :]]
+        assert quiet.min() >= NO_CONTACT - 10 and abs(quiet.mean() - (NO_CONTACT - 1.5)) < 2
+        assert quiet.std(0).max() > 0.3  # noise, not a constant
+    # The baseline drifts: after a tap it is not where it was before.
+    shifts = [
+        np.abs(s.taxels[-50:, 0, :].mean(0) - s.taxels[:50, 0, :].mean(0)).max() for s in backward
+    ]
+    assert np.median(shifts) > 1.0
+
+
+def test_edge_presses_the_column_by_the_wall_in_backward(backward):
+    plane = np.mean([drop(s)[CONTACT].mean(0) for s in backward[:10]], 0)  # (12,)
+    edge = np.mean([drop(s)[CONTACT].mean(0) for s in backward[10:]], 0)
+    column = [1, 5, 9]  # taxels 2, 6, 10 (the paper's 2 and 10)
+    other = [2, 6, 10]  # taxels 3, 7, 11, over the void on the edge
+    assert (edge[column] > 1.2 * plane[column]).all()
+    assert (edge[other] < 0.5 * plane[other]).all()
+    # Each tap on its own, too: the patterns do not overlap.
+    for s in backward:
+        d = drop(s)[CONTACT].mean(0)
+        ratio = d[column].sum() / max(d[other].sum(), 1.0)
+        assert (ratio > 5) == (s.meta.label == "edge"), s.meta.index
+
+
+def test_edge_in_lateral_unloads_the_tip(lateral):
+    tip = [8, 9, 10, 11]  # taxels 9-12, over the void when the tip overhangs the edge
+    middle = [4, 5, 6, 7]
+    for s in lateral:
+        d = drop(s)[CONTACT].mean(0)
+        if s.meta.label == "plane":
+            assert d[tip].sum() > 2 * d[middle].sum()
+        else:
+            assert d[tip].sum() < 0.2 * d[middle].sum()
+
+
+def test_same_seed_same_bytes(tmp_path: Path):
+    a = record_taps("lateral", tmp_path / "a", seed=5)
+    b = record_taps("lateral", tmp_path / "b", seed=5)
+    c = record_taps("lateral", tmp_path / "c", seed=6)
+    assert [p.name for p in a] == [f"tap_{i:02d}.mcap" for i in range(12)]
+    assert all(x.read_bytes() == y.read_bytes() for x, y in zip(a, b, strict=True))
+    assert all(x.read_bytes() != z.read_bytes() for x, z in zip(a, c, strict=True))
+    session = read_session(a[7])
+    assert session.meta.label == "edge" and session.meta.params["x_mm"] == 10.0
+    assert session.taxels.shape == (350, 1, 12)
+
+
+def test_cli_records_and_refuses_bad_input(tmp_path: Path):
+    runner = CliRunner()
+    out = tmp_path / "taps"
+    ok = runner.invoke(cli, ["record", "sim-tap", "--scenario", "lateral", "--out", str(out)])
+    assert ok.exit_code == 0, ok.output
+    assert len(list(out.glob("tap_*.mcap"))) == 12
+
+    again = runner.invoke(cli, ["record", "sim-tap", "--scenario", "lateral", "--out", str(out)])
+    assert again.exit_code == 2 and "--force" in again.output
+    assert len(again.output.strip().splitlines()) == 1
+    forced = runner.invoke(cli, ["record", "sim-tap", "--scenario", "lateral", "--out", str(out), "--force"])
+    assert forced.exit_code == 0, forced.output
+
+    unknown = runner.invoke(cli, ["record", "sim-tap", "--scenario", "sideways", "--out", str(out)])
+    assert unknown.exit_code == 2 and "sideways" in unknown.output
+
+    a_file = tmp_path / "file"
+    a_file.write_text("not a folder")
+    for bad in (a_file, a_file / "taps"):
+        result = runner.invoke(cli, ["record", "sim-tap", "--scenario", "backward", "--out", str(bad)])
+        assert result.exit_code == 2, result.output
+        assert len(result.output.strip().splitlines()) == 1 and "Traceback" not in result.output
+
+
+def test_help_has_examples():
+    result = CliRunner().invoke(cli, ["record", "sim-tap", "--help"])
+    assert result.exit_code == 0 and "Examples:" in result.output
+    assert "tactool record sim-tap --scenario backward" in result.output
