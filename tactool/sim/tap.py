@@ -242,12 +242,6 @@ class _Scene:
                     out[first + link] = max(out[first + link], -distance)
         return out
 
-    def gap(self, u: float, v: float, z: float) -> float:
-        """Distance from the capsule to the wall, metres (negative when they overlap)."""
-        self.place(u, v, z)
-        points = pb.getClosestPoints(self.finger, self.wall, 0.05, linkIndexA=-1, physicsClientId=self.client)
-        return min((p[8] for p in points), default=0.05)
-
     def distances(self, u: float, v: float, z: float, reach: float) -> np.ndarray:
         """Each probe's signed distance to the wall, metres (J,), up to ``reach``."""
         self.place(u, v, z)
