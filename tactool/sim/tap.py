@@ -182,7 +182,7 @@ PROBES_PER_BODY = 120
 
 
 class _Scene:
-    """A PyBullet DIRECT world with the wall and the fingertip for one tap."""
+    """A PyBullet DIRECT world with the wall and the fingertip of one scenario's mount."""
 
     def __init__(self, doc: dict[str, Any], layout: TaxelLayout, pad: _Pad) -> None:
         self.client = pb.connect(pb.DIRECT)
@@ -477,8 +477,10 @@ def record_taps(
 
 def write_tap(path: Path, session: Session, force: bool = False) -> Path:
     """Write one tap. Chunks are closed by size only (no wall-clock flushes), so that the same
-    seed gives the same bytes; a tap takes well under a second to write."""
-    with SessionWriter(
+    seed gives the same bytes; a tap takes well under a second to write. A tap cut short (an
+    exception or Ctrl-C while writing) is removed rather than kept: unlike a device session,
+    it can be simulated again, byte for byte."""
+    writer = SessionWriter(
         path,
         session.meta,
         joint_names=session.joint_names,
@@ -488,7 +490,13 @@ def write_tap(path: Path, session: Session, force: bool = False) -> Path:
         taxel_normals=session.taxel_normals,
         force=force,
         flush_interval_s=math.inf,
-    ) as writer:
+    )
+    try:
         for frame in session_frames(session):
             writer.write(frame)
-    return path
+    except BaseException:
+        writer.close()
+        Path(path).unlink(missing_ok=True)
+        raise
+    writer.close()
+    return Path(path)
