@@ -306,8 +306,27 @@ def test_simulated_scan_has_surface_and_fingertip_paths(tmp_path: Path) -> None:
     assert temporal["/faces/Doll1/traj_03/scene/fingertips"] == len(session.joint_t)
     assert static["/faces/Doll1/traj_03/scene/fingertip_paths"] == 1
     if "/features/faces/Doll1/traj_03/profile/index/true" in temporal:  # with the face pipeline
-        assert temporal["/features/faces/Doll1/traj_03/profile/index/true"] == temporal[
-            "/features/faces/Doll1/traj_03/profile/index/rebuilt"]  # fmt: skip
+        for finger in ("index", "middle"):
+            true = scalars(tmp_path / "sim.rrd", f"/features/faces/Doll1/traj_03/profile/{finger}/true")
+            rebuilt = scalars(tmp_path / "sim.rrd", f"/features/faces/Doll1/traj_03/profile/{finger}/rebuilt")
+            assert len(true) == len(rebuilt) > 20
+            # Fig. 5: integrating the slope gives back the face under the pad, to a few mm
+            assert np.sqrt(np.mean((rebuilt - true) ** 2)) < 0.004
+            assert np.ptp(true) > 0.01
+
+
+def scalars(path: Path, entity: str) -> np.ndarray:
+    """The Scalars of one entity in timeline order (its first timeline), shape (N,)."""
+    from rerun.chunk import RrdReader
+
+    rows = []
+    for chunk in RrdReader(path).stream():
+        if chunk.entity_path == entity and not chunk.is_static:
+            batch = chunk.to_record_batch()
+            timeline = chunk.timeline_names[0]
+            rows += list(zip(batch.column(timeline).to_pylist(), batch.column("Scalars:scalars").to_pylist(), strict=True))
+    rows.sort(key=lambda r: r[0])
+    return np.array([v[0] for _, v in rows], dtype=np.float64)
 
 
 def rerun_cli() -> str | None:
