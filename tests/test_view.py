@@ -291,6 +291,13 @@ def test_bad_inputs_exit_2_and_name_the_file(dataset: dict, tmp_path: Path) -> N
     assert not list(tmp_path.glob(".*.tmp"))
 
 
+def test_save_excludes_the_viewers(dataset: dict, tmp_path: Path) -> None:
+    for mode in ("--spawn", "--serve"):
+        result = CliRunner().invoke(cli, ["view", str(dataset["root"] / "margin.json"), "--save", str(tmp_path / "x.rrd"), mode])
+        assert result.exit_code == 2 and "exclude" in result.output
+    assert not (tmp_path / "x.rrd").exists()
+
+
 def test_help_has_examples() -> None:
     result = CliRunner().invoke(cli, ["view", "--help"])
     assert result.exit_code == 0 and "Examples:" in result.output and "--save" in result.output

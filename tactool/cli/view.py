@@ -15,13 +15,13 @@ from tactool.cli._shared import force_option, paths_argument
 @paths_argument
 @click.option("--save", "save", type=click.Path(path_type=Path), metavar="OUT.rrd",
               help="Write a .rrd file without any viewer (for CI, tests and sharing); open it with `rerun OUT.rrd`.")
-@click.option("--spawn", "mode", flag_value="spawn", default=True, help="Open the native Rerun viewer (the default).")
+@click.option("--spawn", "mode", flag_value="spawn", help="Open the native Rerun viewer (the default).")
 @click.option("--serve", "mode", flag_value="serve", help="Serve to a browser viewer; print its URL and wait for Ctrl-C.")
 @click.option("--web-port", type=int, default=9090, show_default=True, help="HTTP port of --serve's web viewer.")
 @click.option("--grpc-port", type=int, default=9876, show_default=True, help="gRPC port of --serve and --spawn.")
 @force_option
 @common_options
-def view(paths: tuple[Path, ...], save: Path | None, mode: str, web_port: int, grpc_port: int, force: bool) -> None:
+def view(paths: tuple[Path, ...], save: Path | None, mode: str | None, web_port: int, grpc_port: int, force: bool) -> None:
     """Look at recordings, features and results in Rerun, laid out like the papers' figures.
 
     PATH is a recording, a feature file from `tactool preprocess`, a folder (searched
@@ -39,6 +39,8 @@ def view(paths: tuple[Path, ...], save: Path | None, mode: str, web_port: int, g
     """
     from tactool import view as v
 
+    if save is not None and mode is not None:
+        raise click.UsageError(f"--save and --{mode} exclude each other")
     if save is not None:
         contents = v.save_rrd(paths, save, force=force)
         click.echo(f"{save}: {len(contents.sessions)} recordings, {len(contents.features)} feature sequences, "
