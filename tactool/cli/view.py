@@ -8,7 +8,7 @@ from pathlib import Path
 import click
 
 from tactool.cli import cli, common_options
-from tactool.cli._shared import force_option, paths_argument
+from tactool.cli._shared import force_option, paths_argument, progress
 
 
 @cli.command()
@@ -21,7 +21,9 @@ from tactool.cli._shared import force_option, paths_argument
 @click.option("--grpc-port", type=int, default=9876, show_default=True, help="gRPC port of --serve and --spawn.")
 @force_option
 @common_options
-def view(paths: tuple[Path, ...], save: Path | None, mode: str | None, web_port: int, grpc_port: int, force: bool) -> None:
+@click.pass_context
+def view(ctx: click.Context, paths: tuple[Path, ...], save: Path | None, mode: str | None, web_port: int,
+         grpc_port: int, force: bool) -> None:  # fmt: skip
     """Look at recordings, features and results in Rerun, laid out like the papers' figures.
 
     PATH is a recording, a feature file from `tactool preprocess`, a folder (searched
@@ -41,13 +43,18 @@ def view(paths: tuple[Path, ...], save: Path | None, mode: str | None, web_port:
 
     if save is not None and mode is not None:
         raise click.UsageError(f"--save and --{mode} exclude each other")
+    with progress(ctx, v.count_inputs(paths), "reading") as advance:
+        if save is not None:
+            contents = v.save_rrd(paths, save, force=force, advance=advance)
+        elif mode == "serve":
+            url, contents, _rec = v.serve_viewer(paths, grpc_port=grpc_port, web_port=web_port, advance=advance)
+        else:
+            contents = v.spawn_viewer(paths, port=grpc_port, advance=advance)
     if save is not None:
-        contents = v.save_rrd(paths, save, force=force)
         click.echo(f"{save}: {len(contents.sessions)} recordings, {len(contents.features)} feature sequences, "
                    f"{len(contents.results)} results; open it with: rerun {save}")  # fmt: skip
         return
     if mode == "serve":
-        url, contents, _rec = v.serve_viewer(paths, grpc_port=grpc_port, web_port=web_port)
         click.echo(f"serving {len(contents.sessions) + len(contents.features) + len(contents.results)} items at {url}")
         click.echo("press Ctrl-C to stop", err=True)
         try:
@@ -55,6 +62,5 @@ def view(paths: tuple[Path, ...], save: Path | None, mode: str | None, web_port:
                 time.sleep(3600)
         except KeyboardInterrupt:
             return
-    contents = v.spawn_viewer(paths, port=grpc_port)
     click.echo(f"sent {len(contents.sessions)} recordings, {len(contents.features)} feature sequences, "
                f"{len(contents.results)} results to the Rerun viewer")  # fmt: skip

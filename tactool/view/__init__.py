@@ -27,7 +27,7 @@ import tempfile
 import time
 import urllib.parse
 import uuid
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import IO
 
@@ -37,7 +37,7 @@ from tactool.errors import OutputError, TactoolError
 from tactool.io._files import check_output
 from tactool.view.blueprint import Contents, build_blueprint
 from tactool.view.features import gather, log_features
-from tactool.view.inputs import Inputs, load_inputs
+from tactool.view.inputs import Inputs, count_inputs, load_inputs
 from tactool.view.recordings import log_recordings
 from tactool.view.results import log_results
 
@@ -45,10 +45,13 @@ log = logging.getLogger(__name__)
 
 APPLICATION_ID = "tactool"
 
+#: A progress callback: ``advance(n)`` after n more input files are read.
+Advance = Callable[[int], None]
+
 #: How long a freshly started viewer must stay up after it listens, seconds.
 VIEWER_GRACE_S = 1.0
 
-__all__ = ["Contents", "build_blueprint", "build_recording", "load_inputs", "new_recording", "save_rrd",
+__all__ = ["Contents", "build_blueprint", "build_recording", "count_inputs", "load_inputs", "new_recording", "save_rrd",
            "serve_viewer", "spawn_viewer"]  # fmt: skip
 
 
@@ -71,13 +74,13 @@ def build_recording(paths: Iterable[str | Path] | Inputs, recording: rr.Recordin
     return contents
 
 
-def save_rrd(paths: Iterable[str | Path], out: str | Path, *, force: bool = False) -> Contents:
+def save_rrd(paths: Iterable[str | Path], out: str | Path, *, force: bool = False, advance: Advance | None = None) -> Contents:
     """Write the view of ``paths`` to the ``.rrd`` file ``out``, atomically, without a viewer.
     Open it with ``rerun OUT.rrd``."""
     paths = list(paths)
     out = Path(out)
     check_output(out, force)
-    inputs = load_inputs(paths)  # bad inputs fail before anything is written
+    inputs = load_inputs(paths, advance)  # bad inputs fail before anything is written
     fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
     os.close(fd)
     umask = os.umask(0)
@@ -155,10 +158,10 @@ def _check_alive(viewer: subprocess.Popen, log_file: IO[bytes]) -> None:
     raise TactoolError(f"the Rerun viewer did not start ({why}); without a display, use --save OUT.rrd or --serve")
 
 
-def spawn_viewer(paths: Iterable[str | Path], *, port: int = 9876) -> Contents:
+def spawn_viewer(paths: Iterable[str | Path], *, port: int = 9876, advance: Advance | None = None) -> Contents:
     """Start (or reuse) a native Rerun viewer on ``port`` and stream the view of ``paths`` to it."""
     paths = list(paths)
-    inputs = load_inputs(paths)
+    inputs = load_inputs(paths, advance)
     rec = new_recording(paths)
     rec.connect_grpc(start_viewer(port))
     contents = build_recording(inputs, rec)
@@ -166,12 +169,12 @@ def spawn_viewer(paths: Iterable[str | Path], *, port: int = 9876) -> Contents:
     return contents
 
 
-def serve_viewer(paths: Iterable[str | Path], *, grpc_port: int = 9876, web_port: int = 9090,
-                 open_browser: bool = False) -> tuple[str, Contents, rr.RecordingStream]:  # fmt: skip
+def serve_viewer(paths: Iterable[str | Path], *, grpc_port: int = 9876, web_port: int = 9090, open_browser: bool = False,
+                 advance: Advance | None = None) -> tuple[str, Contents, rr.RecordingStream]:  # fmt: skip
     """Serve the view of ``paths`` over gRPC and the web viewer over HTTP. Returns the URL to
     open, what was logged and the stream (keep it alive: the server lives as long as it does)."""
     paths = list(paths)
-    inputs = load_inputs(paths)
+    inputs = load_inputs(paths, advance)
     rec = new_recording(paths)
     grpc_url = rec.serve_grpc(grpc_port=grpc_port)
     rr.serve_web_viewer(web_port=web_port, open_browser=open_browser, connect_to=grpc_url)

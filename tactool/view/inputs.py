@@ -15,7 +15,7 @@ from __future__ import annotations
 import json
 import logging
 import re
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from enum import Enum
 from pathlib import Path
@@ -134,10 +134,18 @@ def _expand(paths: Iterable[str | Path]) -> list[tuple[Path, bool]]:
     return unique
 
 
-def load_inputs(paths: Iterable[str | Path]) -> Inputs:
-    """Read every PATH (see the module docstring). Raises :class:`InputError` for a bad file."""
+def count_inputs(paths: Iterable[str | Path]) -> int:
+    """How many files :func:`load_inputs` will read (for a progress bar)."""
+    return len(_expand(paths))
+
+
+def load_inputs(paths: Iterable[str | Path], advance: Callable[[int], None] | None = None) -> Inputs:
+    """Read every PATH (see the module docstring); ``advance(1)`` after each file. Raises
+    :class:`InputError` for a bad file."""
     inputs = Inputs()
     for path, explicit in _expand(paths):
+        if advance is not None:
+            advance(1)
         if path.suffix == ".json":
             result = read_result(path, strict=explicit)
             if result is not None:

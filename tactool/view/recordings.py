@@ -209,7 +209,8 @@ def _log_pose(rec: rr.RecordingStream, entry: SessionEntry, session: Session, t0
     rec.log(f"{entry.path}/scene/fingertip_paths", rr.LineStrips3D(list(positions.transpose(1, 0, 2)), radii=0.0004),
             static=True)  # fmt: skip
     rec.send_columns(f"{entry.path}/scene/fingertips", indexes=time_indexes(t_ns, t0),
-                     columns=rr.Points3D.columns(positions=positions.reshape(-1, 3)).partition(np.full(n_rows, n_fingers)))  # fmt: skip
+                     columns=rr.Points3D.columns(positions=positions.reshape(-1, 3))
+                     .partition(np.full(n_rows, n_fingers)))  # fmt: skip
 
 
 def log_surfaces(rec: rr.RecordingStream, groups: dict[str, Session]) -> list[str]:
@@ -272,7 +273,8 @@ def _label_color(label: str) -> list[int]:
     return {"plane": [70, 130, 220], "edge": [230, 120, 40]}.get(label, [150, 150, 150])
 
 
-def log_recordings(rec: rr.RecordingStream, sessions: list[tuple[Path, Session]]) -> tuple[list[SessionEntry], list[str], list[str]]:
+def log_recordings(rec: rr.RecordingStream, sessions: list[tuple[Path, Session]]
+                   ) -> tuple[list[SessionEntry], list[str], list[str]]:  # fmt: skip
     """Log every session, the face surfaces and the tap paper's Fig. 4.
 
     Returns the session entries, the groups with a face surface and the tap scenarios with Fig. 4.

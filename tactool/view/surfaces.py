@@ -141,5 +141,8 @@ def compute_fingertips(session: Session) -> tuple[np.ndarray, np.ndarray] | None
     pose_t = session.pose_t[order]
     base = np.column_stack([np.interp(t, pose_t, session.position[order, k]) for k in range(3)])
     nearest = np.clip(np.searchsorted(pose_t, t), 0, len(pose_t) - 1)
-    orientation = session.orientation[order][nearest] if len(session.orientation) else np.tile(hand.HAND_ORIENTATION, (len(t), 1))
+    if len(session.orientation):
+        orientation = session.orientation[order][nearest]
+    else:
+        orientation = np.tile(hand.HAND_ORIENTATION, (len(t), 1))
     return t, kin.pads(base, np.asarray(orientation, dtype=np.float64), session.joint_position)
