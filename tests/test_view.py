@@ -168,6 +168,14 @@ def test_face_features_are_shown_for_raw_recordings(dataset: dict, tmp_path: Pat
                 assert temporal[f"{f}/profile/{finger}/rebuilt"] == g
                 assert temporal[f"{f}/raw/{finger}"] == n  # the proximal joint, every sample
     assert not any(p.startswith("/taps") for p in temporal)
+    # over z, and at the moment the hand passed each z (the recordings' timeline)
+    assert timelines(tmp_path / "faces.rrd", "/features/faces/HOAP/traj_01/slope/index") == {"z_um", "time"}
+
+
+def timelines(path: Path, entity: str) -> set[str]:
+    from rerun.chunk import RrdReader
+
+    return {t for c in RrdReader(path).stream() if c.entity_path == entity for t in c.timeline_names}
 
 
 def test_feature_files_find_their_raw_recording(dataset: dict, tmp_path: Path) -> None:
@@ -180,6 +188,7 @@ def test_feature_files_find_their_raw_recording(dataset: dict, tmp_path: Path) -
         f = f"/features/faces/HOAP/traj_{i:02d}"
         assert temporal[f"{f}/slope/index"] > 20
         assert temporal[f"{f}/raw/middle"] == n  # read from the provenance's source_file
+    assert "time" in timelines(tmp_path / "features.rrd", "/features/faces/HOAP/traj_00/slope/index")
 
 
 def test_results_documents(dataset: dict, tmp_path: Path) -> None:

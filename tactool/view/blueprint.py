@@ -112,7 +112,7 @@ def feature_tabs(features: list[FeatureEntry]) -> list[rrb.Container]:
         channels = list(dict.fromkeys(c for e in faces for c in e.channels))
         fig9 = _first(faces, FIG9_TRAJECTORIES)
         inner.append(rrb.Vertical(*[
-            rrb.TimeSeriesView(name=f"Fig. 9: slope dx/dz, {c}, first {FIG9_TRAJECTORIES} of each face (timeline z_um)",
+            rrb.TimeSeriesView(name=f"Fig. 9: slope dx/dz, {c}, first {FIG9_TRAJECTORIES} of each face (over z: timeline z_um)",
                                contents=[f"{e.path}/slope/{c}" for e in fig9 if c in e.channels])
             for c in channels], name="Fig. 9 slopes"))  # fmt: skip
         labels = list(dict.fromkeys(e.label for e in faces))

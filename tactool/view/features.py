@@ -2,7 +2,10 @@
 
 Face features (slopes dx~/dz of Eq. (3) of the face paper, one channel per finger) are indexed
 by the ``z_um`` timeline: the vertical coordinate z in micrometres (Rerun's sequence
-timelines are integers; the paper's plots run over z). Entities of one trajectory ``F`` =
+timelines are integers; the paper's plots run over z). When the raw recording is among the
+inputs they are also on the ``time`` timeline, at the moment the hand passed each z, so that
+they show under the recordings' timeline too and the time cursor points at the same instant
+in the recording and in its features. Entities of one trajectory ``F`` =
 ``/features/faces/<label>/traj_<NN>``:
 
 * ``F/slope/<finger>``: Scalars, the preprocessed slope (Figs. 6 right and 9);
@@ -172,7 +175,7 @@ def _log_face(rec: rr.RecordingStream, entry: FeatureEntry, fs: FeatureSet, sess
               color: list[int]) -> None:  # fmt: skip
     name = entry.path.rsplit("/", 1)[-1]
     z = fs.coordinate  # (G,) metres
-    index = [z_index(z)]
+    index = [z_index(z), *time_of_z(z, session)]
     truth = true_profiles(fs, session)
     for c, channel in enumerate(fs.channel_names):
         slope = fs.values[:, c]  # (G,)
@@ -196,6 +199,18 @@ def _log_face(rec: rr.RecordingStream, entry: FeatureEntry, fs: FeatureSet, sess
         rec.send_columns(f"{entry.path}/profile/{channel}/rebuilt", indexes=index, columns=rr.Scalars.columns(scalars=rebuilt))
     if session is not None and len(session.joint_t) and len(session.pose_t) > 1:
         _log_raw(rec, entry, session, color)
+
+
+def time_of_z(z_m: np.ndarray, session: Session | None) -> list[rr.TimeColumn]:
+    """The ``time`` timeline for rows indexed by the hand's z: when the hand passed each z, from
+    the raw session's pose (the hand moves down monotonically). Empty without the session, so
+    that the curves then live on ``z_um`` only."""
+    if session is None or len(session.pose_t) < 2:
+        return []
+    order = np.argsort(session.position[:, 2])
+    hz = session.position[order, 2]
+    t = (session.pose_t[order] - start_ns(session)) / 1e9
+    return [rr.TimeColumn("time", duration=np.interp(z_m, hz, t))]
 
 
 def true_profiles(fs: FeatureSet, session: Session | None) -> dict[str, np.ndarray]:
