@@ -28,17 +28,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("test", help="folder or file(s) of test taps (another sweep)")
     parser.add_argument("--bins", type=int, default=DEFAULT_BINS, help=f"histogram bins per taxel (default {DEFAULT_BINS})")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--key", default="x_mm", help="the position in each tap's params, mm (default x_mm)")
     parser.add_argument("--json", action="store_true", help="print one JSON document")
     args = parser.parse_args(argv)
     try:
-        result = localise(load_features([args.train]), load_features([args.test]), bins=args.bins, seed=args.seed)
+        result = localise(load_features([args.train]), load_features([args.test]), bins=args.bins, seed=args.seed, key=args.key)
     except TactoolError as exc:
         print(f"tap_localise: error: {exc}", file=sys.stderr)
         return 2
     if args.json:
         print(json.dumps(result, indent=2))
         return 0
-    print(f"{len(result['classes'])} position classes, {len(result['taps'])} test taps, {args.bins} bins")
+    print(f"{len(result['classes'])} position classes ({args.key}), {len(result['taps'])} test taps, {args.bins} bins")
     print(f"{'file':<40} {'true':>6} {'x mm':>5} {'pred':>6} {'x^ mm':>6} {'err mm':>6}")
     for t in result["taps"]:
         print(f"{t['file']:<40} {t['label']:>6} {t['x_mm']:>5g} {t['predicted_label']:>6} {t['x_hat_mm']:>6g} {t['error_mm']:>6g}")

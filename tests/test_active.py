@@ -86,3 +86,11 @@ def test_bad_threshold_and_models_that_cannot_accumulate() -> None:
 
     with pytest.raises(ModelError, match="cannot accumulate"):
         classify_until_sure(NoAccumulation(), np.zeros((3, 1)), 0.9)
+
+
+def test_sweep_table_prints_thresholds_in_full() -> None:
+    from tactool.evaluate.active import format_threshold_sweep
+
+    rows = threshold_sweep(_taps(SEED), [0.9, 0.999999], bins=20, seed=0)
+    text = format_threshold_sweep(rows)
+    assert "0.999999 " in text and "\n1 " not in text

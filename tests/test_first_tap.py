@@ -79,6 +79,19 @@ def test_localise_finds_the_position_when_the_pattern_moves_with_it() -> None:
         return taps
 
     result = localise(sweep(SEED), sweep(SEED + 100), bins=20, seed=0)
-    assert result["mean_abs_error_mm"] == 0.0
+    assert result["mean_abs_error_mm"] == 0.0 and result["chance_mm"]["edge"] == pytest.approx(70 / 36)  # mean |i - j| over 0..5
     assert result["label_accuracy"] == 1.0
     assert result["classes"] == [f"edge@{i}" for i in range(6)]
+
+
+def test_localise_by_another_recorded_position() -> None:
+    taps = []
+    for i in range(3):
+        pattern = 20 + 40 * np.exp(-0.5 * ((np.arange(12) - 4 * i) / 1.0) ** 2)
+        fs = preprocess_tap(make_tap_session("edge", index=i, seed=SEED + i, pattern=pattern))
+        fs.meta.params["inside_mm"] = float(2 - i)
+        taps.append(fs)
+    result = localise(taps, taps, key="inside_mm")
+    assert result["classes"] == ["edge@0", "edge@1", "edge@2"] and result["mean_abs_error_mm"] == 0.0
+    with pytest.raises(InputError, match="params depth_mm"):
+        localise(taps, taps, key="depth_mm")

@@ -66,7 +66,8 @@ def classify_until_sure(model: Any, features: FeatureSet | np.ndarray, threshold
 def sample_period_s(fs: FeatureSet) -> float:
     """Seconds between samples of a tap: median step of its time coordinate."""
     steps = np.diff(np.asarray(fs.coordinate, dtype=np.float64))
-    return float(np.median(steps)) if len(steps) else float("nan")
+    # Rounded to the nanosecond the timestamps were stored in (0.02, not 0.020000000000000018).
+    return round(float(np.median(steps)), 9) if len(steps) else float("nan")
 
 
 def crossval_until_sure(features: Sequence[FeatureSet], threshold: float, bins: int = DEFAULT_BINS, seed: int = 0,
@@ -113,3 +114,13 @@ def threshold_sweep(features: Sequence[FeatureSet], thresholds: Sequence[float],
             "taps": len(preds),
         })
     return rows
+
+
+def format_threshold_sweep(rows: Sequence[dict[str, float]]) -> str:
+    """The sweep as a readable table; thresholds printed in full (0.999999, not 1)."""
+    from tactool.evaluate.first_tap import _table
+
+    body = [[f"{r['threshold']:.15g}", f"{100 * r['accuracy']:.1f}", f"{r['mean_samples']:.2f}",
+             f"{r['mean_time_s']:.3f}", str(r["max_samples"]), str(r["taps"])] for r in rows]
+    return "decide when sure: speed vs accuracy\n" + _table(
+        ["threshold", "accuracy %", "mean samples", "mean time (s)", "max samples", "taps"], body)

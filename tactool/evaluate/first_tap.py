@@ -189,11 +189,12 @@ def format_tap_report(summary: dict[str, Any], features: Sequence[FeatureSet]) -
 
 
 # -- where as well as what -------------------------------------------------------------------
-def position_class(fs: FeatureSet) -> str:
-    """Class of a tap for localisation: its surface and its x rounded to the mm, e.g. ``edge@12``."""
-    x = fs.meta.params.get("x_mm")
+def position_class(fs: FeatureSet, key: str = "x_mm") -> str:
+    """Class of a tap for localisation: its surface and ``params[key]`` (mm) rounded to the mm,
+    e.g. ``edge@12``."""
+    x = fs.meta.params.get(key)
     if x is None:
-        raise InputError("localisation needs each tap's x position (params x_mm)", feature_file(fs))
+        raise InputError(f"localisation needs each tap's position (params {key})", feature_file(fs))
     return f"{fs.label}@{round(float(x))}"
 
 
@@ -203,8 +204,12 @@ def _parse_position(cls: str) -> tuple[str, float]:
 
 
 def localise(train: Sequence[FeatureSet], test: Sequence[FeatureSet], bins: int = DEFAULT_BINS,
-             seed: int = 0) -> dict[str, Any]:
-    """Perceive where as well as what: one histogram class per (surface, x mm) of ``train``.
+             seed: int = 0, key: str = "x_mm") -> dict[str, Any]:
+    """Perceive where as well as what: one histogram class per (surface, position) of ``train``.
+
+    The position is ``params[key]`` in mm: ``x_mm`` (the table's position along the scan) by
+    default, or any other recorded position such as ``inside_mm`` (the pad's distance from the
+    edge).
 
     Each ``test`` tap gets the argmax class (Eq. 2 over position classes), hence a surface and
     an x estimate. Returns ``{"taps": [{file, label, x_mm, predicted_label, x_hat_mm,
@@ -213,12 +218,12 @@ def localise(train: Sequence[FeatureSet], test: Sequence[FeatureSet], bins: int 
     "exact": fraction with error 0}``. Positions are in mm.
     """
     check_taps([*train, *test])
-    model = fit_histograms(train, bins, seed, labels=[position_class(fs) for fs in train])
+    model = fit_histograms(train, bins, seed, labels=[position_class(fs, key) for fs in train])
     taps = []
     for fs in test:
         predicted = predicted_label(model.loglik(fs.values))
         label, x_hat = _parse_position(predicted)
-        x = float(fs.meta.params["x_mm"]) if "x_mm" in fs.meta.params else float("nan")
+        x = float(fs.meta.params[key]) if key in fs.meta.params else float("nan")
         taps.append({"file": feature_file(fs), "label": fs.label, "x_mm": x, "predicted_label": label,
                      "x_hat_mm": x_hat, "error_mm": abs(x_hat - x)})
     errors = np.array([t["error_mm"] for t in taps])
@@ -232,6 +237,7 @@ def localise(train: Sequence[FeatureSet], test: Sequence[FeatureSet], bins: int 
     chance = {lab: float(np.mean([np.mean(np.abs(np.array(positions[lab]) - t["x_mm"]))
                                   for t in taps if t["label"] == lab])) for lab in per_label if positions.get(lab)}
     return {
+        "key": key,
         "classes": model.labels_,
         "taps": taps,
         "mean_abs_error_mm": float(errors.mean()) if len(errors) else float("nan"),
