@@ -117,31 +117,41 @@ def _log_crossval(rec: rr.RecordingStream, entry: ResultEntry, doc: dict[str, An
             entry.views.append(f"taps/{scenario}")
 
 
-def _log_boxplot(rec: rr.RecordingStream, root: str, labels: list[str], per_label: dict[str, Any]) -> None:
-    """Fig. 7 of the face paper, drawn in a 2D view: x = label, y = accuracy in % (up).
+#: Box plot geometry in the 2D view's units, where y runs over 0..100 (%): label spacing, box width.
+BOX_SPACING = 30.0
+BOX_WIDTH = 16.0
 
-    Rerun's 2D views point y down, so y = 100 - accuracy%."""
+
+def _log_boxplot(rec: rr.RecordingStream, root: str, labels: list[str], per_label: dict[str, Any]) -> None:
+    """Fig. 7 of the face paper, drawn in a 2D view: labels along x, accuracy in % up.
+
+    Rerun's 2D views point y down and keep the aspect ratio, so y = 100 - accuracy% and the
+    labels are spaced to make the plot about as wide as it is tall."""
     def y(v: float) -> float:
         return 100.0 - 100.0 * v
 
-    width = 0.6
+    half, quarter = BOX_WIDTH / 2, BOX_WIDTH / 4
     boxes, medians, whiskers = [], [], []
     for i, lab in enumerate(labels):
         s = per_label[lab]
-        x0, x1, xc = i - width / 2, i + width / 2, float(i)
+        xc = i * BOX_SPACING
+        x0, x1 = xc - half, xc + half
         boxes.append([[x0, y(s["q1"])], [x1, y(s["q1"])], [x1, y(s["q3"])], [x0, y(s["q3"])], [x0, y(s["q1"])]])
         medians.append([[x0, y(s["median"])], [x1, y(s["median"])]])
         whiskers += [[[xc, y(s["q3"])], [xc, y(s["max"])]], [[xc, y(s["q1"])], [xc, y(s["min"])]],
-                     [[xc - width / 4, y(s["max"])], [xc + width / 4, y(s["max"])]],
-                     [[xc - width / 4, y(s["min"])], [xc + width / 4, y(s["min"])]]]  # fmt: skip
-    rec.log(f"{root}/quartiles", rr.LineStrips2D(boxes, colors=[BLUE], radii=0.02), static=True)
-    rec.log(f"{root}/median", rr.LineStrips2D(medians, colors=[RED], radii=0.03), static=True)
-    rec.log(f"{root}/whiskers", rr.LineStrips2D(whiskers, colors=[[20, 20, 20]], radii=0.01), static=True)
-    grid = [[[-0.6, y(v)], [len(labels) - 0.4, y(v)]] for v in (0.0, 0.25, 0.5, 0.75, 1.0)]
-    rec.log(f"{root}/grid", rr.LineStrips2D(grid, colors=[[210, 210, 210]], radii=0.005,
-                                            labels=["0%", "25%", "50%", "75%", "100%"]), static=True)  # fmt: skip
-    rec.log(f"{root}/labels", rr.Points2D([[i, y(0.0) + 6] for i in range(len(labels))], labels=labels,
-                                          radii=0.01, colors=[[0, 0, 0]]), static=True)  # fmt: skip
+                     [[xc - quarter, y(s["max"])], [xc + quarter, y(s["max"])]],
+                     [[xc - quarter, y(s["min"])], [xc + quarter, y(s["min"])]]]  # fmt: skip
+    rec.log(f"{root}/quartiles", rr.LineStrips2D(boxes, colors=[BLUE], radii=0.6), static=True)
+    rec.log(f"{root}/median", rr.LineStrips2D(medians, colors=[RED], radii=0.9), static=True)
+    rec.log(f"{root}/whiskers", rr.LineStrips2D(whiskers, colors=[[20, 20, 20]], radii=0.4), static=True)
+    left, right = -BOX_SPACING / 2 - half, (len(labels) - 1) * BOX_SPACING + BOX_SPACING / 2
+    ticks = (0.0, 0.25, 0.5, 0.75, 1.0)
+    rec.log(f"{root}/grid", rr.LineStrips2D([[[left, y(v)], [right, y(v)]] for v in ticks], colors=[[200, 200, 200]],
+                                            radii=0.2), static=True)  # fmt: skip
+    rec.log(f"{root}/ticks", rr.Points2D([[left, y(v)] for v in ticks], labels=[f"{v:.0%}" for v in ticks],
+                                         radii=0.3, colors=[[90, 90, 90]]), static=True)  # fmt: skip
+    rec.log(f"{root}/labels", rr.Points2D([[i * BOX_SPACING, y(0.0) + 8] for i in range(len(labels))], labels=labels,
+                                          radii=0.3, colors=[[0, 0, 0]]), static=True)  # fmt: skip
 
 
 def _log_confusion(rec: rr.RecordingStream, root: str, confusion: dict[str, Any]) -> None:
