@@ -16,9 +16,9 @@ from tactool.session import SIM_EPOCH_NS, Experiment, FeatureSet, Session, Sessi
 
 #: Per label, the means of its 3 left-to-right states over the 2 channels: well apart.
 SYNTH_MEANS = {
-    "A": [[0.0, 0.0], [2.0, 1.0], [-2.0, 2.0]],
-    "B": [[0.0, 0.0], [-2.0, -1.0], [2.0, -2.0]],
-    "C": [[2.0, 2.0], [0.0, -2.0], [-2.0, 0.0]],
+    "A": [[0.0, 0.0], [3.0, 0.0], [0.0, 3.0]],
+    "B": [[-3.0, -3.0], [-3.0, 0.0], [0.0, -3.0]],
+    "C": [[3.0, 3.0], [3.0, -3.0], [-3.0, 3.0]],
 }
 
 

@@ -72,7 +72,7 @@ def _run_dask(fn: Callable[..., Any], tasks: Sequence[tuple[Any, ...]], schedule
     try:
         futures = [client.submit(single_threaded, fn, *t, pure=False) for t in tasks]
         index = {f.key: i for i, f in enumerate(futures)}
-        for fut in dask_completed(futures):
+        for fut in dask_completed(futures, loop=client.loop):
             results[index[fut.key]] = fut.result()
             advance(1)
     finally:

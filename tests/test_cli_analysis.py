@@ -1,0 +1,131 @@
+"""The analysis commands through click, on synthetic sessions and on the real sample recordings."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+from face_synth import raw_scan, write_hmm_features
+
+from tactool.cli import cli
+from tactool.io import read_features, write_session
+from tactool.models.persist import load_model
+
+SEED = 0
+ROOT = Path(__file__).resolve().parent.parent
+FACES = ROOT / "recordings" / "faces"
+SMALL = ["--states", "3", "--mix", "1"]
+COMMANDS = ("preprocess", "export", "train", "classify", "crossval", "margin")
+
+
+def run(*args: str, code: int = 0) -> str:
+    result = CliRunner().invoke(cli, [str(a) for a in args])
+    assert result.exit_code == code, result.output
+    return result.output
+
+
+@pytest.fixture(scope="module")
+def raw_dir(tmp_path_factory) -> Path:
+    """3 labels × 3 raw synthetic face scans, written by the real writer."""
+    print(f"seed={SEED}")
+    root = tmp_path_factory.mktemp("raw")
+    for label in ("A", "B", "C"):
+        for i in range(3):
+            write_session(root / label / f"{label}_{i:02d}.mcap", raw_scan(label, index=i, seed=SEED + i, T=200))
+    return root
+
+
+@pytest.mark.parametrize("name", COMMANDS)
+def test_every_command_has_help_with_examples(name: str) -> None:
+    out = run(name, "--help")
+    assert "Examples:" in out and f"tactool {name}" in out
+
+
+def test_preprocess_export_train_classify_on_raw_scans(raw_dir, tmp_path) -> None:
+    out = run("preprocess", raw_dir, "--out", tmp_path / "feat", "--grid", "60")
+    assert out.strip() == f"9 feature files written to {tmp_path / 'feat'}"
+    fs = read_features(tmp_path / "feat" / "A" / "A_00.mcap")
+    assert fs.values.shape == (60, 2) and fs.provenance["params"]["grid"] == 60
+    run("preprocess", raw_dir, "--out", tmp_path / "feat", code=2)  # exists already, no --force
+
+    text = run("export", tmp_path / "feat" / "B")
+    rows = list(csv.DictReader(io.StringIO(text)))
+    assert list(rows[0]) == ["file", "label", "finger", "g", "z", "value"]
+    assert len(rows) == 3 * 60 * 2 and {r["finger"] for r in rows} == {"index", "middle"}
+
+    model = tmp_path / "m.json"
+    out = run("train", tmp_path / "feat", "--out", model, *SMALL, "--seed", "1")
+    assert "hmm model written to" in out
+    clf, doc = load_model(model)
+    assert clf.labels_ == ["A", "B", "C"] and doc["features"]["preprocess"]["grid"] == 60
+
+    # raw recordings are preprocessed with the model's own parameters (grid 60)
+    results = json.loads(run("classify", "--model", model, raw_dir, "--json"))
+    assert len(results) == 9
+    assert set(results[0]) == {"file", "label", "predicted", "loglik", "margin"}
+    assert sum(r["predicted"] == r["label"] for r in results) >= 8
+    assert all((r["margin"] > 0) == (r["predicted"] == r["label"]) for r in results)
+    half = json.loads(run("classify", "--model", model, raw_dir / "A", "--window", "0:0.5", "--json"))
+    assert all(r["rows"] == 30 for r in half)
+    table = run("classify", "--model", model, raw_dir / "C")
+    assert "loglik A" in table and "margin" in table
+    assert "need 0 <= A < B <= 1" in run("classify", "--model", model, raw_dir, "--window", "0.5:2", code=2)
+
+
+def test_crossval_and_margin_json_follow_the_contract(tmp_path) -> None:
+    write_hmm_features(tmp_path, n=3, T=40, seed=SEED)
+    doc = json.loads(run("crossval", tmp_path, "--runs", "2", *SMALL, "--json"))
+    for key in ("classifier", "protocol", "runs", "labels", "accuracy", "per_label", "misclassified", "confusion",
+                "trajectories", "seconds"):  # fmt: skip
+        assert key in doc
+    assert (doc["classifier"], doc["protocol"], doc["runs"]) == ("hmm", "leave-one-out", 2)
+    assert set(doc["per_label"]["A"]) == {"accuracy", "median", "q1", "q3", "min", "max"}
+    assert {"mean", "std", "best_run"} <= set(doc["misclassified"])
+    assert doc["accuracy"] == 1.0
+    table = run("crossval", tmp_path, "--runs", "1", *SMALL)
+    assert "accuracy 100.0%" in table and "confusion" in table
+    m = json.loads(run("margin", tmp_path, "--runs", "1", *SMALL, "--json"))
+    assert set(m) == {"per_label", "trajectories"} and len(m["trajectories"]) == 9
+    assert set(m["per_label"]["B"]) >= {"mean", "std"}
+    grid = json.loads(run("crossval", tmp_path, "--runs", "1", "--states", "1:2", "--mix", "1", "--json"))
+    assert [(c["states"], c["mix"]) for c in grid["grid"]] in ([(1, 1), (2, 1)], [(2, 1), (1, 1)])
+
+
+def test_bad_options_are_one_line_errors(tmp_path) -> None:
+    write_hmm_features(tmp_path, labels=("A", "B"), n=2, T=20, seed=SEED)
+    out = run("crossval", tmp_path, "--engine", "fast", code=2)
+    assert out.strip() == "tactool: error: engine 'fast' is not available yet; use --engine hmmlearn"
+    assert "A <= B" in run("crossval", tmp_path, "--states", "9:3", code=2)
+    assert "for the histogram classifier" in run("crossval", tmp_path, "--protocol", "first-tap", code=2)
+    assert "no such model file" in run("classify", "--model", tmp_path / "nope.json", tmp_path, code=2)
+
+
+needs_faces = pytest.mark.skipif(not (FACES / "HOAP").is_dir(), reason="sample face recordings not present")
+
+
+@needs_faces
+def test_real_recordings_preprocess_train_classify(tmp_path) -> None:
+    files = [FACES / face / f"{face}_{i:02d}.mcap" for face in ("HOAP", "Robota") for i in range(3)]
+    out = run("preprocess", *files, "--out", tmp_path / "feat")
+    assert out.startswith("6 feature files")
+    fs = read_features(tmp_path / "feat" / "HOAP" / "HOAP_00.mcap")
+    assert fs.values.shape == (140, 2) and fs.channel_names == ("index", "middle")
+    model = tmp_path / "m.json"
+    run("train", tmp_path / "feat", "--out", model, *SMALL)
+    results = json.loads(run("classify", "--model", model, *files, "--json"))
+    assert [r["label"] for r in results] == ["HOAP"] * 3 + ["Robota"] * 3
+    assert all(r["predicted"] == r["label"] for r in results)  # resubstitution: the model has seen them
+
+
+@needs_faces
+def test_real_recordings_crossval_and_margin(tmp_path) -> None:
+    files = [FACES / face / f"{face}_{i:02d}.mcap" for face in ("HOAP", "Doll1") for i in range(3)]
+    doc = json.loads(run("crossval", *files, "--runs", "1", *SMALL, "--json"))
+    assert doc["labels"] == ["Doll1", "HOAP"] and len(doc["trajectories"]) == 6
+    assert doc["per_label"]["HOAP"]["accuracy"] == 1.0
+    m = json.loads(run("margin", *files, "--runs", "1", *SMALL, "--json"))
+    assert m["per_label"]["HOAP"]["mean"] > 0
