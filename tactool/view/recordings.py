@@ -248,7 +248,10 @@ def log_first_taps(rec: rr.RecordingStream, sessions: list[tuple[Path, Session]]
         values = _tap_window_means(session)
         if values is None:
             continue
-        rec.log(f"{scenario}/first_tap/{label}", rr.BarChart(values, color=_label_color(label)), static=True)
+        # taxels numbered from 1, as in the tap paper; the two classes side by side, not on top of each other
+        shift = {"plane": -0.2, "edge": 0.2}.get(label, 0.0)
+        rec.log(f"{scenario}/first_tap/{label}", rr.BarChart(values, abscissa=np.arange(1, len(values) + 1) + shift,
+                widths=[0.4] * len(values), color=_label_color(label)), static=True)  # fmt: skip
         if scenario not in scenarios:
             scenarios.append(scenario)
     return scenarios

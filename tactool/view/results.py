@@ -208,8 +208,10 @@ def _log_taps(rec: rr.RecordingStream, root: str, doc: dict[str, Any], path: Pat
     for (scenario, label), points in sorted(bars.items()):
         points.sort()
         xs = np.array([p[0] for p in points])
-        shift = 0.15 * (labels.index(label) - (len(labels) - 1) / 2) * (np.min(np.diff(xs)) if len(xs) > 1 else 1.0)
+        step = float(np.min(np.diff(xs))) if len(xs) > 1 and np.min(np.diff(xs)) > 0 else 1.0
+        shift = 0.2 * step * (labels.index(label) - (len(labels) - 1) / 2)  # classes side by side where x is shared
         rec.log(f"{root}/taps/{scenario}/{label}", rr.BarChart(np.array([p[1] for p in points]), abscissa=xs + shift,
+                widths=[0.35 * step] * len(xs),
                 color=label_color(["plane", "edge"], label) if label in TAP_LABELS else GREY), static=True)  # fmt: skip
         if scenario not in scenarios:
             scenarios.append(scenario)
