@@ -95,3 +95,15 @@ def test_localise_by_another_recorded_position() -> None:
     assert result["classes"] == ["edge@0", "edge@1", "edge@2"] and result["mean_abs_error_mm"] == 0.0
     with pytest.raises(InputError, match="params depth_mm"):
         localise(taps, taps, key="depth_mm")
+
+
+def test_the_shared_algorithm1_runs_the_histogram_classifier() -> None:
+    """Leave-one-out also goes through the face paper's Algorithm 1 code (kind "histogram")."""
+    from tactool.evaluate.algorithm1 import algorithm1
+
+    taps = _taps(SEED)
+    result = algorithm1(taps, kind="histogram", params={"bins": 20}, runs=1)
+    assert result.fits == 2 + 10
+    assert [p.predicted for p in result.predictions] == [p.label for p in result.predictions]
+    ours = {p.file: p.predicted for p in crossval_leave_one_out(taps, bins=20)}
+    assert {p.file: p.predicted for p in result.predictions} == ours
