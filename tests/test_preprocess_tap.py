@@ -23,6 +23,7 @@ def test_window_shape_names_and_meta() -> None:
     assert fs.coordinate_name == "t"
     assert fs.coordinate[0] == 0.0
     np.testing.assert_allclose(np.diff(fs.coordinate), 0.02)
+    assert fs.coordinate[1] == 0.02 and fs.coordinate[-1] == 4.98  # from integer ns, no float residue
     assert fs.meta.label == "edge" and fs.meta.params["x_mm"] == 3.0
     assert fs.provenance["window_start"] == 80  # the synthetic onset
 

@@ -157,8 +157,7 @@ def preprocess_tap(session: Session, **params: Any) -> FeatureSet:
     Raises FeatureError for no taxel data, non-finite values, a recording shorter than the
     window, or no contact.
     """
-    path = params.get("path") or session.meta.params.get("file")
-    path = None if path is None else str(path)
+    path = None if params.get("path") is None else str(params["path"])
     opts = {k: params[k] if params.get(k) is not None else v for k, v in DEFAULTS.items()}
     window = int(opts["window"])
     if window <= 0:
@@ -198,7 +197,7 @@ def preprocess_tap(session: Session, **params: Any) -> FeatureSet:
     return FeatureSet(
         meta=session.meta,
         coordinate_name="t",
-        coordinate=t_s[cut] - t_s[first],
+        coordinate=(t_ns[cut] - t_ns[first]) / 1e9,  # from integer ns: 0.02, not 0.020000000000000018
         channel_names=taxel_names(session.finger_names, per_finger),
         values=np.ascontiguousarray(values),
         provenance={
