@@ -107,3 +107,13 @@ def test_the_shared_algorithm1_runs_the_histogram_classifier() -> None:
     assert [p.predicted for p in result.predictions] == [p.label for p in result.predictions]
     ours = {p.file: p.predicted for p in crossval_leave_one_out(taps, bins=20)}
     assert {p.file: p.predicted for p in result.predictions} == ours
+
+
+def test_each_scenario_trains_on_its_own_first_taps() -> None:
+    taps = _taps(SEED, labels=("plane", "plane", "edge", "edge"))
+    other = _taps(SEED + 50, labels=("plane", "plane", "edge", "edge"))
+    for fs in other:
+        fs.meta.params["scenario"] = "other"
+    assert first_taps(taps + other) == [0, 2, 4, 6]
+    preds = crossval_first_tap(taps + other, bins=20)
+    assert len(preds) == 4 and all(p.correct for p in preds)

@@ -51,12 +51,18 @@ def tap_info(fs: FeatureSet) -> dict[str, Any]:
 
 
 def first_taps(features: Sequence[FeatureSet]) -> list[int]:
-    """Positions in ``features`` of each class's first tap (lowest ``meta.index``; ties: first given)."""
-    best: dict[str, int] = {}
+    """Positions in ``features`` of each class's first tap (lowest ``meta.index``; ties: first given).
+
+    Taps of several scenarios (``params["scenario"]``) given together are series of their own,
+    as in the paper, which trains each scenario on its own first taps: then each class has one
+    first tap per scenario.
+    """
+    best: dict[tuple[str, str], int] = {}
     for i, fs in enumerate(features):
-        j = best.get(fs.label)
+        key = (str(fs.meta.params.get("scenario", "")), fs.label)
+        j = best.get(key)
         if j is None or fs.meta.index < features[j].meta.index:
-            best[fs.label] = i
+            best[key] = i
     return sorted(best.values())
 
 
@@ -164,7 +170,7 @@ def per_tap_rows(summary: dict[str, Any], features: Sequence[FeatureSet]) -> lis
     ``"(train)"``, and whether it is correct (None for training taps)."""
     by_file = {e["file"]: e for e in summary.get("trajectories", [])}
     rows = []
-    for fs in sorted(features, key=lambda f: (f.meta.index, f.label)):
+    for fs in sorted(features, key=lambda f: (str(f.meta.params.get("scenario", "")), f.meta.index, f.label)):
         entry = by_file.get(feature_file(fs))
         predicted = _predicted(entry) if entry else "(train)"
         rows.append({"index": int(fs.meta.index), "x_mm": fs.meta.params.get("x_mm"), "label": fs.label,
