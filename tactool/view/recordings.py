@@ -43,6 +43,9 @@ PRESSURE_FULL_SCALE = {TaxelEncoding.PRESSURE_0_255: 255.0, TaxelEncoding.CAPACI
 #: Spacing of the pads in the layout view, mm: sessions along x, fingers along y.
 PAD_SPACING_MM = (20.0, 20.0)
 
+#: Colours of the fingertips in the 3D scene (index, middle, ...).
+FINGER_COLORS = [[230, 80, 60], [60, 120, 230], [60, 180, 90], [200, 160, 40]]
+
 # Viridis at five stops: dark blue = no pressure, yellow = full scale.
 _VIRIDIS = np.array([[68, 1, 84], [59, 82, 139], [33, 145, 140], [94, 201, 98], [253, 231, 37]], dtype=np.float64)
 
@@ -211,6 +214,8 @@ def _log_pose(rec: rr.RecordingStream, entry: SessionEntry, session: Session, t0
     rec.send_columns(f"{entry.path}/scene/fingertips", indexes=time_indexes(t_ns, t0),
                      columns=rr.Points3D.columns(positions=positions.reshape(-1, 3))
                      .partition(np.full(n_rows, n_fingers)))  # fmt: skip
+    rec.log(f"{entry.path}/scene/fingertips", rr.Points3D.from_fields(
+        radii=0.002, colors=FINGER_COLORS[:n_fingers], labels=list(session.finger_names[:n_fingers])), static=True)  # fmt: skip
 
 
 def log_surfaces(rec: rr.RecordingStream, groups: dict[str, Session]) -> list[str]:
