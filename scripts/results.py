@@ -28,6 +28,7 @@ sys.path.insert(0, str(ROOT))
 from tactool import __version__  # noqa: E402
 from tactool.evaluate.crossval import CrossvalSpec, crossval, window_curve  # noqa: E402
 from tactool.evaluate.margin import margins  # noqa: E402
+from tactool.evaluate.report import summarize  # noqa: E402
 from tactool.preprocess import load_features  # noqa: E402
 
 BEGIN, END = "<!-- face:begin -->", "<!-- face:end -->"
@@ -64,6 +65,38 @@ def run(features, runs: int, restarts: int, seed: int, jobs: int, windows=(), st
                         windows=list(windows))  # fmt: skip
     total = runs * (len({f.label for f in features}) + len(features))
     return crossval(features, spec, advance=Progress(total, f"restarts={restarts}"))
+
+
+def diagnostics(features) -> str:
+    """Model-free checks of how separable the faces are in the features themselves.
+
+    1-NN: each trajectory's nearest other trajectory (Euclidean over its G × 2 slopes) votes its
+    label, leave-one-out. Distances: mean Euclidean distance between trajectories of two faces
+    (diagonal: within a face). Offsets: the horizontal offset of trajectory k of each face.
+    """
+    labels = [f for f in FACES if any(x.label == f for x in features)]
+    lab = np.array([f.label for f in features])
+    V = np.stack([f.values.ravel() for f in features])
+    D = np.sqrt(((V[:, None] - V[None]) ** 2).sum(-1))
+    np.fill_diagonal(D, np.inf)
+    nn = lab[D.argmin(1)]
+    np.fill_diagonal(D, np.nan)
+    out = ["### Diagnostics: how separable are the faces in the features themselves?", "",
+           "Leave-one-out 1-nearest-neighbour on the same features (Euclidean over the G × 2 slopes), and the mean "
+           "distance between trajectories of two faces (diagonal: within one face). A face whose trajectories are "
+           "as close to another face's as to each other cannot be told apart by any classifier of these features.", ""]
+    rows = []
+    for a in labels:
+        ia = lab == a
+        rows.append([a, pct(float(np.mean(nn[ia] == a))),
+                     *(f"{np.nanmean(D[np.ix_(ia, lab == b)]):.1f}" for b in labels)])  # fmt: skip
+    out += [table(["face", "1-NN accuracy %", *(f"dist to {b}" for b in labels)], rows), ""]
+    offs = {a: [round(1000 * f.meta.params.get("horizontal_offset_m", float("nan")), 1)
+                for f in sorted(features, key=lambda f: f.meta.index) if f.label == a] for a in labels}  # fmt: skip
+    out += ["Horizontal offset of each trajectory (mm, from the recordings' metadata):", ""]
+    out += [table(["face", *(str(k) for k in range(max(len(v) for v in offs.values())))],
+                  [[a, *v] for a, v in offs.items()]), ""]  # fmt: skip
+    return "\n".join(out)
 
 
 def face_section(args, features, main, restart_res, wall: dict[str, float]) -> str:
@@ -131,12 +164,12 @@ def face_section(args, features, main, restart_res, wall: dict[str, float]) -> s
                   f"Same protocol, seed and runs ({rs['runs']}); each label's HMM is the best training likelihood of "
                   f"K fits from different seeds.", ""]
         head = ["", "overall %", "accuracy per run (mean ± std) %", *labels, "wall s"]
+        # runs 0..R-1 of the main protocol used the same per-run seeds: they are the K = 1 counterpart
+        same_runs = [p for p in main.predictions if p.run < rs["runs"]]
+        base = summarize(same_runs, classifier="hmm", protocol="leave-one-out")
         rows = []
-        for name, res, w in (("restarts 1", main if rs["runs"] == s["runs"] else None, wall["main"]),
-                             (f"restarts {args.restarts}", restart_res, wall["restarts"])):
-            if res is None:
-                continue
-            sm = res.summary
+        for name, sm, w in ((f"restarts 1 (runs 0-{rs['runs'] - 1} above)", base, wall["main"] * rs["runs"] / s["runs"]),
+                            (f"restarts {args.restarts}", rs, wall["restarts"])):
             rows.append([name, pct(sm["accuracy"]), spread(sm), *(pct(sm["per_label"][lab]["accuracy"]) for lab in labels),
                          f"{w:.0f}"])  # fmt: skip
         lines += [table(head, rows), ""]
@@ -148,7 +181,7 @@ def face_section(args, features, main, restart_res, wall: dict[str, float]) -> s
         lines += [table(["fraction seen", "overall %", *labels],
                         [[f"{row['fraction']:.2f}", pct(row["accuracy"]), *(pct(row["per_label"][lab]) for lab in labels)]
                          for row in curve]), ""]  # fmt: skip
-    lines += [END]
+    lines += [diagnostics(features), END]
     return "\n".join(lines)
 
 
@@ -165,7 +198,8 @@ def main() -> None:
     ap.add_argument("--states", type=int, default=7)
     ap.add_argument("--mix", type=int, default=2)
     args = ap.parse_args()
-    args.command = "python scripts/results.py " + " ".join(sys.argv[1:])
+    shown = [a for i, a in enumerate(sys.argv[1:]) if a != "--out" and (i == 0 or sys.argv[i] != "--out")]
+    args.command = " ".join([".venv/bin/python scripts/results.py", *shown])
     logging.basicConfig(level=logging.WARNING)
     features = load_features([args.recordings])
     if args.limit:
@@ -175,13 +209,17 @@ def main() -> None:
     main_res = run(features, args.runs, 1, args.seed, args.jobs, windows=[(0.0, f) for f in FRACTIONS],
                    states=args.states, mix=args.mix)
     wall["main"] = time.perf_counter() - t
+    write(args, face_section(args, features, main_res, None, wall))  # the main numbers first, in case of a stop
     restart_res = None
     if args.restarts > 1:
         t = time.perf_counter()
         restart_res = run(features, args.restart_runs or args.runs, args.restarts, args.seed, args.jobs,
                           states=args.states, mix=args.mix)
         wall["restarts"] = time.perf_counter() - t
-    section = face_section(args, features, main_res, restart_res, wall)
+        write(args, face_section(args, features, main_res, restart_res, wall))
+
+
+def write(args, section: str) -> None:
     out = Path(args.out)
     text = out.read_text() if out.exists() else "# Results\n\n"
     if BEGIN in text and END in text:

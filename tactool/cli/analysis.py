@@ -233,11 +233,11 @@ def classify(ctx: click.Context, model_path: Path, paths: tuple[Path, ...], wind
       tactool classify --model faces.model.json recordings/faces --window 0:0.5 --json
       tactool classify --model taps.model.json recordings/taps/lateral --threshold 0.99
     """
-    from tactool.evaluate.classify import Window, classify as do_classify
+    from tactool.evaluate.classify import ScoreWindow, classify as do_classify
     from tactool.models.persist import load_model
 
     clf, doc = load_model(model_path)
-    win = Window.parse(window) if window else None
+    win = ScoreWindow.parse(window) if window else None
     pre = (doc.get("features") or {}).get("preprocess") or {}
     features = _load(ctx, paths, **{k: v for k, v in pre.items() if k in ("grid", "frac")})
     results = do_classify(clf, doc, features, window=win, threshold=threshold)
@@ -374,11 +374,11 @@ def crossval(ctx: click.Context, paths: tuple[Path, ...], runs: int | None, clas
     levels = _thresholds(threshold)
     if levels is not None:
         from tactool.evaluate.active import threshold_sweep
-        from tactool.evaluate.crossval import _histogram_bins
+        from tactool.evaluate.crossval import histogram_bins
 
         if summary["classifier"] != "histogram":
             raise click.UsageError("--threshold needs the histogram classifier (tap sessions)")
-        sweep = threshold_sweep(features, levels, bins=_histogram_bins(bins), seed=seed, protocol=summary["protocol"])
+        sweep = threshold_sweep(features, levels, bins=histogram_bins(bins), seed=seed, protocol=summary["protocol"])
         summary["threshold_sweep"] = sweep
     if as_json:
         emit_json(summary)

@@ -57,7 +57,7 @@ def train(features: Sequence[FeatureSet], *, classifier: str | None = None, n_st
 
 
 @dataclass(frozen=True)
-class Window:
+class ScoreWindow:
     """A part of a sequence to score: fractions of its rows (``unit="fraction"``) or a z-range in metres."""
 
     start: float
@@ -65,7 +65,7 @@ class Window:
     unit: str = "fraction"
 
     @classmethod
-    def parse(cls, text: str) -> "Window":
+    def parse(cls, text: str) -> "ScoreWindow":
         """``"0:0.5"`` (fractions of the scan, 0 = where it starts) or ``"0.20m:0.25m"`` (coordinate values)."""
         try:
             a, b = text.split(":", 1)
@@ -105,7 +105,7 @@ def check_compatible(doc: dict[str, Any], fs: FeatureSet) -> None:
 
 
 def classify(clf: PerClassClassifier, doc: dict[str, Any], features: Sequence[FeatureSet], *,
-             window: Window | None = None, threshold: float | None = None) -> list[dict[str, Any]]:  # fmt: skip
+             window: ScoreWindow | None = None, threshold: float | None = None) -> list[dict[str, Any]]:  # fmt: skip
     """The ``classify --json`` list of ../shared/CLI.md: one object per session.
 
     ``margin`` is footnote 4's (true label minus best other) when the session's label is one of

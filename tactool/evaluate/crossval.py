@@ -110,7 +110,7 @@ class CrossvalResult:
     windowed: dict[Window, list[Prediction]] = field(default_factory=dict)
 
 
-def _histogram_bins(bins: int | None) -> int:
+def histogram_bins(bins: int | None) -> int:
     if bins is not None:
         return bins
     from tactool.evaluate.first_tap import DEFAULT_BINS
@@ -144,7 +144,7 @@ def crossval(features: Sequence[FeatureSet], spec: CrossvalSpec,
     else:
         from tactool.evaluate import first_tap
 
-        bins = _histogram_bins(spec.bins)
+        bins = histogram_bins(spec.bins)
         predictions = first_tap.crossval(list(features), bins=bins, seed=spec.seed, protocol=spec.protocol)
         described = {"bins": bins, "seed": spec.seed}
     summary = summarize(predictions, classifier=spec.classifier or "", protocol=spec.protocol or "", grid=grid,
