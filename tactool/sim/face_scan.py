@@ -40,6 +40,8 @@ RECORD_HZ = 50
 SUBSTEPS = 2
 PHYSICS_HZ = RECORD_HZ * SUBSTEPS
 DT = 1.0 / PHYSICS_HZ
+_YZX = np.array([1, 2, 0])  # index permutations for cross products
+_ZXY = np.array([2, 0, 1])
 
 
 @dataclass(frozen=True)
@@ -95,12 +97,10 @@ class Motion:
 MEAN_SPEED = 0.021
 #: Seconds the hand waits at the start for the fingers to settle on the forehead (not recorded).
 SETTLE_S = 0.6
-#: Hairline-side margin: the fingertips start this far below the top of the face, m.
+#: The pads start this far below the top of the face (the hairline) and stop this far above
+#: the bottom of the chin, m (at the nominal angle; they end lower when the fingers flex more).
 TOP_MARGIN = 0.008
-#: Height of the index and middle fingertip pads above the hand frame while touching, m.
-PAD_ABOVE_HAND = 0.065
-#: The index pad is this far from the middle pad along the face's x (m; middle at the hand's x).
-INDEX_OFFSET_X = -0.0303
+BOTTOM_MARGIN = 0.012
 #: Trajectories span the face's width up to this far from its edges (fingertip midpoints), m.
 EDGE_MARGIN = 0.025
 #: Per-trajectory variations: uniform ranges (±) of the distance (m), speed (fraction),
@@ -131,11 +131,12 @@ def plan_motion(face: FaceModel, index: int, trajectories: int, rng: np.random.G
     distance = face.hand_face_distance + rng.uniform(-DISTANCE_JITTER, DISTANCE_JITTER)
     speed = 1.0 + rng.uniform(-SPEED_JITTER, SPEED_JITTER)
     skew = rng.uniform(-SKEW_JITTER, SKEW_JITTER)
+    pad_z = float(hand_model.nominal_pads()[:, 2].mean())  # pads above the palm frame, m
     return Motion(
         offset=float(offset),
         distance=float(distance),
-        z_start=face.height - TOP_MARGIN - PAD_ABOVE_HAND,
-        z_end=-PAD_ABOVE_HAND,
+        z_start=face.height - TOP_MARGIN - pad_z,
+        z_end=BOTTOM_MARGIN - pad_z,
         speed_scale=float(speed),
         skew=float(skew),
     )
@@ -151,8 +152,12 @@ class ScanResult:
     motion: Motion
     #: Mean taxel reading s_f per recorded sample, (N, 2), before noise.
     pressure: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
-    #: Face point under each fingertip pad per recorded sample, (N, 2, 3), metres.
+    #: Fingertip pad centres per recorded sample, (N, 2, 3), metres in the face frame.
     pad_position: np.ndarray = field(default_factory=lambda: np.zeros((0, 2, 3)))
+    #: Proximal joint torque commanded by the pressure loop per recorded sample, (N, 2), N m.
+    torque: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    #: Proximal joint velocity per recorded sample, (N, 2), rad/s.
+    velocity: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
 
 def simulate_scan(
@@ -175,7 +180,7 @@ def run_scan(
     controller: Controller | None = None,
     skin: SkinModel | None = None,
 ) -> ScanResult:
-    """Simulate one scan in a fresh PyBullet DIRECT world; deterministic in (face, index, seed).
+    """Simulate one scan in PyBullet (DIRECT mode); deterministic in (face, index, seed).
 
     Returns the session (50 Hz: joint angles (N, 4) rad, taxels (N, 2, 12) 0..255, hand
     position (N, 3) m) with timestamps from SIM_EPOCH_NS, and diagnostics.
@@ -201,111 +206,102 @@ def run_scan(
     taxel_noise = rng.normal(0.0, skin.noise, size=(n_steps, 2, layout.count))
     encoder_noise = rng.normal(0.0, ENCODER_NOISE, size=(n_samples, len(hand_model.JOINT_NAMES)))
 
-    # Hand frame path: x puts the middle pad at offset - INDEX_OFFSET_X / 2, y the distance.
-    hand_x = motion.offset - INDEX_OFFSET_X / 2
+    # The palm frame's path: x centres the pads on the offset, y keeps the distance.
+    hand_x = motion.offset - float(hand_model.nominal_pads()[:, 0].mean())
     hand_y = model.apex + motion.distance
     t_motion = (np.arange(n_steps) - n_settle) * DT  # < 0 while settling
     hand_z = motion.z(np.clip(t_motion, 0.0, None))
     hand_vz = np.gradient(hand_z, DT)
 
-    client = p.connect(p.DIRECT)
-    try:
-        p.setGravity(0, 0, -9.81, physicsClientId=client)
-        p.setTimeStep(DT, physicsClientId=client)
-        p.setPhysicsEngineParameter(numSubSteps=0, deterministicOverlappingPairs=1, physicsClientId=client)
-        hand = hand_model.load_hand(client, np.array([hand_x, hand_y, hand_z[0]]))
-        body = hand.body
-        prox = hand.joint_ids([hand_model.PROXIMAL[f] for f in hand_model.FINGERS])
-        dist = hand.joint_ids([hand_model.DISTAL[f] for f in hand_model.FINGERS])
-        tips = [hand.links[hand_model.FINGERTIP_LINK[f]] for f in hand_model.FINGERS]
-        recorded = hand.joint_ids(hand_model.JOINT_NAMES)
-        for j in prox:
-            p.resetJointState(body, j, INITIAL_ANGLE, physicsClientId=client)
-        for j in dist:
-            p.resetJointState(body, j, INITIAL_ANGLE * hand_model.DISTAL_COUPLING, physicsClientId=client)
+    hand = hand_model.hand_world()
+    hand.reset(np.array([hand_x, hand_y, hand_z[0]]), {
+        **{j: INITIAL_ANGLE for j in hand_model.PROXIMAL.values()},
+        **{j: INITIAL_ANGLE * hand_model.DISTAL_COUPLING for j in hand_model.DISTAL.values()},
+    })  # fmt: skip
+    client, body = hand.client, hand.body
+    com = hand_model.PALM_ROTATION @ hand.palm_com  # base (centre of mass) minus palm frame, m
+    p.setTimeStep(DT, physicsClientId=client)
+    prox = hand.joint_ids([hand_model.PROXIMAL[f] for f in hand_model.FINGERS])
+    tips = [hand.links[hand_model.FINGERTIP_LINK[f]] for f in hand_model.FINGERS]
+    recorded = hand.joint_ids(hand_model.JOINT_NAMES)
 
-        # Taxel sites and normals in the fingertip link frame, as columns (3, P).
-        sites_local_t = np.ascontiguousarray((hand_model.PAD_ORIGIN_IN_LINK + layout.positions).T)
-        normals_local_t = np.ascontiguousarray(layout.normals.T)
-        inv_d0 = 1.0 / skin.saturation_depth
-        orientation = np.array(hand_model.HAND_ORIENTATION, float)
-        alpha = 1.0 - np.exp(-2 * np.pi * ctrl.derivative_cutoff_hz * DT)  # derivative filter
-        s_prev = np.zeros(2)
-        s_dot = np.zeros(2)
-        depth_prev = np.zeros((2, layout.count))
-        first = True
+    # Taxel sites and normals in the fingertip link frame, as columns (3, P).
+    sites_local, normals_local = hand_model.pad_sites(layout.positions, layout.normals)
+    sites_local_t = np.ascontiguousarray(sites_local.T)
+    normals_local_t = np.ascontiguousarray(normals_local.T)
+    inv_d0 = 1.0 / skin.saturation_depth
+    orientation = np.array(hand_model.HAND_ORIENTATION, float)
+    alpha = 1.0 - np.exp(-2 * np.pi * ctrl.derivative_cutoff_hz * DT)  # derivative filter
+    s_prev = np.zeros(2)
+    s_dot = np.zeros(2)
+    depth_prev = np.zeros((2, layout.count))
+    first = True
 
-        joint_position = np.zeros((n_samples, len(recorded)))
-        taxels = np.zeros((n_samples, 2, layout.count))
-        position = np.zeros((n_samples, 3))
-        pressure = np.zeros((n_samples, 2))
-        pad = np.zeros((n_samples, 2, 3))
-        sample = 0
-        for k in range(n_steps):
-            base = (hand_x, hand_y, float(hand_z[k]))
-            p.resetBasePositionAndOrientation(body, base, hand_model.HAND_ORIENTATION, physicsClientId=client)
-            (c0, _, _, _, o0, q0, v0, w0), (c1, _, _, _, o1, q1, v1, w1) = p.getLinkStates(
-                body, tips, computeLinkVelocity=1, computeForwardKinematics=1, physicsClientId=client)
-            rot = np.array(p.getMatrixFromQuaternion(q0) + p.getMatrixFromQuaternion(q1)).reshape(2, 3, 3)
-            origin = np.array((o0, o1))  # (2, 3)
-            sites = rot @ sites_local_t + origin[:, :, None]  # (2, 3, P): columns are sites
-            normals = rot @ normals_local_t
-            depth, face_n = penetration_t(model, sites)  # (2, P), (2, 3, P)
-            facing = -(normals * face_n).sum(1)
-            inside = np.maximum(depth, 0.0)
-            clean = 255.0 * (1.0 - np.exp(-inside * np.clip(facing, 0.0, 1.0) * inv_d0))
-            values = np.clip(np.rint(clean + taxel_noise[k]), 0.0, 255.0)
-            s = values.mean(axis=1)  # Eq. (1) of the face paper
+    joint_position = np.zeros((n_samples, len(recorded)))
+    taxels = np.zeros((n_samples, 2, layout.count))
+    position = np.zeros((n_samples, 3))
+    pressure = np.zeros((n_samples, 2))
+    pad = np.zeros((n_samples, 2, 3))
+    torque = np.zeros((n_samples, 2))
+    velocity = np.zeros((n_samples, 2))
+    sample = 0
+    for k in range(n_steps):
+        base = (hand_x, hand_y, float(hand_z[k]))
+        p.resetBasePositionAndOrientation(body, (hand_x + com[0], hand_y + com[1], base[2] + com[2]),
+                                          hand_model.HAND_ORIENTATION, physicsClientId=client)  # fmt: skip
+        (c0, _, _, _, o0, q0, v0, w0), (c1, _, _, _, o1, q1, v1, w1) = p.getLinkStates(
+            body, tips, computeLinkVelocity=1, computeForwardKinematics=1, physicsClientId=client)
+        rot = np.array(p.getMatrixFromQuaternion(q0) + p.getMatrixFromQuaternion(q1)).reshape(2, 3, 3)
+        origin = np.array((o0, o1))  # (2, 3)
+        sites = rot @ sites_local_t + origin[:, :, None]  # (2, 3, P): columns are the sites
+        depth, face_n = penetration_t(model, sites)  # (2, P), (2, 3, P)
+        inside = np.maximum(depth, 0.0)
+        clean = 255.0 * (1.0 - np.exp(inside * -inv_d0))
+        values = np.minimum(np.maximum(np.rint(clean + taxel_noise[k]), 0.0), 255.0)
+        s = values.sum(1) * (1.0 / layout.count)  # Eq. (1) of the face paper
 
-            # The skin pushes each site out along the face normal, with friction against sliding.
-            if inside.any():
-                d_dot = np.zeros_like(depth) if first else (depth - depth_prev) * PHYSICS_HZ
-                f_n = skin.stiffness * inside + skin.core_stiffness * np.maximum(depth - skin.thickness, 0.0)
-                f_n = np.where(depth > 0, np.maximum(f_n + skin.damping * d_dot, 0.0), 0.0)  # (2, P)
-                com = np.array((c0, c1))[:, :, None]
-                w = np.array((w0, w1))
-                r = sites - com
-                v_sites = np.empty_like(sites)  # (2, 3, P): v_com + omega x r, plus the hand's motion
-                v_sites[:, 0] = w[:, 1, None] * r[:, 2] - w[:, 2, None] * r[:, 1]
-                v_sites[:, 1] = w[:, 2, None] * r[:, 0] - w[:, 0, None] * r[:, 2]
-                v_sites[:, 2] = w[:, 0, None] * r[:, 1] - w[:, 1, None] * r[:, 0] + hand_vz[k]
-                v_sites += np.array((v0, v1))[:, :, None]
-                v_t = v_sites - (v_sites * face_n).sum(1, keepdims=True) * face_n
-                speed = np.sqrt((v_t * v_t).sum(1, keepdims=True))
-                forces = f_n[:, None, :] * (face_n - skin.friction * v_t / np.maximum(speed, skin.slip_speed))
-                totals = f_n.sum(1)
-                for f in range(2):
-                    if totals[f] > 0.0:
-                        at = (sites[f] * f_n[f]).sum(1) / totals[f]
-                        p.applyExternalForce(body, tips[f], forces[f].sum(1).tolist(), at.tolist(), p.WORLD_FRAME,
-                                             physicsClientId=client)  # fmt: skip
-            depth_prev = depth
+        # The skin pushes the finger out along the face normals, with friction against sliding.
+        if not first and depth.max() > 0.0:
+            f_n = skin.stiffness * inside + skin.core_stiffness * np.maximum(depth - skin.thickness, 0.0)
+            f_n = np.maximum(f_n + skin.damping * PHYSICS_HZ * (depth - depth_prev), 0.0) * (depth > 0.0)
+            total = f_n.sum(1)  # (2,)
+            push = (face_n * f_n[:, None, :]).sum(2)  # (2, 3)
+            at = (sites * f_n[:, None, :]).sum(2) / np.maximum(total, 1e-12)[:, None]  # (2, 3)
+            r = at - np.array((c0, c1))
+            w = np.array((w0, w1))
+            # velocity of the contact point: v_com + omega x r, plus the hand's own motion
+            v_at = np.array((v0, v1)) + w[:, _YZX] * r[:, _ZXY] - w[:, _ZXY] * r[:, _YZX]
+            v_at[:, 2] += hand_vz[k]
+            n_at = push / np.maximum(np.sqrt((push * push).sum(1)), 1e-12)[:, None]
+            v_t = v_at - (v_at * n_at).sum(1)[:, None] * n_at
+            slip = v_t / np.maximum(np.sqrt((v_t * v_t).sum(1)), skin.slip_speed)[:, None]
+            force = push - skin.friction * total[:, None] * slip
+            for f in (0, 1):
+                if total[f] > 0.0:
+                    p.applyExternalForce(body, tips[f], force[f].tolist(), at[f].tolist(), p.WORLD_FRAME,
+                                         physicsClientId=client)  # fmt: skip
+        depth_prev = depth
 
-            (qa, qda, _, _), (qb, qdb, _, _) = p.getJointStates(body, prox, physicsClientId=client)
-            q_prox = np.array((qa, qb))
-            qd_prox = np.array((qda, qdb))
-            if first:
-                s_prev = s
-                first = False
-            s_dot += alpha * ((s - s_prev) / DT - s_dot)
+        (qa, qda, _, _), (qb, qdb, _, _) = p.getJointStates(body, prox, physicsClientId=client)
+        if first:
             s_prev = s
-            u = ctrl.kp * (ctrl.target - s) - ctrl.kd * s_dot  # the PD law of the face paper
-            tau = np.clip(u, -ctrl.max_torque, ctrl.max_torque) - ctrl.joint_friction * qd_prox
-            p.setJointMotorControlArray(body, prox, p.TORQUE_CONTROL, forces=tau.tolist(), physicsClientId=client)
-            p.setJointMotorControlArray(body, dist, p.POSITION_CONTROL,
-                                        targetPositions=(q_prox * hand_model.DISTAL_COUPLING).tolist(),
-                                        forces=[2.0, 2.0], positionGains=[0.5, 0.5], physicsClientId=client)  # fmt: skip
+            first = False
+        s_dot += alpha * ((s - s_prev) * PHYSICS_HZ - s_dot)
+        s_prev = s
+        u = ctrl.kp * (ctrl.target - s) - ctrl.kd * s_dot  # the PD law of the face paper
+        tau = np.minimum(np.maximum(u, -ctrl.max_torque), ctrl.max_torque) - ctrl.joint_friction * np.array((qda, qdb))
+        p.setJointMotorControlArray(body, prox, p.TORQUE_CONTROL, forces=tau.tolist(), physicsClientId=client)
 
-            if k >= n_settle and (k - n_settle) % SUBSTEPS == 0:
-                joint_position[sample] = [j[0] for j in p.getJointStates(body, recorded, physicsClientId=client)]
-                taxels[sample] = values
-                position[sample] = base
-                pressure[sample] = clean.mean(axis=1)
-                pad[sample] = origin + rot @ hand_model.PAD_ORIGIN_IN_LINK
-                sample += 1
-            p.stepSimulation(physicsClientId=client)
-    finally:
-        p.disconnect(physicsClientId=client)
+        if k >= n_settle and (k - n_settle) % SUBSTEPS == 0:
+            joint_position[sample] = [j[0] for j in p.getJointStates(body, recorded, physicsClientId=client)]
+            taxels[sample] = values
+            position[sample] = base
+            pressure[sample] = clean.mean(axis=1)
+            pad[sample] = origin + rot @ hand_model.PAD_ORIGIN_IN_LINK
+            torque[sample] = tau
+            velocity[sample] = (qda, qdb)
+            sample += 1
+        p.stepSimulation(physicsClientId=client)
 
     joint_position += encoder_noise
     t_ns = SIM_EPOCH_NS + np.round(np.arange(n_samples) * (1e9 / RECORD_HZ)).astype(np.int64)
@@ -342,7 +338,7 @@ def run_scan(
         position=position,
         orientation=np.tile(orientation, (n_samples, 1)),
     )
-    return ScanResult(session, motion, pressure, pad)
+    return ScanResult(session, motion, pressure, pad, torque, velocity)
 
 
 def output_path(out_dir: Path, face: str, index: int) -> Path:
@@ -380,3 +376,43 @@ def record_faces(
         if advance is not None:
             advance(1)
     return written
+
+
+#: Points that must stay off the face: the held fingers' distal links (origin and tip, in the
+#: link frame, m) and the palm's palmar corners (in the palm frame, m).
+_HELD_LINK_POINTS = {
+    "l_hand_pinky_fingertip_link": ((0.0, 0.0, 0.0), (0.036, 0.0, 0.0), (0.026, 0.0, 0.0055)),
+    "l_hand_thumb_fingertip_link": ((0.0, 0.0, 0.0), (0.03, 0.0, 0.0)),
+    # the scanning fingers: middle phalanges (palmar side) and fingertips behind the pad
+    "l_hand_index_medial_link": ((0.0, 0.0, 0.0047), (0.03, 0.0, 0.0047)),
+    "l_hand_medium_medial_link": ((0.0, 0.0, 0.0047), (0.03, 0.0, 0.0047)),
+    "l_hand_index_fingertip_link": ((0.01, 0.0, 0.003),),
+    "l_hand_medium_fingertip_link": ((0.01, 0.0, 0.003),),
+}
+_PALM_POINTS = ((-0.09, -0.036, -0.003), (-0.09, 0.036, -0.003), (0.018, -0.036, -0.003), (0.018, 0.036, -0.003))
+
+
+def clearance(face: str, session: Session, every: int = 10) -> float:
+    """Smallest gap (m) between the face and the hand parts that must not touch it (little and
+    ring finger, thumb, palm, and the scanning fingers apart from their pads), over every
+    ``every``-th sample of ``session``, in its recorded pose; < 0 means contact.
+
+    Only the index and middle fingertip pads have a contact model, so this is how the
+    simulation shows that the rest of the hand stays clear of the face.
+    """
+    p = pybullet()
+    model = load_face(face)
+    hand = hand_model.hand_world()
+    names = list(_HELD_LINK_POINTS)
+    links = [hand.links[n] for n in names]
+    gap = np.inf
+    for palm, angles in zip(session.position[::every], session.joint_position[::every], strict=True):
+        hand.reset(palm, dict(zip(session.joint_names, angles.tolist(), strict=True)))
+        points = [palm + hand_model.PALM_ROTATION @ np.array(q) for q in _PALM_POINTS]
+        for name, state in zip(names, p.getLinkStates(hand.body, links, computeForwardKinematics=1,
+                                                      physicsClientId=hand.client), strict=True):  # fmt: skip
+            rot = np.array(p.getMatrixFromQuaternion(state[5])).reshape(3, 3)
+            points += [np.array(state[4]) + rot @ np.array(q) for q in _HELD_LINK_POINTS[name]]
+        pts = np.array(points)
+        gap = min(gap, float((pts[:, 1] - model.depth(pts[:, 0], pts[:, 2])).min()))
+    return gap

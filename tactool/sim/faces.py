@@ -85,15 +85,18 @@ class FaceModel:
 
     @functools.cached_property
     def _terms(self) -> tuple[Any, ...]:
-        """The features as arrays (K,), mirrored copies expanded: A, x0, z0, 1/sx, 1/sz, exponent,
-        and whether all exponents are 2 (plain Gaussians)."""
+        """The features as arrays, mirrored copies expanded (K of them): amplitudes (K,),
+        centres (2, 1, K) and inverse sigmas (2, 1, K) over (x, z), exponents (K,), and whether
+        all exponents are 2 (plain Gaussians)."""
         rows = []
         for f in self.features:
             rows.append((f.amplitude, f.x0, f.z0, 1.0 / f.sx, 1.0 / f.sz, f.exponent))
             if f.mirror:
                 rows.append((f.amplitude, -f.x0, f.z0, 1.0 / f.sx, 1.0 / f.sz, f.exponent))
-        cols = tuple(np.array(col, dtype=np.float64) for col in zip(*rows, strict=True))
-        return (*cols, bool(np.all(cols[5] == 2.0)))
+        amp, x0, z0, isx, isz, ex = (np.array(col, dtype=np.float64) for col in zip(*rows, strict=True))
+        centre = np.stack([x0, z0])[:, None, :]
+        inv_sigma = np.stack([isx, isz])[:, None, :]
+        return amp, centre, inv_sigma, ex, bool(np.all(ex == 2.0))
 
     def surface(self, x: np.ndarray | float, z: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Surface y (m) and its slopes dy/dx, dy/dz (dimensionless) at x, z (m), broadcast.
@@ -101,32 +104,37 @@ class FaceModel:
         One vectorised pass over all features (the simulation calls it at every physics step).
         Outside the head ellipsoid's outline the head adds nothing (y = features only).
         """
-        x = np.asarray(x, float)
-        z = np.asarray(z, float)
+        x, z = np.broadcast_arrays(np.asarray(x, float), np.asarray(z, float))
+        y, gx, gz = self.surface_xz(np.stack([x.ravel(), z.ravel()]))
+        return y.reshape(x.shape), gx.reshape(x.shape), gz.reshape(x.shape)
+
+    def surface_xz(self, xz: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`surface` at points given as rows x and z of ``xz`` (2, n); returns three (n,)."""
         a, b, c = self.semi_axes
-        zc = z - self.head_center_z
-        u = 1.0 - (x / a) ** 2 - (zc / b) ** 2
-        inside = u > 1e-9
-        root = np.sqrt(np.maximum(u, 1e-9))
-        k = np.where(inside, c / root, 0.0)  # c / sqrt(u): the slopes' common factor
-        y = k * np.maximum(u, 0.0)  # = c sqrt(u) inside, 0 outside
-        gx = k * (-x / (a * a))
-        gz = k * (-zc / (b * b))
-        amp, x0, z0, isx, isz, ex, gaussian = self._terms
-        dx = (x[..., None] - x0) * isx  # (..., K)
-        dz = (z[..., None] - z0) * isz
-        q = dx * dx + dz * dz
+        zc = xz[1] - self.head_center_z
+        u = 1.0 - (xz[0] / a) ** 2 - (zc / b) ** 2
+        if u.min() > 1e-9:  # the common case: every point in front of the head
+            k = c / np.sqrt(u)  # c / sqrt(u): the slopes' common factor
+            y = k * u
+        else:
+            k = np.where(u > 1e-9, c / np.sqrt(np.maximum(u, 1e-9)), 0.0)
+            y = k * np.maximum(u, 0.0)
+        gx = k * xz[0] * (-1.0 / (a * a))
+        gz = k * zc * (-1.0 / (b * b))
+        amp, centre, inv_sigma, ex, gaussian = self._terms
+        d = (xz[:, :, None] - centre) * inv_sigma  # (2, n, K): offsets in sigmas
+        q = (d * d).sum(0)  # (n, K)
         if gaussian:
             g = amp * np.exp(-0.5 * q)
-            dgdq = -0.5 * g
+            dgdq = g  # times -0.5, folded into the factor below
+            factor = -1.0
         else:
             qp = np.maximum(q, 1e-300) ** (ex * 0.5 - 1.0)  # q**(p/2 - 1)
             g = amp * np.exp(-0.5 * qp * q)
-            dgdq = -0.25 * ex * qp * g
-        y = y + g.sum(-1)
-        gx = gx + (dgdq * dx * isx).sum(-1) * 2.0
-        gz = gz + (dgdq * dz * isz).sum(-1) * 2.0
-        return y, gx, gz
+            dgdq = ex * qp * g
+            factor = -0.5
+        slopes = (dgdq * d * inv_sigma).sum(-1) * factor  # (2, n): d/dx and d/dz of the features
+        return y + g.sum(-1), gx + slopes[0], gz + slopes[1]
 
     def head(self, x: np.ndarray | float, z: np.ndarray | float) -> np.ndarray:
         """The smooth base shape alone (the head ellipsoid), y in metres, broadcast over x and z."""

@@ -12,6 +12,7 @@ the phalanx plus the reflected inertia of its tendon-driven motor (see docs/face
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import hashlib
 import os
@@ -56,17 +57,40 @@ HELD: dict[str, float] = {
 #: The mk3 hand drives each finger's distal joint from its proximal one through a linkage;
 #: a linear coupling with the ratio of the two joints' ranges (105.3 deg / 95 deg) stands in.
 DISTAL_COUPLING = 1.837831702350029 / 1.6580627893946132
+#: Largest torque the coupling transmits, N m (PyBullet's gear constraint needs a bound).
+COUPLING_MAX_TORQUE = 1.0
 
 #: The fingertip frame of tactool.sim.layout (origin at the pad centre on the surface, x
-#: towards the tip, z the pad's outward normal) in the URDF's fingertip link frame: the link's
+#: towards the tip, z the pad's outward normal) in the URDF's fingertip link frame. The link's
 #: x runs along the finger from the distal joint, +z is the palmar side (the side the finger
-#: flexes towards). The pad centre is where the distal mesh's palmar surface is highest,
-#: 26 mm from the distal joint and 5.5 mm above the link's x axis; the axes are the link's.
-PAD_ORIGIN_IN_LINK = np.array([0.026, 0.0, 0.0055])
+#: flexes towards). The iCub fingertip's skin is centred on the rounded end of the fingertip,
+#: between the palmar side and the tip, so the pad frame is pitched by :data:`PAD_PITCH`
+#: about the link's y axis (its normal leans towards the tip) with its origin on the distal
+#: mesh's surface there, 30 mm from the distal joint and 4.8 mm palmar of the link's axis.
+PAD_PITCH = np.radians(30.0)
+PAD_ORIGIN_IN_LINK = np.array([0.030, 0.0, 0.0048])
+#: Rotation from the pad frame to the link frame: columns are the pad's x, y, z in the link.
+PAD_ROTATION_IN_LINK = np.array([
+    [np.cos(PAD_PITCH), 0.0, np.sin(PAD_PITCH)],
+    [0.0, 1.0, 0.0],
+    [-np.sin(PAD_PITCH), 0.0, np.cos(PAD_PITCH)],
+])  # fmt: skip
+
+
+def pad_sites(positions: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Taxel positions (P, 3) and normals (P, 3) of the fingertip frame in the link frame."""
+    return PAD_ORIGIN_IN_LINK + positions @ PAD_ROTATION_IN_LINK.T, normals @ PAD_ROTATION_IN_LINK.T
+
 
 #: Hand orientation in the face frame (quaternion x, y, z, w): the palm's x (towards the
 #: fingers) points up (+z), its z (the back of the hand) towards +y, so the palm faces the face.
 HAND_ORIENTATION = (-0.5, -0.5, -0.5, 0.5)
+#: The same as a rotation matrix: columns are the palm's x, y, z axes in the face frame.
+PALM_ROTATION = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+
+#: A typical proximal angle while the fingers touch the face (rad): it places the hand so that
+#: the pads start at the forehead and stop at the chin, and centres the pads on the offset.
+NOMINAL_ANGLE = 0.35
 
 #: Effective inertias (kg m^2, link axes) of the finger links: the phalanx's own inertia is
 #: ~1e-6; the rest about the flexion axis (link y) stands for the reflected motor inertia.
@@ -110,13 +134,81 @@ class Hand:
     body: int
     joints: dict[str, int]
     links: dict[str, int]
+    state: int = -1  # PyBullet saveState id of the freshly loaded world
+    #: The palm link's centre of mass in its URDF frame, m: PyBullet places a base by its
+    #: centre of mass, the session records the palm frame's origin.
+    palm_com: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
 
     def joint_ids(self, names: tuple[str, ...] | list[str]) -> list[int]:
         return [self.joints[n] for n in names]
 
+    def base_position(self, palm: np.ndarray | list[float]) -> list[float]:
+        """Where PyBullet's base (the palm's centre of mass) goes for the palm frame at ``palm``."""
+        return (np.asarray(palm, float) + PALM_ROTATION @ self.palm_com).tolist()
+
+    def pads(self, angle: float) -> np.ndarray:
+        """Index and middle pad centres (2, 3) relative to the palm frame's origin, m in face
+        axes, with both fingers at proximal ``angle`` (rad) and the distal ones coupled."""
+        p = pybullet()
+        angles = {**{j: angle for j in PROXIMAL.values()}, **{j: angle * DISTAL_COUPLING for j in DISTAL.values()}}
+        self.reset(np.zeros(3), angles)
+        tips = [self.links[FINGERTIP_LINK[f]] for f in FINGERS]
+        out = []
+        for state in p.getLinkStates(self.body, tips, computeForwardKinematics=1, physicsClientId=self.client):
+            rot = np.array(p.getMatrixFromQuaternion(state[5])).reshape(3, 3)
+            out.append(np.array(state[4]) + rot @ PAD_ORIGIN_IN_LINK)
+        return np.array(out)
+
+    def reset(self, position: np.ndarray, angles: dict[str, float]) -> None:
+        """Put the hand back as loaded, at ``position`` (m), joints at :data:`HELD` and ``angles``
+        (rad), all at rest; motors as :func:`load_hand` sets them."""
+        p = pybullet()
+        c = self.client
+        p.restoreState(self.state, physicsClientId=c)
+        p.resetBasePositionAndOrientation(self.body, self.base_position(position), HAND_ORIENTATION, physicsClientId=c)
+        for name, i in self.joints.items():
+            p.resetJointState(self.body, i, angles.get(name, HELD.get(name, 0.0)), 0.0, physicsClientId=c)
+        _set_motors(self)
+
+
+def _set_motors(hand: Hand) -> None:
+    p = pybullet()
+    ids = list(hand.joints.values())
+    p.setJointMotorControlArray(hand.body, ids, p.VELOCITY_CONTROL, forces=[0.0] * len(ids),
+                                physicsClientId=hand.client)  # fmt: skip
+    held = [hand.joints[n] for n in HELD]
+    p.setJointMotorControlArray(hand.body, held, p.POSITION_CONTROL, targetPositions=list(HELD.values()),
+                                forces=[5.0] * len(held), physicsClientId=hand.client)  # fmt: skip
+
+
+@functools.cache
+def hand_world() -> Hand:
+    """This process's PyBullet DIRECT world with the hand loaded: created once, and put back
+    into its saved initial state by :meth:`Hand.reset` before each simulation (loading the
+    URDF costs more than a tenth of a scan)."""
+    p = pybullet()
+    client = p.connect(p.DIRECT)
+    p.setGravity(0, 0, -9.81, physicsClientId=client)
+    p.setPhysicsEngineParameter(deterministicOverlappingPairs=1, physicsClientId=client)
+    hand = load_hand(client, np.zeros(3))
+    for finger in FINGERS:
+        # The linkage as a gear constraint, solved with the joint limits: distal = coupling * proximal.
+        gear = p.createConstraint(hand.body, hand.joints[PROXIMAL[finger]], hand.body, hand.joints[DISTAL[finger]],
+                                  p.JOINT_GEAR, [0, 1, 0], [0, 0, 0], [0, 0, 0], physicsClientId=client)  # fmt: skip
+        p.changeConstraint(gear, gearRatio=-1.0 / DISTAL_COUPLING, maxForce=COUPLING_MAX_TORQUE, erp=0.2,
+                           physicsClientId=client)  # fmt: skip
+    hand.state = p.saveState(physicsClientId=client)
+    return hand
+
+
+@functools.cache
+def nominal_pads() -> np.ndarray:
+    """Pad centres (2, 3) relative to the palm frame at :data:`NOMINAL_ANGLE`, m in face axes."""
+    return hand_world().pads(NOMINAL_ANGLE)
+
 
 def load_hand(client: int, position: np.ndarray) -> Hand:
-    """Load the hand as a fixed-base body at ``position`` (m) with :data:`HAND_ORIENTATION`.
+    """Load the hand as a fixed-base body, palm frame at ``position`` (m), :data:`HAND_ORIENTATION`.
 
     Every joint's built-in velocity motor is switched off (the proximal joints are then
     driven in torque), held joints are set to :data:`HELD`, link inertias to
@@ -125,7 +217,7 @@ def load_hand(client: int, position: np.ndarray) -> Hand:
     """
     p = pybullet()
 
-    body = p.loadURDF(str(hand_urdf()), basePosition=list(position), baseOrientation=HAND_ORIENTATION,
+    body = p.loadURDF(str(hand_urdf()), baseOrientation=HAND_ORIENTATION,
                       useFixedBase=True, physicsClientId=client)  # fmt: skip
     joints: dict[str, int] = {}
     links: dict[str, int] = {}
@@ -137,11 +229,9 @@ def load_hand(client: int, position: np.ndarray) -> Hand:
         kind = "medial" if "medial" in name else "fingertip" if "fingertip" in name else "other"
         p.changeDynamics(body, i, localInertiaDiagonal=LINK_INERTIA[kind], jointDamping=0.0,
                          linearDamping=0.0, angularDamping=0.0, physicsClientId=client)  # fmt: skip
-    ids = list(joints.values())
-    p.setJointMotorControlArray(body, ids, p.VELOCITY_CONTROL, forces=[0.0] * len(ids), physicsClientId=client)
     for name, q in HELD.items():
         p.resetJointState(body, joints[name], q, physicsClientId=client)
-    held = [joints[n] for n in HELD]
-    p.setJointMotorControlArray(body, held, p.POSITION_CONTROL, targetPositions=list(HELD.values()),
-                                forces=[5.0] * len(held), physicsClientId=client)  # fmt: skip
-    return Hand(client, body, joints, links)
+    hand = Hand(client, body, joints, links, palm_com=np.array(p.getDynamicsInfo(body, -1, physicsClientId=client)[3]))
+    p.resetBasePositionAndOrientation(body, hand.base_position(position), HAND_ORIENTATION, physicsClientId=client)
+    _set_motors(hand)
+    return hand

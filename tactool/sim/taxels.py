@@ -50,15 +50,16 @@ def penetration(face: FaceModel, sites: np.ndarray) -> tuple[np.ndarray, np.ndar
 
 
 def penetration_t(face: FaceModel, sites: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`penetration` for sites given as columns (F, 3, P); normals come back as (F, 3, P)."""
-    y, gx, gz = face.surface(sites[:, 0], sites[:, 2])
+    """:func:`penetration` for sites given as columns (F, 3, P); normals come back as (F, 3, P).
+
+    The fast path of the simulation's inner loop."""
+    f, _, n = sites.shape
+    xz = sites[:, 0::2].transpose(1, 0, 2).reshape(2, f * n)  # rows x and z of all sites
+    y, gx, gz = face.surface_xz(xz)
     inv = 1.0 / np.sqrt(1.0 + gx * gx + gz * gz)
-    depth = (y - sites[:, 1]) * inv
-    normals = np.empty_like(sites)
-    normals[:, 0] = -gx * inv
-    normals[:, 1] = inv
-    normals[:, 2] = -gz * inv
-    return depth, normals
+    depth = (y - sites[:, 1].ravel()) * inv
+    normals = np.stack([-gx * inv, inv, -gz * inv]).reshape(3, f, n).transpose(1, 0, 2)
+    return depth.reshape(f, n), normals
 
 
 def reading(depth: np.ndarray, site_normals: np.ndarray, face_normals: np.ndarray, skin: SkinModel) -> np.ndarray:
