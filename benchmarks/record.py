@@ -46,6 +46,9 @@ CASES: list[Case] = [
     Case("sim-face Doll1 x3", _faces("Doll1", 3)),
     Case("sim-face Robota x3", _faces("Robota", 3)),
     Case("sim-face HOAP x3", _faces("HOAP", 3)),
+    # The tap rig; imported when run, like the face cases.
+    Case("sim-tap backward", lambda out: __import__("tactool.sim.tap").sim.tap.recorded_seconds("backward", out)),
+    Case("sim-tap lateral", lambda out: __import__("tactool.sim.tap").sim.tap.recorded_seconds("lateral", out)),
 ]
 
 

@@ -500,3 +500,11 @@ def write_tap(path: Path, session: Session, force: bool = False) -> Path:
         raise
     writer.close()
     return Path(path)
+
+
+def recorded_seconds(scenario: str, out_dir: str | Path, seed: int = 0) -> float:
+    """Record ``scenario`` into ``out_dir`` (overwriting) and return the simulated seconds
+    written, first to last sample of each tap; the shape of a case in benchmarks/record.py."""
+    model = TapModel()
+    per_tap = (model.approach_samples + model.contact_samples + model.release_samples - 1) / model.rate_hz
+    return per_tap * len(record_taps(scenario, out_dir, seed=seed, force=True))
