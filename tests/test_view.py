@@ -326,9 +326,10 @@ def test_simulated_scan_has_surface_and_fingertip_paths(tmp_path: Path) -> None:
             true = scalars(tmp_path / "sim.rrd", f"/features/faces/Doll1/traj_03/profile/{finger}/true")
             rebuilt = scalars(tmp_path / "sim.rrd", f"/features/faces/Doll1/traj_03/profile/{finger}/rebuilt")
             assert len(true) == len(rebuilt) > 20
-            # Fig. 5: integrating the slope gives back the face under the pad, to a few mm
-            assert np.sqrt(np.mean((rebuilt - true) ** 2)) < 0.004
-            assert np.ptp(true) > 0.01
+            # Fig. 5: integrating the slope gives back the face under the pad (sample recordings:
+            # 0.3-1.7 mm RMS; the face at the trajectory's offset instead of under the pad: 4-8 mm)
+            assert np.sqrt(np.mean((rebuilt - true) ** 2)) < 0.0025
+            assert np.ptp(true) > 0.005
 
 
 def scalars(path: Path, entity: str) -> np.ndarray:

@@ -66,7 +66,9 @@ def true_profile(label: str, offset_m: float, z_m: np.ndarray) -> np.ndarray | N
 
 
 class _Kinematics:
-    """The simulator's hand, loaded once into a PyBullet DIRECT world, for forward kinematics."""
+    """The simulator's own hand (its PyBullet world, :func:`tactool.sim.hand.hand_world`), for
+    forward kinematics. The simulator puts that world back into its initial state before every
+    scan, so moving the hand here does not disturb a later simulation in the same process."""
 
     def __init__(self) -> None:
         import pybullet as p
@@ -75,19 +77,20 @@ class _Kinematics:
 
         self.p = p
         self.hand_module = hand
-        self.client = p.connect(p.DIRECT)
-        self.hand = hand.load_hand(self.client, np.zeros(3))
+        self.hand = hand.hand_world() if hasattr(hand, "hand_world") else hand.load_hand(p.connect(p.DIRECT), np.zeros(3))
         self.joints = self.hand.joint_ids(hand.JOINT_NAMES)
         self.tips = [self.hand.links[hand.FINGERTIP_LINK[f]] for f in hand.FINGERS]
 
-    def pads(self, base: np.ndarray, orientation: np.ndarray, q: np.ndarray) -> np.ndarray:
-        """Pad centres (N, F, 3) in metres for base positions (N, 3), quaternions (N, 4) and
-        joint angles (N, J) in the order of ``JOINT_NAMES``."""
-        p, body, client = self.p, self.hand.body, self.client
+    def pads(self, palm: np.ndarray, orientation: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """Pad centres (N, F, 3) in metres for recorded hand positions (N, 3) (the palm frame's
+        origin), quaternions (N, 4) and joint angles (N, J) in the order of ``JOINT_NAMES``."""
+        p, body, client = self.p, self.hand.body, self.hand.client
         pad_in_link = self.hand_module.PAD_ORIGIN_IN_LINK
-        out = np.zeros((len(base), len(self.tips), 3))
-        for i in range(len(base)):
-            p.resetBasePositionAndOrientation(body, base[i].tolist(), orientation[i].tolist(), physicsClientId=client)
+        # PyBullet places the base by its centre of mass; the session records the palm frame
+        to_base = getattr(self.hand, "base_position", lambda x: list(x))
+        out = np.zeros((len(palm), len(self.tips), 3))
+        for i in range(len(palm)):
+            p.resetBasePositionAndOrientation(body, to_base(palm[i]), orientation[i].tolist(), physicsClientId=client)
             for j, angle in zip(self.joints, q[i].tolist(), strict=True):
                 p.resetJointState(body, j, angle, physicsClientId=client)
             for f, state in enumerate(p.getLinkStates(body, self.tips, computeForwardKinematics=1,
