@@ -314,7 +314,14 @@ def test_help_has_examples() -> None:
 
 def test_simulated_scan_has_surface_and_fingertip_paths(tmp_path: Path) -> None:
     face_scan = pytest.importorskip("tactool.sim.face_scan")
-    session = face_scan.simulate_scan("Doll1", 3, seed=0, trajectories=10)
+    from tactool.view.surfaces import compute_fingertips
+
+    scan = face_scan.run_scan("Doll1", 3, seed=0, trajectories=10)
+    session = scan.session
+    # forward kinematics from what the file holds puts the pads where the simulation had them
+    # (the recorded angles carry encoder noise, hence not exactly)
+    _, pads = compute_fingertips(session)
+    assert np.abs(pads - scan.pad_position).max() < 0.0015
     write_session(tmp_path / "Doll1_03.mcap", session)
     temporal, static, columns, _ = view_save([str(tmp_path / "Doll1_03.mcap")], tmp_path / "sim.rrd")
     assert static["/faces/Doll1/scene/surface"] == 1
