@@ -37,13 +37,15 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pybullet as pb
 from scipy.spatial.transform import Rotation
 
 from tactool.errors import InputError, OutputError
 from tactool.io.writer import SessionWriter, session_frames
 from tactool.session import SIM_EPOCH_NS, Experiment, Session, SessionMeta, Source, TaxelEncoding
+from tactool.sim._bullet import pybullet
 from tactool.sim.layout import DATA, TaxelLayout, fingertip_layout
+
+pb = pybullet()  # without its banner on stderr
 
 log = logging.getLogger(__name__)
 
