@@ -175,3 +175,22 @@ def test_rerun_mcap_check_and_convert(tmp_path: Path, session) -> None:
     assert series and "Scalars:scalars" in series[0] and f"with {len(session.joint_t)} rows" in series[0]
     # Our own Taxels message is decoded by ROS 2 reflection, not kept as raw bytes.
     assert "tactool_msgs.msg.Taxels:message" in printed
+
+
+def test_fast_cdr_decoders_agree_with_mcap_ros2(tmp_path: Path, session, monkeypatch: pytest.MonkeyPatch) -> None:
+    """tactool.io.cdr reads our own schemas faster; it must give exactly what mcap-ros2 gives."""
+    from tactool.io import reader
+
+    path = write_session(tmp_path / "s.mcap", session)
+    fs = FeatureSet(
+        meta=SessionMeta(label="HOAP", experiment=Experiment.FACE_SCAN), coordinate_name="z",
+        coordinate=np.linspace(0, 1, 7), channel_names=("index", "middle"), values=np.arange(14.0).reshape(7, 2),
+    )  # fmt: skip
+    fpath = write_features(tmp_path / "f.mcap", fs)
+    fast_s, fast_f = read_session(path), read_features(fpath)
+    monkeypatch.setattr(reader, "fast_decoder", lambda *_: None)
+    slow_s, slow_f = read_session(path), read_features(fpath)
+    assert_sessions_equal(fast_s, slow_s)
+    np.testing.assert_array_equal(fast_s.taxel_layout, slow_s.taxel_layout)
+    np.testing.assert_array_equal(fast_f.values, slow_f.values)
+    assert fast_f.channel_names == slow_f.channel_names and fast_f.coordinate_name == slow_f.coordinate_name

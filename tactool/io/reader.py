@@ -21,6 +21,7 @@ from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 
 from tactool.errors import InputError, RecordingError
+from tactool.io.cdr import fast_decoder
 from tactool.io.writer import (
     PROVENANCE_METADATA,
     SESSION_METADATA,
@@ -55,10 +56,18 @@ class ScannedFile:
     def decoded(self, topic: str) -> list[tuple[int, Any]]:
         """Decode the messages of ``topic`` into ROS 2 message objects, in log-time order."""
         factory = DecoderFactory()
+        decoders: dict[int, Any] = {}
         out = []
         for msg in sorted(self.messages.get(topic, []), key=lambda m: (m.log_time, m.sequence)):
-            channel = self.channels[msg.channel_id]
-            decoder = factory.decoder_for(channel.message_encoding, self.schemas.get(channel.schema_id))
+            decoder = decoders.get(msg.channel_id)
+            if decoder is None:
+                channel = self.channels[msg.channel_id]
+                schema = self.schemas.get(channel.schema_id)
+                decoder = None
+                if schema is not None and channel.message_encoding == "cdr":
+                    decoder = fast_decoder(schema.name, schema.data)
+                decoder = decoder or factory.decoder_for(channel.message_encoding, schema)
+                decoders[msg.channel_id] = decoder
             if decoder is None:
                 raise RecordingError(f"topic {topic} is not CDR with a ros2msg schema", self.path)
             out.append((msg.log_time, decoder(msg.data)))

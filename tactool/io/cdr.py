@@ -1,0 +1,130 @@
+"""Fast CDR decoding of the messages tactool writes.
+
+mcap-ros2-support decodes every array element through ``struct`` one at a time, which made
+reading the 12-taxel arrays the slowest part of every command. For the four message types
+whose definitions come from ``schemas/`` these decoders read arrays with one
+``numpy.frombuffer`` each. A file whose schema text differs (another writer, another version)
+falls back to mcap-ros2-support, so correctness never depends on this module.
+
+CDR (XCDR1, little endian): a 4-byte encapsulation header, then fields in order, each primitive
+aligned to its own size relative to the end of the header; strings are a uint32 length that
+counts the trailing NUL; sequences are a uint32 count followed by the elements.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Callable
+from types import SimpleNamespace
+
+import numpy as np
+
+from tactool.io import schemas
+
+_U32 = struct.Struct("<I")
+_F64 = struct.Struct("<d")
+_CDR_LE = (b"\x00\x01", b"\x00\x03")  # CDR_LE, PL_CDR_LE
+
+
+class _Cursor:
+    __slots__ = ("buf", "pos")
+
+    def __init__(self, buf: bytes) -> None:
+        if buf[:2] not in _CDR_LE:
+            raise ValueError("not little-endian CDR")
+        self.buf = buf
+        self.pos = 4
+
+    def _align(self, n: int) -> None:
+        r = (self.pos - 4) % n
+        if r:
+            self.pos += n - r
+
+    def u32(self) -> int:
+        self._align(4)
+        (v,) = _U32.unpack_from(self.buf, self.pos)
+        self.pos += 4
+        return v
+
+    def i32(self) -> int:
+        v = self.u32()
+        return v - (1 << 32) if v >= 1 << 31 else v
+
+    def f64(self) -> float:
+        self._align(8)
+        (v,) = _F64.unpack_from(self.buf, self.pos)
+        self.pos += 8
+        return v
+
+    def string(self) -> str:
+        n = self.u32()
+        s = self.buf[self.pos : self.pos + n - 1].decode() if n else ""
+        self.pos += n
+        return s
+
+    def strings(self) -> list[str]:
+        return [self.string() for _ in range(self.u32())]
+
+    def array(self, dtype: str, size: int) -> np.ndarray:
+        n = self.u32()
+        if n:
+            self._align(size)
+        out = np.frombuffer(self.buf, dtype=dtype, count=n, offset=self.pos)
+        self.pos += n * size
+        return out
+
+    def header(self) -> SimpleNamespace:
+        sec, nanosec = self.i32(), self.u32()
+        return SimpleNamespace(stamp=SimpleNamespace(sec=sec, nanosec=nanosec), frame_id=self.string())
+
+
+def _joint_state(buf: bytes) -> SimpleNamespace:
+    c = _Cursor(buf)
+    return SimpleNamespace(
+        header=c.header(), name=c.strings(), position=c.array("<f8", 8), velocity=c.array("<f8", 8),
+        effort=c.array("<f8", 8),
+    )  # fmt: skip
+
+
+def _pose_stamped(buf: bytes) -> SimpleNamespace:
+    c = _Cursor(buf)
+    header = c.header()
+    x, y, z, qx, qy, qz, qw = (c.f64() for _ in range(7))
+    return SimpleNamespace(
+        header=header,
+        pose=SimpleNamespace(
+            position=SimpleNamespace(x=x, y=y, z=z), orientation=SimpleNamespace(x=qx, y=qy, z=qz, w=qw)
+        ),
+    )
+
+
+def _taxels(buf: bytes) -> SimpleNamespace:
+    c = _Cursor(buf)
+    return SimpleNamespace(
+        header=c.header(), finger_names=c.strings(), taxels_per_finger=c.u32(), values=c.array("<f4", 4),
+        encoding=c.string(), layout=c.array("<f4", 4), normals=c.array("<f4", 4),
+    )  # fmt: skip
+
+
+def _features(buf: bytes) -> SimpleNamespace:
+    c = _Cursor(buf)
+    return SimpleNamespace(
+        header=c.header(), coordinate_name=c.string(), coordinate=c.f64(), channel_names=c.strings(),
+        values=c.array("<f8", 8),
+    )  # fmt: skip
+
+
+_DECODERS: dict[str, Callable[[bytes], SimpleNamespace]] = {
+    schemas.JOINT_STATE: _joint_state,
+    schemas.POSE_STAMPED: _pose_stamped,
+    schemas.TAXELS: _taxels,
+    schemas.FEATURES: _features,
+}
+
+
+def fast_decoder(schema_name: str, schema_data: bytes) -> Callable[[bytes], SimpleNamespace] | None:
+    """A fast decoder if the schema is exactly one of ours, else None (use the generic one)."""
+    decoder = _DECODERS.get(schema_name)
+    if decoder is None or schema_data.decode(errors="replace") != schemas.msgdef(schema_name):
+        return None
+    return decoder
