@@ -14,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import json
 import logging
+import math
 import os
 import signal
 import time
@@ -192,7 +193,11 @@ def session_frames(session: Session) -> Iterator[Frame]:
 
 
 def write_session(path: str | Path, session: Session, force: bool = False) -> Path:
-    """Write a whole in-memory session to ``path``."""
+    """Write a whole in-memory session to ``path``.
+
+    Chunks are cut by size only, never by the wall clock: the data is all in memory, and the
+    same session must give the same bytes however fast the machine is.
+    """
     with SessionWriter(
         path,
         session.meta,
@@ -202,6 +207,7 @@ def write_session(path: str | Path, session: Session, force: bool = False) -> Pa
         taxel_layout=session.taxel_layout,
         taxel_normals=session.taxel_normals,
         force=force,
+        flush_interval_s=math.inf,
     ) as writer:
         for frame in session_frames(session):
             writer.write(frame)
