@@ -194,3 +194,11 @@ def test_fast_cdr_decoders_agree_with_mcap_ros2(tmp_path: Path, session, monkeyp
     np.testing.assert_array_equal(fast_s.taxel_layout, slow_s.taxel_layout)
     np.testing.assert_array_equal(fast_f.values, slow_f.values)
     assert fast_f.channel_names == slow_f.channel_names and fast_f.coordinate_name == slow_f.coordinate_name
+
+
+def test_a_write_cut_short_leaves_no_file(tmp_path: Path, session) -> None:
+    """An in-memory session that fails mid-write can be written again: nothing is left behind."""
+    session.position = session.position[:, :2]  # the writer fails on the first pose
+    with pytest.raises(ValueError):
+        write_session(tmp_path / "s.mcap", session)
+    assert list(tmp_path.iterdir()) == []

@@ -156,14 +156,3 @@ def test_help_has_examples():
     result = CliRunner().invoke(cli, ["record", "sim-tap", "--help"])
     assert result.exit_code == 0 and "Examples:" in result.output
     assert "tactool record sim-tap --scenario backward" in result.output
-
-
-def test_a_tap_cut_short_is_not_left_behind(tmp_path: Path):
-    from tactool.sim.tap import write_tap
-
-    session = simulate_tap("lateral", 0, SEED)
-    session.position = session.position[:, :2]  # the writer fails on the first pose
-    path = tmp_path / "tap_00.mcap"
-    with pytest.raises(ValueError):
-        write_tap(path, session)
-    assert list(tmp_path.iterdir()) == []

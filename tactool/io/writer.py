@@ -168,6 +168,13 @@ class SessionWriter:
         os.replace(self.part, self.path)
         return self.path
 
+    def abort(self) -> None:
+        """Stop writing and remove the file in progress (for sessions that can be written again)."""
+        if not self._closed:
+            self._closed = True
+            self._stream.close()
+        self.part.unlink(missing_ok=True)
+
     def __enter__(self) -> "SessionWriter":
         return self
 
@@ -196,9 +203,10 @@ def write_session(path: str | Path, session: Session, force: bool = False) -> Pa
     """Write a whole in-memory session to ``path``.
 
     Chunks are cut by size only, never by the wall clock: the data is all in memory, and the
-    same session must give the same bytes however fast the machine is.
+    same session must give the same bytes however fast the machine is. A write cut short (an
+    exception or Ctrl-C) leaves no file: unlike a live recording, it can be written again.
     """
-    with SessionWriter(
+    writer = SessionWriter(
         path,
         session.meta,
         joint_names=session.joint_names,
@@ -208,9 +216,14 @@ def write_session(path: str | Path, session: Session, force: bool = False) -> Pa
         taxel_normals=session.taxel_normals,
         force=force,
         flush_interval_s=math.inf,
-    ) as writer:
+    )
+    try:
         for frame in session_frames(session):
             writer.write(frame)
+    except BaseException:
+        writer.abort()
+        raise
+    writer.close()
     return writer.path
 
 

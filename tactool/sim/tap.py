@@ -40,7 +40,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from tactool.errors import InputError, OutputError
-from tactool.io.writer import SessionWriter, session_frames
+from tactool.io.writer import write_session
 from tactool.session import SIM_EPOCH_NS, Experiment, Session, SessionMeta, Source, TaxelEncoding
 from tactool.sim._bullet import pybullet
 from tactool.sim.layout import DATA, TaxelLayout, fingertip_layout
@@ -470,38 +470,11 @@ def record_taps(
                               if len(existing) > 1 else "exists already (use --force to overwrite)", existing[0])  # fmt: skip
     for spec, path in zip(taps, paths, strict=True):
         session = simulate_tap(scenario, spec.index, seed)
-        write_tap(path, session, force=force)
+        write_session(path, session, force=force)
         log.debug("%s: %s tap at x = %.1f mm", path, spec.region, spec.x_mm)
         if advance is not None:
             advance(1)
     return paths
-
-
-def write_tap(path: Path, session: Session, force: bool = False) -> Path:
-    """Write one tap. Chunks are closed by size only (no wall-clock flushes), so that the same
-    seed gives the same bytes; a tap takes well under a second to write. A tap cut short (an
-    exception or Ctrl-C while writing) is removed rather than kept: unlike a device session,
-    it can be simulated again, byte for byte."""
-    writer = SessionWriter(
-        path,
-        session.meta,
-        joint_names=session.joint_names,
-        finger_names=session.finger_names,
-        taxel_encoding=session.taxel_encoding,
-        taxel_layout=session.taxel_layout,
-        taxel_normals=session.taxel_normals,
-        force=force,
-        flush_interval_s=math.inf,
-    )
-    try:
-        for frame in session_frames(session):
-            writer.write(frame)
-    except BaseException:
-        writer.close()
-        Path(path).unlink(missing_ok=True)
-        raise
-    writer.close()
-    return Path(path)
 
 
 def recorded_seconds(scenario: str, out_dir: str | Path, seed: int = 0) -> float:
