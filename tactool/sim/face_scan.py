@@ -93,10 +93,10 @@ class Motion:
         return self.z_start + (self.z_end - self.z_start) * s
 
 
-#: Mean vertical speed of the hand, m/s: a Doll1 scan (15 cm) takes ~7 s, Robota's ~9 s.
-MEAN_SPEED = 0.021
+#: Mean vertical speed of the hand, m/s: a Doll1 scan (14 cm) takes ~7.4 s, Robota's ~9.6 s.
+MEAN_SPEED = 0.019
 #: Seconds the hand waits at the start for the fingers to settle on the forehead (not recorded).
-SETTLE_S = 0.6
+SETTLE_S = 0.4
 #: The pads start this far below the top of the face (the hairline) and stop this far above
 #: the bottom of the chin, m (at the nominal angle; they end lower when the fingers flex more).
 TOP_MARGIN = 0.008
@@ -109,8 +109,10 @@ DISTANCE_JITTER = 0.0025
 SPEED_JITTER = 0.06
 SKEW_JITTER = 0.2
 OFFSET_JITTER = 0.001
-#: Encoder noise on the recorded joint angles, rad (standard deviation).
-ENCODER_NOISE = 0.002
+#: The joint encoders: 12-bit absolute magnetic encoders (the mk3 hand's), so angles are
+#: quantised to 2 pi / 4096 rad, after a jitter of this standard deviation (rad).
+ENCODER_STEP = 2 * np.pi / 4096
+ENCODER_NOISE = 0.0005
 #: Angle of the fingers (rad) when the hand arrives, before the pressure loop closes them.
 INITIAL_ANGLE = 0.1
 
@@ -303,7 +305,7 @@ def run_scan(
             sample += 1
         p.stepSimulation(physicsClientId=client)
 
-    joint_position += encoder_noise
+    joint_position = np.round((joint_position + encoder_noise) / ENCODER_STEP) * ENCODER_STEP
     t_ns = SIM_EPOCH_NS + np.round(np.arange(n_samples) * (1e9 / RECORD_HZ)).astype(np.int64)
     params: dict[str, Any] = {
         "horizontal_offset_m": round(motion.offset, 6),
