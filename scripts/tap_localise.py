@@ -6,9 +6,14 @@ recordings/taps/backward, seed 0) and every tap under TEST (a second sweep, reco
 another seed) is given the most likely class, hence a surface and a position. Prints the
 per-tap estimates and the mean absolute position error (mm), overall and per surface.
 
+    tactool record sim-tap --scenario across --seed 1 --out /tmp/taps-seed1/across
+    python scripts/tap_localise.py recordings/taps/across /tmp/taps-seed1/across --key inside_mm
+
     python scripts/tap_localise.py recordings/taps/backward /tmp/taps-seed1/backward [--bins 20] [--json]
 
-(see docs/results-taps.md for how the second sweep is recorded).
+The ``across`` scenario steps the pad centre across the edge (``inside_mm`` +5 .. -5 mm), so
+``--key inside_mm`` localises it; the paper's scenarios scan along the edge (``x_mm``). See
+docs/results-taps.md.
 """
 
 from __future__ import annotations
@@ -29,10 +34,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--bins", type=int, default=DEFAULT_BINS, help=f"histogram bins per taxel (default {DEFAULT_BINS})")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--key", default="x_mm", help="the position in each tap's params, mm (default x_mm)")
+    parser.add_argument("--no-drift-compensation", action="store_true",
+                        help="skip the preprocessing's drift compensation (pressure 244 - raw as it is)")
     parser.add_argument("--json", action="store_true", help="print one JSON document")
     args = parser.parse_args(argv)
     try:
-        result = localise(load_features([args.train]), load_features([args.test]), bins=args.bins, seed=args.seed, key=args.key)
+        opts = {"compensate_drift": not args.no_drift_compensation}
+        result = localise(load_features([args.train], **opts), load_features([args.test], **opts), bins=args.bins,
+                          seed=args.seed, key=args.key)
     except TactoolError as exc:
         print(f"tap_localise: error: {exc}", file=sys.stderr)
         return 2
@@ -46,6 +55,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\nmean |x^ - x|: {result['mean_abs_error_mm']:.2f} mm overall; "
           + ", ".join(f"{lab} {err:.2f} mm (chance {result['chance_mm'].get(lab, float('nan')):.2f})"
                     for lab, err in result["per_label"].items())
+          + f"; chance over all positions {result['chance_any_mm']:.2f} mm"
           + f"; exact {100 * result['exact']:.0f}%; surface correct {100 * result['label_accuracy']:.0f}%")
     return 0
 

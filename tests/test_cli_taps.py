@@ -78,3 +78,11 @@ def test_preprocess_then_crossval_gives_the_same_result(tmp_path: Path) -> None:
     raw = json.loads(run("crossval", TAPS / "lateral", "--json"))
     pre = json.loads(run("crossval", tmp_path / "features", "--json"))
     assert pre["confusion"] == raw["confusion"] and pre["accuracy"] == raw["accuracy"] == 1.0
+
+
+def test_the_across_scenario_runs_through_crossval() -> None:
+    """recordings/taps/across steps the pad across the edge (for localisation, docs/results-taps.md);
+    the paper's protocol runs on it too and each tap reports where the pad was."""
+    doc = json.loads(run("crossval", TAPS / "across", "--json"))
+    assert sum(map(sum, doc["confusion"]["counts"])) == 9  # 11 taps, the first plane (+5) and edge (0) train
+    assert {t["inside_mm"] for t in doc["trajectories"]} == {4.0, 3.0, 2.0, 1.0, -1.0, -2.0, -3.0, -4.0, -5.0}

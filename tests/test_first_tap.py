@@ -97,6 +97,23 @@ def test_localise_by_another_recorded_position() -> None:
         localise(taps, taps, key="depth_mm")
 
 
+def test_localise_across_the_edge_on_the_sample_sweep() -> None:
+    """The across scenario (recordings/taps/across, seed 0) places the taps of a second fingertip
+    (seed 1, simulated here) to the mm: far below the 3.6 mm of a uniform guess."""
+    from conftest import RECORDINGS
+    from tactool.preprocess import load_features
+    from tactool.sim.tap import scenario_taps, simulate_tap
+
+    seed = 1
+    print(f"seed={seed}")
+    train = load_features([RECORDINGS / "taps" / "across"])
+    test = [preprocess_tap(simulate_tap("across", t.index, seed)) for t in scenario_taps("across")]
+    result = localise(train, test, key="inside_mm")
+    assert len(result["classes"]) == 11 and result["label_accuracy"] == 1.0
+    assert result["mean_abs_error_mm"] < 0.5 and result["chance_any_mm"] > 3.5
+    assert max(t["error_mm"] for t in result["taps"] if t["label"] == "edge") <= 1.0
+
+
 def test_the_shared_algorithm1_runs_the_histogram_classifier() -> None:
     """Leave-one-out also goes through the face paper's Algorithm 1 code (kind "histogram")."""
     from tactool.evaluate.algorithm1 import algorithm1

@@ -11,8 +11,41 @@ import pytest
 from tactool.errors import FeatureError
 from tactool.io import read_session, write_session
 from tactool.preprocess.tap import WINDOW_SAMPLES, preprocess_tap, taxel_names
+from conftest import RECORDINGS
+from tactool.evaluate.first_tap import crossval
+from tactool.preprocess import load_features
 from tactool.session import TaxelEncoding
 from tap_synth import PATTERNS, make_tap_session
+
+
+def first_tap_accuracy(features) -> float:
+    predictions = crossval(features)
+    return sum(p.predicted == p.label for p in predictions) / len(predictions)
+
+
+@pytest.mark.parametrize("scenario", ["backward", "lateral"])
+def test_drift_compensation_is_what_keeps_the_sample_taps_at_100_percent(scenario: str) -> None:
+    """The sample taps drift by tens of units over their scenario (docs/tap-rig.md). Classified
+    on 244 - raw as it is, taps whose drift resembles the other class's training tap go wrong;
+    with the baseline removed, the paper's first-tap protocol is right on every tap."""
+    folder = RECORDINGS / "taps" / scenario
+    compensated = first_tap_accuracy(load_features([folder]))
+    raw = first_tap_accuracy(load_features([folder], compensate_drift=False))
+    print(f"{scenario}: compensated {compensated:.3f}, uncompensated {raw:.3f}")
+    assert compensated == 1.0
+    assert raw <= 0.9
+
+
+def test_drift_compensation_on_a_fresh_sensor() -> None:
+    """The same on a freshly simulated backward sweep with another seed (another fingertip and drift)."""
+    from tactool.sim.tap import scenario_taps, simulate_tap
+
+    seed = 1
+    print(f"seed={seed}")
+    sessions = [simulate_tap("backward", t.index, seed) for t in scenario_taps("backward")]
+    compensated = first_tap_accuracy([preprocess_tap(s) for s in sessions])
+    raw = first_tap_accuracy([preprocess_tap(s, compensate_drift=False) for s in sessions])
+    assert compensated == 1.0 and raw < 0.9
 
 
 def test_window_shape_names_and_meta() -> None:

@@ -46,6 +46,9 @@ def test_scenarios_labels_and_positions():
     assert [t.region for t in taps] == ["plane"] * 6 + ["edge"] * 6
     assert [t.x_mm for t in taps] == [float(x) for x in range(0, 60, 10)] * 2
     assert [t.index for t in taps] == list(range(12))
+    taps = scenario_taps("across")  # the pad centre stepped across the edge, labelled by where it is
+    assert [t.inside_mm for t in taps] == [float(v) for v in range(5, -6, -1)]
+    assert [t.region for t in taps] == ["plane"] * 5 + ["edge"] * 6
 
 
 def test_session_metadata_and_streams(backward):
@@ -55,10 +58,11 @@ def test_session_metadata_and_streams(backward):
         assert meta.index == i and meta.seed == SEED
         assert meta.label == meta.params["region"] == ("plane" if i < 10 else "edge")
         assert meta.params["scenario"] == "backward" and meta.params["x_mm"] == float(i)
-        assert "model.noise_sd" in meta.params and "model.drift_slope_sd" in meta.params
+        assert "model.noise_sd" in meta.params and "model.drift_rate_mean" in meta.params
         assert session.taxel_encoding is TaxelEncoding.CAPACITIVE_0_244
         assert session.taxels.shape == (350, 1, 12) and session.finger_names == ("fingertip",)
-        assert session.taxel_t[0] == SIM_EPOCH_NS
+        # The scenario's taps follow each other in simulated time: tap i starts at i · 7 s.
+        assert session.taxel_t[0] == SIM_EPOCH_NS + i * 350 * 20_000_000
         assert set(np.diff(session.taxel_t).tolist()) == {20_000_000}  # 50 Hz
         # The pose is the table's position: x the tap position along the scan, within the
         # table's positioning error.
@@ -77,18 +81,33 @@ def test_contact_window_is_250_samples(backward, lateral):
         assert z[CONTACT].max() < z[: CONTACT.start].min()
 
 
-def test_no_contact_reads_244_with_noise_and_drift(backward):
+def test_no_contact_reads_244_with_noise_and_a_drift_continuous_over_the_scenario(backward):
+    quiet_levels = []  # (taps, 2, 12): mean no-contact reading at each tap's start and end
     for session in backward:
         x = session.taxels[:, 0, :]
         assert np.array_equal(x, np.rint(x)) and x.max() <= NO_CONTACT and x.min() >= 0
         quiet = np.r_[x[: CONTACT.start], x[CONTACT.stop :]]
-        assert quiet.min() >= NO_CONTACT - 10 and abs(quiet.mean() - (NO_CONTACT - 1.5)) < 2
         assert quiet.std(0).max() > 0.3  # noise, not a constant
-    # The baseline drifts: after a tap it is not where it was before.
-    shifts = [
-        np.abs(s.taxels[-50:, 0, :].mean(0) - s.taxels[:50, 0, :].mean(0)).max() for s in backward
-    ]
-    assert np.median(shifts) > 1.0
+        quiet_levels.append([x[:10].mean(0), x[-10:].mean(0)])
+    levels = np.array(quiet_levels)
+    # The first tap starts just under 244.
+    assert abs(levels[0, 0].mean() - (NO_CONTACT - 1.5)) < 2
+    # Continuous: each tap starts where the one before ended (the same sensor, 20 ms later),
+    # within the noise of a 10-sample mean (σ ≈ 0.3).
+    assert np.abs(levels[1:, 0] - levels[:-1, 1]).max() < 2.5
+    # Over the scenario's 140 s the baseline moves by tens of units, differently per taxel.
+    total = levels[-1, 1] - levels[0, 0]  # (12,)
+    assert np.median(np.abs(total)) > 15 and np.abs(total).max() < 80
+    assert total.std() > 5
+
+
+def test_drift_is_the_same_whichever_tap_is_simulated():
+    """A tap's baseline comes from the scenario's drift, not from the tap's own draw: tap 5
+    simulated alone equals tap 5 simulated after the others (same seed, same bytes)."""
+    alone = simulate_tap("lateral", 5, SEED + 3)
+    for i in range(5):
+        simulate_tap("lateral", i, SEED + 3)
+    assert np.array_equal(alone.taxels, simulate_tap("lateral", 5, SEED + 3).taxels)
 
 
 def test_edge_presses_the_column_by_the_wall_in_backward(backward):
@@ -114,6 +133,17 @@ def test_edge_in_lateral_unloads_the_tip(lateral):
             assert d[tip].sum() > 2 * d[middle].sum()
         else:
             assert d[tip].sum() < 0.2 * d[middle].sum()
+
+
+def test_across_the_edge_the_pattern_moves_with_the_pad():
+    """Stepping the pad centre from 5 mm inside to 5 mm beyond the edge (backward mount): the
+    column over the void (taxels 3, 7, 11) loses its load and the pad sinks deeper, tap by tap."""
+    taps = [simulate_tap("across", t.index, SEED) for t in scenario_taps("across")]
+    void = np.array([drop(s)[CONTACT].mean(0)[[2, 6, 10]].sum() for s in taps])
+    depth = np.array([s.meta.params["hold_depth_mm"] for s in taps])
+    assert (np.diff(void[2:8]) < 0).all() and void[0] > 100 and void[-1] < 5
+    assert (np.diff(depth[2:]) > 0).all() and depth[0] == pytest.approx(1.0, abs=0.01)
+    assert [s.meta.params["inside_mm"] for s in taps] == [float(v) for v in range(5, -6, -1)]
 
 
 def test_same_seed_same_bytes(tmp_path: Path):

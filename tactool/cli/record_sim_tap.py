@@ -10,13 +10,15 @@ from tactool.cli import common_options
 from tactool.cli._shared import force_option, progress, seed_option
 from tactool.cli.record import record
 
-SCENARIOS = ("backward", "lateral")  # tactool.sim.tap.SCENARIOS, without importing PyBullet for --help
+SCENARIOS = ("backward", "lateral", "across")  # tactool.sim.tap.SCENARIOS, without importing PyBullet for --help
 
 
 @record.command("sim-tap")
 @click.option("--scenario", required=True, type=click.Choice(SCENARIOS),
               help="backward: 20 taps 1 mm apart, 10 on the plane then 10 on the edge; "
-                   "lateral: 6 positions 10 mm apart along the edge, on the plane and on the edge.")  # fmt: skip
+                   "lateral: 6 positions 10 mm apart along the edge, on the plane and on the edge; "
+                   "across: 11 taps stepping the pad centre from 5 mm inside the wall to 5 mm beyond "
+                   "the edge, 1 mm apart (for localisation).")  # fmt: skip
 @seed_option
 @click.option("--out", "out", required=True, type=click.Path(path_type=Path),
               help="Folder for the recordings, one tap_NN.mcap per tap.")  # fmt: skip
@@ -29,12 +31,14 @@ def sim_tap(ctx: click.Context, scenario: str, seed: int, out: Path, force: bool
     Each tap is one MCAP file, DIR/tap_NN.mcap in the order taken, labelled plane or edge
     from where the table put the fingertip: 1 s of approach, 5 s (250 samples) of contact
     and 1 s of release at 50 Hz, raw capacitive readings 0..244 (244 = no contact) that
-    drift slowly. The rig, taxel model and drift are described in docs/tap-rig.md.
+    drift over the scenario (its taps follow each other in time on the same sensor). The
+    rig, taxel model and drift are described in docs/tap-rig.md.
 
     \b
     Examples:
       tactool record sim-tap --scenario backward --out recordings/taps/backward
       tactool record sim-tap --scenario lateral --seed 3 --out /tmp/lateral --force
+      tactool record sim-tap --scenario across --out recordings/taps/across
     """
     from tactool.sim.tap import record_taps, scenario_taps
 

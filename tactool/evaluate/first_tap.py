@@ -39,11 +39,15 @@ def feature_file(fs: FeatureSet) -> str:
 
 
 def tap_info(fs: FeatureSet) -> dict[str, Any]:
-    """What the report shows about a tap besides its classes: index, x position (mm), scenario."""
+    """What the report shows about a tap besides its classes: index, x position and distance
+    inside the edge (mm), scenario."""
     info: dict[str, Any] = {"index": int(fs.meta.index)}
     x = fs.meta.params.get("x_mm")
     if x is not None:
         info["x_mm"] = float(x)
+    inside = fs.meta.params.get("inside_mm")
+    if inside is not None:  # the pad centre's distance from the edge (the across scenario's position)
+        info["inside_mm"] = float(inside)
     scenario = fs.meta.params.get("scenario")
     if scenario is not None:
         info["scenario"] = str(scenario)
@@ -220,8 +224,9 @@ def localise(train: Sequence[FeatureSet], test: Sequence[FeatureSet], bins: int 
     Each ``test`` tap gets the argmax class (Eq. 2 over position classes), hence a surface and
     an x estimate. Returns ``{"taps": [{file, label, x_mm, predicted_label, x_hat_mm,
     error_mm}], "mean_abs_error_mm", "per_label": {label: mean_abs_error_mm}, "chance_mm": {label:
-    the error of a uniform guess among that surface's training positions}, "label_accuracy",
-    "exact": fraction with error 0}``. Positions are in mm.
+    the error of a uniform guess among that surface's training positions}, "chance_any_mm": the
+    error of a uniform guess among all training positions, "label_accuracy", "exact": fraction
+    with error 0}``. Positions are in mm.
     """
     check_taps([*train, *test])
     model = fit_histograms(train, bins, seed, labels=[position_class(fs, key) for fs in train])
@@ -242,6 +247,8 @@ def localise(train: Sequence[FeatureSet], test: Sequence[FeatureSet], bins: int 
         positions[label].append(x)
     chance = {lab: float(np.mean([np.mean(np.abs(np.array(positions[lab]) - t["x_mm"]))
                                   for t in taps if t["label"] == lab])) for lab in per_label if positions.get(lab)}
+    every = [x for xs in positions.values() for x in xs]
+    chance_any = float(np.mean([np.mean(np.abs(np.array(every) - t["x_mm"])) for t in taps])) if taps else float("nan")
     return {
         "key": key,
         "classes": model.labels_,
@@ -249,6 +256,7 @@ def localise(train: Sequence[FeatureSet], test: Sequence[FeatureSet], bins: int 
         "mean_abs_error_mm": float(errors.mean()) if len(errors) else float("nan"),
         "per_label": per_label,
         "chance_mm": chance,
+        "chance_any_mm": chance_any,
         "label_accuracy": float(np.mean([t["predicted_label"] == t["label"] for t in taps])) if taps else float("nan"),
         "exact": float(np.mean(errors == 0)) if len(errors) else float("nan"),
     }

@@ -23,6 +23,8 @@ Method, per taxel, on the pressure ``p = 244 - raw`` (raw units; for ``pressure-
    are skipped, so the rise and fall of the tap do not leak into the baseline). With
    no-contact samples on one side only, that side's mean is used as a constant. The
    compensated pressure is ``p - baseline``: about 0 without contact, whatever the drift.
+   (``compensate_drift=False`` skips this step and keeps ``p`` against the nominal 244, which
+   is how docs/results-taps.md measures what the compensation buys.)
 4. The window is ``window`` samples from the onset. If the contact run is shorter than the
    window, the window is centred on the run instead, so that it holds the whole contact.
 """
@@ -54,6 +56,7 @@ DEFAULTS: dict[str, Any] = {
     "noise_k": 8.0,
     "min_fraction": 0.1,
     "bridge": 5,
+    "compensate_drift": True,  # False: p = 244 - raw as it is, to measure what compensation buys
 }
 
 
@@ -182,6 +185,8 @@ def preprocess_tap(session: Session, **params: Any) -> FeatureSet:
                                min_fraction=float(opts["min_fraction"]), bridge=int(opts["bridge"]), path=path)
     baseline = drift_baseline(p, t_s, start, stop, baseline_samples=int(opts["baseline_samples"]),
                               guard=int(opts["guard"]), path=path)
+    if not opts["compensate_drift"]:
+        baseline = np.zeros_like(p)  # the pressure against 244, whatever the drift
     pressure = p - baseline  # (M, D)
 
     length = stop - start

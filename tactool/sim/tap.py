@@ -17,12 +17,15 @@ from the table position alone; the readings come from the contact geometry:
    dielectric's spread), P_i = Σ_j exp(-|x_i - x_j|² / 2σ²) A_j p_j, and the capacitive
    reading falls from its baseline by D (1 - exp(-P_i / P_sat)) (the CDC saturates).
 4. Readings are raw capacitive values 0..244 (244 = no contact): a per-taxel baseline just
-   below 244 that drifts (offset, slope and random walk), minus the pressure term with
-   the dielectric's creep, plus white noise, rounded to integers.
+   below 244 that drifts over the whole scenario (the taps of a scenario follow each other
+   in time on the same sensor: a per-taxel slow trend plus a random walk, tens of units over
+   the scenario), minus the pressure term with the dielectric's creep, plus white noise,
+   rounded to integers.
 
 Every random choice flows from ``np.random.SeedSequence(seed)``: the fingertip's
-per-taxel gains from the first child (shared by both scenarios, as it is the same sensor),
-and each tap's noise, drift and table jitter from the tap's own child.
+per-taxel gains from the first child (shared by all scenarios, as it is the same sensor),
+the scenario's baseline drift from that child's own children (one per scenario), and each
+tap's noise and table jitter from the tap's own child.
 """
 
 from __future__ import annotations
@@ -49,7 +52,8 @@ pb = pybullet()  # without its banner on stderr
 
 log = logging.getLogger(__name__)
 
-SCENARIOS: tuple[str, ...] = ("backward", "lateral")
+#: In this order: a scenario's position here picks its drift's seed child (append new ones).
+SCENARIOS: tuple[str, ...] = ("backward", "lateral", "across")
 FINGER_NAMES: tuple[str, ...] = ("fingertip",)
 #: Raw value of a taxel with no contact (TaxelEncoding.CAPACITIVE_0_244).
 NO_CONTACT: int = 244
@@ -79,10 +83,11 @@ class TapModel:
     dither_sd: float = 0.02  # the force loop's depth dither (fraction of depth), AR(1)
     dither_ar: float = 0.9
     table_jitter_m: float = 0.00005  # xy-table positioning error, σ per axis
-    baseline_offset_lo: float = 0.5  # baseline = 244 - offset, offset ~ U(lo, hi) per tap
-    baseline_offset_hi: float = 2.5
-    drift_slope_sd: float = 0.3  # baseline drift, units per second, σ across taxels and taps
-    drift_walk_sd: float = 0.04  # baseline random walk, units per sample
+    baseline_offset_lo: float = 0.5  # baseline = 244 - offset - drift, offset ~ U(lo, hi) per taxel
+    baseline_offset_hi: float = 2.5  # at the scenario's start
+    drift_rate_mean: float = 0.2  # the baseline's slow trend (reading falls), units per second,
+    drift_rate_sd: float = 0.1  # per taxel ~ N(mean, sd), over the whole scenario
+    drift_walk_sd: float = 0.08  # the baseline's random walk, units per sample, over the scenario
     noise_sd: float = 1.0  # white sensor noise, units
 
 
@@ -336,8 +341,43 @@ def _calibration(scenario: str, model: TapModel) -> tuple[float, float]:
 
 
 def _tap_seed(seed: int, index: int) -> np.random.SeedSequence:
-    # Child 0 is the fingertip's gains; tap i uses child i + 1.
+    # Child 0 is the fingertip's gains (and its children the scenarios' drifts); tap i uses child i + 1.
     return np.random.SeedSequence(seed).spawn(index + 2)[index + 1]
+
+
+def tap_samples(model: TapModel) -> int:
+    """Samples per tap: approach, contact and release (350 by default, 7 s at 50 Hz)."""
+    return model.approach_samples + model.contact_samples + model.release_samples
+
+
+@functools.cache
+def scenario_baseline(scenario: str, seed: int, model: TapModel) -> np.ndarray:
+    """Each taxel's no-contact reading over the whole of ``scenario``, shape (K·N, P) raw units.
+
+    The K taps of a scenario follow each other in time on the same sensor (tap k starts where
+    tap k - 1 ended, N samples each), so its capacitive baseline drifts continuously across
+    them, differently per taxel (temperature, humidity, the dielectric's relaxation):
+    ``min(244 - offset_i - rate_i t - walk_i(t), 244)`` with t the scenario's time in seconds,
+    ``offset_i ~ U(baseline_offset_lo, baseline_offset_hi)``, a slow trend
+    ``rate_i ~ N(drift_rate_mean, drift_rate_sd)`` units/s and a random walk of
+    ``drift_walk_sd`` units per sample. With the defaults the baseline falls by about 28 ± 15
+    units over backward's 140 s and 17 ± 9 over lateral's 84 s. Drawn from the gains child's
+    child number ``SCENARIOS.index(scenario) + 1``, so it does not depend on which tap asks.
+    """
+    _scenario(scenario)
+    if scenario not in SCENARIOS:
+        raise InputError(f"tap scenario {scenario!r} has no drift seed (add it to tactool.sim.tap.SCENARIOS)")
+    k = SCENARIOS.index(scenario) + 1
+    rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0].spawn(k + 1)[k])
+    p = fingertip_layout().count
+    total = len(scenario_taps(scenario)) * tap_samples(model)
+    t = np.arange(total) / model.rate_hz  # (K·N,) s since the scenario's first sample
+    offset = rng.uniform(model.baseline_offset_lo, model.baseline_offset_hi, p)  # (P,)
+    rate = model.drift_rate_mean + model.drift_rate_sd * rng.standard_normal(p)  # (P,) units/s
+    walk = np.cumsum(model.drift_walk_sd * rng.standard_normal((total, p)), axis=0)  # (K·N, P)
+    baseline = np.minimum(NO_CONTACT - offset[None, :] - rate[None, :] * t[:, None] - walk, NO_CONTACT)
+    baseline.flags.writeable = False  # cached: shared by every tap of the scenario
+    return baseline
 
 
 def simulate_tap(scenario: str, index: int, seed: int = 0, model: TapModel | None = None) -> Session:
@@ -347,7 +387,8 @@ def simulate_tap(scenario: str, index: int, seed: int = 0, model: TapModel | Non
     taxels (N, 1, 12) raw capacitive units, the table position (N, 3) metres in the table
     frame (x along the scan, y into the wall from its edge, z the pad centre's height above
     the wall's face). There are no joint states: the table's axes are the pose (and leaving
-    the topic out makes recording a third faster). Timestamps count from :data:`SIM_EPOCH_NS`.
+    the topic out makes recording a third faster). Timestamps count the scenario's simulated
+    time from :data:`SIM_EPOCH_NS`: tap k starts where tap k - 1 ended (k · 7 s by default).
     """
     model = model or TapModel()
     doc = _scenario(scenario)
@@ -376,8 +417,9 @@ def simulate_tap(scenario: str, index: int, seed: int = 0, model: TapModel | Non
     hold = prof.depth_for(force)
 
     n_pre, n_con, n_post, n_ramp = model.approach_samples, model.contact_samples, model.release_samples, model.ramp_samples
-    n = n_pre + n_con + n_post
-    t = np.arange(n) / model.rate_hz  # (N,) s
+    n = tap_samples(model)
+    # The scenario's taps follow each other: tap k's samples are k·N .. k·N + N - 1 of its time.
+    t = (index * n + np.arange(n)) / model.rate_hz  # (N,) s since the scenario's first sample
     depth = np.empty(n)  # (N,) m below touch; negative in the air
     depth[:n_pre] = -np.linspace(model.hover_m, 0.05 * model.hover_m, n_pre)
     depth[n_pre + n_con :] = -np.linspace(0.05 * model.hover_m, model.hover_m, n_post)
@@ -399,12 +441,8 @@ def simulate_tap(scenario: str, index: int, seed: int = 0, model: TapModel | Non
     creep = 1.0 + model.creep * (1.0 - np.exp(-since / model.creep_tau_s))  # (N,)
     drop = model.drop_max * (1.0 - np.exp(-load / p_sat)) * gains[None, :] * creep[:, None]
 
-    p = layout.count
-    offset = rng.uniform(model.baseline_offset_lo, model.baseline_offset_hi, p)  # (P,)
-    slope = model.drift_slope_sd * rng.standard_normal(p)  # (P,) units/s
-    walk = np.cumsum(model.drift_walk_sd * rng.standard_normal((n, p)), axis=0)  # (N, P)
-    baseline = np.minimum(NO_CONTACT - offset[None, :] - slope[None, :] * t[:, None] - walk, NO_CONTACT)
-    noise = model.noise_sd * rng.standard_normal((n, p))
+    baseline = scenario_baseline(scenario, seed, model)[index * n : (index + 1) * n]  # (N, P)
+    noise = model.noise_sd * rng.standard_normal((n, layout.count))
     raw = np.clip(np.rint(baseline - drop + noise), 0, NO_CONTACT)  # (N, P)
 
     position = np.stack([np.full(n, table_x), np.full(n, table_y), prof.z_touch - depth], 1)  # (N, 3)
@@ -480,6 +518,5 @@ def record_taps(
 def recorded_seconds(scenario: str, out_dir: str | Path, seed: int = 0) -> float:
     """Record ``scenario`` into ``out_dir`` (overwriting) and return the simulated seconds
     written, first to last sample of each tap; the shape of a case in benchmarks/record.py."""
-    model = TapModel()
-    per_tap = (model.approach_samples + model.contact_samples + model.release_samples - 1) / model.rate_hz
+    per_tap = (tap_samples(TapModel()) - 1) / TapModel().rate_hz
     return per_tap * len(record_taps(scenario, out_dir, seed=seed, force=True))
