@@ -360,9 +360,10 @@ def scenario_baseline(scenario: str, seed: int, model: TapModel) -> np.ndarray:
     ``min(244 - offset_i - rate_i t - walk_i(t), 244)`` with t the scenario's time in seconds,
     ``offset_i ~ U(baseline_offset_lo, baseline_offset_hi)``, a slow trend
     ``rate_i ~ N(drift_rate_mean, drift_rate_sd)`` units/s and a random walk of
-    ``drift_walk_sd`` units per sample. With the defaults the baseline falls by about 28 ± 15
-    units over backward's 140 s and 17 ± 9 over lateral's 84 s. Drawn from the gains child's
-    child number ``SCENARIOS.index(scenario) + 1``, so it does not depend on which tap asks.
+    ``drift_walk_sd`` units per sample. With the defaults the baseline falls by about
+    28 ± 15 units (trend and walk together, 1 σ across taxels) over backward's 140 s and
+    17 ± 10 over lateral's 84 s. Drawn from the gains child's child number
+    ``SCENARIOS.index(scenario) + 1``, so it does not depend on which tap asks.
     """
     _scenario(scenario)
     if scenario not in SCENARIOS:
