@@ -47,7 +47,7 @@ def test_faces_have_the_papers_relations():
 
 def test_doll1_and_doll2_differ_only_at_the_nose_and_mouth():
     doll1, doll2 = load_face("Doll1"), load_face("Doll2")
-    x, z = np.meshgrid(np.linspace(-0.06, 0.06, 61), np.linspace(0, doll1.height, 81))
+    x, z = np.meshgrid(np.linspace(-0.065, 0.065, 131), np.linspace(0, doll1.height, 81))
     diff = np.abs(doll1.depth(x, z) - doll2.depth(x, z))
     assert 0.002 < diff.max() < 0.008  # similar, but not identical
     assert diff[np.abs(x) > 0.06].max() < 3e-4  # the sides of the faces are the same
