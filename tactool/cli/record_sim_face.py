@@ -9,12 +9,11 @@ import click
 from tactool.cli import common_options
 from tactool.cli._shared import force_option, positive, progress, seed_option
 from tactool.cli.record import record
-
-FACES = ("Doll1", "Doll2", "Robota", "HOAP")  # tactool.sim.faces.FACE_NAMES, without importing PyBullet
+from tactool.sim.faces import FACE_NAMES  # numpy only: PyBullet is imported when recording
 
 
 @record.command("sim-face")
-@click.option("--face", required=True, type=click.Choice(FACES), help="Which face the iCub hand scans.")
+@click.option("--face", required=True, type=click.Choice(FACE_NAMES), help="Which face the iCub hand scans.")
 @click.option("--trajectories", type=int, default=10, show_default=True, callback=positive,
               help="Scans, shifted horizontally to span the face's width.")  # fmt: skip
 @seed_option
