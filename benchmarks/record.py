@@ -33,11 +33,12 @@ class Case:
 
 def _faces(face: str, trajectories: int) -> Callable[[Path], float]:
     def run(out: Path) -> float:
-        from tactool.io import read_session
+        from tactool.io import file_info
         from tactool.sim.face_scan import record_faces
 
         paths = record_faces(face, out, trajectories=trajectories, seed=0, force=True)
-        return sum(read_session(p).duration_s for p in paths)
+        # file_info reads only the summary (~5 ms a file; read_session would add ~35 ms).
+        return sum(file_info(p)["duration_s"] for p in paths)
 
     return run
 
