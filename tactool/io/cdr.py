@@ -128,3 +128,98 @@ def fast_decoder(schema_name: str, schema_data: bytes) -> Callable[[bytes], Simp
     if decoder is None or schema_data.decode(errors="replace") != schemas.msgdef(schema_name):
         return None
     return decoder
+
+
+class _Builder:
+    """Builds one CDR message; the inverse of :class:`_Cursor`, byte for byte as mcap-ros2 writes."""
+
+    __slots__ = ("parts", "pos")
+
+    def __init__(self) -> None:
+        self.parts: list[bytes] = [b"\x00\x01\x00\x00"]
+        self.pos = 4
+
+    def _align(self, n: int) -> None:
+        r = (self.pos - 4) % n
+        if r:
+            self.parts.append(b"\x00" * (n - r))
+            self.pos += n - r
+
+    def _put(self, data: bytes) -> None:
+        self.parts.append(data)
+        self.pos += len(data)
+
+    def u32(self, v: int) -> None:
+        self._align(4)
+        self._put(_U32.pack(v))
+
+    def i32(self, v: int) -> None:
+        self.u32(v & 0xFFFFFFFF)
+
+    def f64(self, v: float) -> None:
+        self._align(8)
+        self._put(_F64.pack(v))
+
+    def string(self, s: str) -> None:
+        data = s.encode()
+        self.u32(len(data) + 1)
+        self._put(data + b"\x00")
+
+    def strings(self, values: list[str] | tuple[str, ...]) -> None:
+        self.u32(len(values))
+        for s in values:
+            self.string(s)
+
+    def array(self, values: np.ndarray, dtype: str, size: int) -> None:
+        values = np.ascontiguousarray(values, dtype=dtype).ravel()
+        self.u32(len(values))
+        if len(values):
+            self._align(size)
+            self._put(values.tobytes())
+
+    def header(self, t_ns: int, frame_id: str) -> None:
+        self.i32(t_ns // 1_000_000_000)
+        self.u32(t_ns % 1_000_000_000)
+        self.string(frame_id)
+
+    def done(self) -> bytes:
+        return b"".join(self.parts)
+
+
+_EMPTY = np.zeros(0)
+
+
+def encode_joint_state(t_ns: int, frame_id: str, names: list[str], position: np.ndarray) -> bytes:
+    """``sensor_msgs/msg/JointState`` with positions only (rad); velocity and effort empty."""
+    b = _Builder()
+    b.header(t_ns, frame_id)
+    b.strings(names)
+    b.array(position, "<f8", 8)
+    b.array(_EMPTY, "<f8", 8)
+    b.array(_EMPTY, "<f8", 8)
+    return b.done()
+
+
+def encode_pose_stamped(t_ns: int, frame_id: str, position: np.ndarray, orientation: np.ndarray) -> bytes:
+    """``geometry_msgs/msg/PoseStamped``: position (3,) metres, orientation (4,) xyzw."""
+    b = _Builder()
+    b.header(t_ns, frame_id)
+    for v in (*position, *orientation):
+        b.f64(float(v))
+    return b.done()
+
+
+def encode_taxels(
+    t_ns: int, frame_id: str, finger_names: list[str], values: np.ndarray, encoding: str,
+    layout: np.ndarray, normals: np.ndarray,
+) -> bytes:  # fmt: skip
+    """``tactool_msgs/msg/Taxels``: ``values`` (F, P) raw units, ``layout``/``normals`` (P, 3) or empty."""
+    b = _Builder()
+    b.header(t_ns, frame_id)
+    b.strings(finger_names)
+    b.u32(int(values.shape[-1]))
+    b.array(values, "<f4", 4)
+    b.string(encoding)
+    b.array(layout, "<f4", 4)
+    b.array(normals, "<f4", 4)
+    return b.done()

@@ -29,7 +29,7 @@ from mcap_ros2.writer import Writer as Ros2Writer
 
 from tactool import __version__
 from tactool.errors import OutputError
-from tactool.io import schemas
+from tactool.io import cdr, schemas
 from tactool.io._files import check_output, partial_path
 from tactool.session import FeatureSet, Frame, Session, SessionMeta, TaxelEncoding
 
@@ -43,6 +43,7 @@ SESSION_METADATA = "tactool.session"
 PROVENANCE_METADATA = "tactool.provenance"
 FRAME_ID = "hand"
 CHUNK_SIZE = 64 * 1024
+_IDENTITY = np.array([0.0, 0.0, 0.0, 1.0])
 
 
 def meta_to_record(meta: SessionMeta) -> dict[str, str]:
@@ -88,8 +89,8 @@ class SessionWriter:
         self.joint_names = list(joint_names)
         self.finger_names = list(finger_names)
         self.taxel_encoding = taxel_encoding
-        self._layout = [] if taxel_layout is None else np.asarray(taxel_layout, float).ravel().tolist()
-        self._normals = [] if taxel_normals is None else np.asarray(taxel_normals, float).ravel().tolist()
+        self._layout = np.zeros(0) if taxel_layout is None else np.asarray(taxel_layout, float)
+        self._normals = np.zeros(0) if taxel_normals is None else np.asarray(taxel_normals, float)
         self.flush_interval_s = flush_interval_s
         self.frames = 0
         self._seq: dict[str, int] = {}
@@ -103,6 +104,10 @@ class SessionWriter:
             name: self._writer.register_msgdef(name, schemas.msgdef(name))
             for name in (schemas.JOINT_STATE, schemas.TAXELS, schemas.POSE_STAMPED)
         }
+        # Messages are encoded by tactool.io.cdr (numpy, byte for byte what mcap-ros2 writes,
+        # tested) and go straight to the MCAP writer underneath.
+        self._mcap = self._writer._writer
+        self._channels: dict[str, int] = {}
         self.flush()
         self._closed = False
 
@@ -112,43 +117,32 @@ class SessionWriter:
         self._stream.flush()
         self._last_flush = time.monotonic()
 
-    def _write(self, topic: str, schema: str, message: dict[str, Any], t_ns: int) -> None:
+    def _write(self, topic: str, schema: str, data: bytes, t_ns: int) -> None:
+        channel = self._channels.get(topic)
+        if channel is None:
+            channel = self._mcap.register_channel(topic=topic, message_encoding="cdr", schema_id=self._schemas[schema].id)
+            self._channels[topic] = channel
         seq = self._seq.get(topic, 0)
         self._seq[topic] = seq + 1
-        self._writer.write_message(topic, self._schemas[schema], message, log_time=t_ns, publish_time=t_ns, sequence=seq)
+        self._mcap.add_message(channel_id=channel, log_time=t_ns, data=data, publish_time=t_ns, sequence=seq)
 
     def write(self, frame: Frame) -> None:
         """Write the streams present in ``frame`` at its timestamp."""
-        header = {"stamp": _stamp(frame.t_ns), "frame_id": FRAME_ID}
+        t = int(frame.t_ns)
         if frame.joint_position is not None:
-            self._write(TOPIC_JOINTS, schemas.JOINT_STATE, {
-                "header": header,
-                "name": self.joint_names,
-                "position": np.asarray(frame.joint_position, float).tolist(),
-                "velocity": [],
-                "effort": [],
-            }, frame.t_ns)  # fmt: skip
+            data = cdr.encode_joint_state(t, FRAME_ID, self.joint_names, frame.joint_position)
+            self._write(TOPIC_JOINTS, schemas.JOINT_STATE, data, t)
         if frame.taxels is not None:
             taxels = np.asarray(frame.taxels, np.float32)
-            self._write(TOPIC_TAXELS, schemas.TAXELS, {
-                "header": header,
-                "finger_names": self.finger_names,
-                "taxels_per_finger": int(taxels.shape[-1]),
-                "values": taxels.ravel().tolist(),
-                "encoding": self.taxel_encoding.value,
-                "layout": self._layout,
-                "normals": self._normals,
-            }, frame.t_ns)  # fmt: skip
+            data = cdr.encode_taxels(t, FRAME_ID, self.finger_names, taxels, self.taxel_encoding.value,
+                                     self._layout, self._normals)  # fmt: skip
+            self._write(TOPIC_TAXELS, schemas.TAXELS, data, t)
         if frame.position is not None:
-            x, y, z = (float(v) for v in frame.position)
-            q = (0.0, 0.0, 0.0, 1.0) if frame.orientation is None else tuple(float(v) for v in frame.orientation)
-            self._write(TOPIC_POSE, schemas.POSE_STAMPED, {
-                "header": {**header, "frame_id": "world"},
-                "pose": {
-                    "position": {"x": x, "y": y, "z": z},
-                    "orientation": {"x": q[0], "y": q[1], "z": q[2], "w": q[3]},
-                },
-            }, frame.t_ns)  # fmt: skip
+            position = np.asarray(frame.position, float)
+            if position.shape != (3,):
+                raise ValueError(f"position must have shape (3,), got {position.shape}")
+            q = _IDENTITY if frame.orientation is None else np.asarray(frame.orientation, float)
+            self._write(TOPIC_POSE, schemas.POSE_STAMPED, cdr.encode_pose_stamped(t, "world", position, q), t)
         self.frames += 1
         if time.monotonic() - self._last_flush >= self.flush_interval_s:
             self.flush()
