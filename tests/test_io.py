@@ -202,3 +202,32 @@ def test_a_write_cut_short_leaves_no_file(tmp_path: Path, session) -> None:
     with pytest.raises(ValueError):
         write_session(tmp_path / "s.mcap", session)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_fast_cdr_encoders_match_mcap_ros2_bytes() -> None:
+    """tactool.io.cdr writes exactly the bytes mcap-ros2-support's encoder writes."""
+    from mcap_ros2._dynamic import serialize_dynamic
+
+    from tactool.io import cdr
+
+    def reference(datatype: str, message: dict) -> bytes:
+        return serialize_dynamic(datatype, schemas.msgdef(datatype))[datatype](message)
+
+    rng = np.random.default_rng(11)
+    t = 946_684_800_123_456_789
+    stamp = {"sec": t // 10**9, "nanosec": t % 10**9}
+    pos, layout, values = rng.normal(size=4), rng.normal(size=(12, 3)), rng.uniform(0, 255, (2, 12)).astype(np.float32)
+    assert cdr.encode_joint_state(t, "hand", ["a", "bb", "ccc", "d"], pos) == reference(schemas.JOINT_STATE, {
+        "header": {"stamp": stamp, "frame_id": "hand"}, "name": ["a", "bb", "ccc", "d"],
+        "position": pos.tolist(), "velocity": [], "effort": []})  # fmt: skip
+    assert cdr.encode_taxels(t, "h", ["index", "middle"], values, "pressure-0-255", layout, layout) == reference(
+        schemas.TAXELS, {"header": {"stamp": stamp, "frame_id": "h"}, "finger_names": ["index", "middle"],
+                         "taxels_per_finger": 12, "values": values.ravel().tolist(), "encoding": "pressure-0-255",
+                         "layout": layout.ravel().tolist(), "normals": layout.ravel().tolist()})  # fmt: skip
+    assert cdr.encode_taxels(t, "", ["f"], values[:1], "capacitive-0-244", np.zeros(0), np.zeros(0)) == reference(
+        schemas.TAXELS, {"header": {"stamp": stamp, "frame_id": ""}, "finger_names": ["f"], "taxels_per_finger": 12,
+                         "values": values[0].tolist(), "encoding": "capacitive-0-244", "layout": [], "normals": []})  # fmt: skip
+    xyz, q = rng.normal(size=3), rng.normal(size=4)
+    assert cdr.encode_pose_stamped(t, "world", xyz, q) == reference(schemas.POSE_STAMPED, {
+        "header": {"stamp": stamp, "frame_id": "world"},
+        "pose": {"position": dict(zip("xyz", xyz.tolist())), "orientation": dict(zip("xyzw", q.tolist()))}})  # fmt: skip
