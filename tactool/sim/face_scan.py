@@ -28,7 +28,7 @@ from tactool.session import SIM_EPOCH_NS, Experiment, Session, SessionMeta, Sour
 from tactool.sim import hand as hand_model
 from tactool.sim._bullet import pybullet
 from tactool.sim.faces import FACE_NAMES, FaceModel, load_face
-from tactool.sim.layout import fingertip_layout
+from tactool.layout import fingertip_layout
 from tactool.sim.taxels import SkinModel, penetration_t
 
 log = logging.getLogger(__name__)

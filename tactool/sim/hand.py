@@ -60,7 +60,7 @@ DISTAL_COUPLING = 1.837831702350029 / 1.6580627893946132
 #: Largest torque the coupling transmits, N m (PyBullet's gear constraint needs a bound).
 COUPLING_MAX_TORQUE = 1.0
 
-#: The fingertip frame of tactool.sim.layout (origin at the pad centre on the surface, x
+#: The fingertip frame of tactool.layout (origin at the pad centre on the surface, x
 #: towards the tip, z the pad's outward normal) in the URDF's fingertip link frame. The link's
 #: x runs along the finger from the distal joint, +z is the palmar side (the side the finger
 #: flexes towards). The iCub fingertip's skin is centred on the rounded end of the fingertip,

@@ -46,7 +46,7 @@ from tactool.errors import InputError, OutputError
 from tactool.io.writer import write_session
 from tactool.session import SIM_EPOCH_NS, Experiment, Session, SessionMeta, Source, TaxelEncoding
 from tactool.sim._bullet import pybullet
-from tactool.sim.layout import DATA, TaxelLayout, fingertip_layout
+from tactool.layout import TaxelLayout, fingertip_layout
 
 pb = pybullet()  # without its banner on stderr
 
@@ -105,7 +105,7 @@ class TapSpec:
 @functools.cache
 def rig() -> dict[str, Any]:
     """The rig's geometry and scenarios, from ``data/wall.json``."""
-    return json.loads((DATA / "wall.json").read_text())
+    return json.loads((Path(__file__).with_name("data") / "wall.json").read_text())
 
 
 def _scenario(name: str) -> dict[str, Any]:

@@ -1,7 +1,7 @@
 """The fingertip skin: contact of the 12 taxel sites with a face, forces and readings 0..255.
 
 Each taxel is a site on the fingertip's outer skin with an outward normal
-(tactool.sim.layout). Against the face surface ``y = depth(x, z)`` a site at depth
+(tactool.layout). Against the face surface ``y = depth(x, z)`` a site at depth
 ``d`` inside the surface, measured along the surface normal ``N`` (first order:
 ``d = (depth(x, z) - y) / |(-dy/dx, 1, -dy/dz)|``), compresses the skin there by ``d``.
 

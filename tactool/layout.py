@@ -1,4 +1,7 @@
-"""The iCub fingertip's taxel layout, from ``data/fingertip.json`` (shared by both simulations)."""
+"""The iCub fingertip's taxel layout, from ``tactool/data/fingertip.json``.
+
+A fact about the sensor, shared by the simulations, devices and the viewer.
+"""
 
 from __future__ import annotations
 
