@@ -34,7 +34,8 @@ def doll1_scan():
 
 def test_faces_have_the_papers_relations():
     doll1, doll2, robota, hoap = (load_face(n) for n in FACE_NAMES)
-    assert (doll2.width, doll2.height) == (doll1.width, doll1.height)
+    assert doll2.width == pytest.approx(doll1.width, rel=0.03)  # two dolls of almost one size
+    assert doll2.height == pytest.approx(doll1.height, rel=0.03)
     assert robota.width > 1.1 * doll1.width and robota.height > 1.2 * doll1.height
     names = {f.name for f in hoap.features}
     assert "nose" not in names and "visor" in names
@@ -45,13 +46,23 @@ def test_faces_have_the_papers_relations():
     assert eye_r.z0 == pytest.approx(eye1.z0 * z_ratio)
 
 
-def test_doll1_and_doll2_differ_only_at_the_nose_and_mouth():
+def test_doll1_and_doll2_are_similar_but_different_dolls():
+    """The paper's dolls are two objects of almost the same size and feature distances, told
+    apart mainly by the nose and mouth, but different across the whole face (Sec. II)."""
     doll1, doll2 = load_face("Doll1"), load_face("Doll2")
+    np.testing.assert_allclose(doll2.semi_axes, doll1.semi_axes, rtol=0.08)
+    assert doll2.semi_axes != doll1.semi_axes
+    assert doll2.head_center_z == pytest.approx(doll1.head_center_z, rel=0.05)
+    for name in ("brow", "eye_socket", "cheek", "chin"):  # the same features, a few mm apart
+        f1, f2 = (next(f for f in face.features if f.name == name) for face in (doll1, doll2))
+        assert 0 < np.hypot(f2.x0 - f1.x0, f2.z0 - f1.z0) <= 0.005
+    # Depth relative to the head's apex (the plane the hand keeps its distance to).
     x, z = np.meshgrid(np.linspace(-0.065, 0.065, 131), np.linspace(0, doll1.height, 81))
-    diff = np.abs(doll1.depth(x, z) - doll2.depth(x, z))
-    assert 0.002 < diff.max() < 0.008  # similar, but not identical
-    assert diff[np.abs(x) > 0.06].max() < 3e-4  # the sides of the faces are the same
-    assert diff[z > 0.11].max() < 2e-4  # and so is the forehead
+    diff = np.abs((doll1.depth(x, z) - doll1.apex) - (doll2.depth(x, z) - doll2.apex))
+    assert 0.003 < diff.max() < 0.008  # the largest difference: the nose
+    outer = np.abs(x) > 0.03  # scans beyond the central strip see a difference too...
+    assert 0.0005 < diff[outer].max() < 0.003  # ...but a small one: the dolls stay similar
+    assert diff[outer].mean() < 0.001
 
 
 def test_hoap_forehead_protrudes():
