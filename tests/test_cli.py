@@ -101,3 +101,16 @@ def test_recover_refuses_existing_output(tmp_path: Path) -> None:
     assert result.exit_code == 2 and "exists already" in result.output
     assert out.read_bytes() == b"precious"
     assert CliRunner().invoke(cli, ["recover", str(src), "--out", str(out), "--force"]).exit_code == 0
+
+
+def test_crossval_save_json_writes_the_json_document(tmp_path: Path) -> None:
+    out = tmp_path / "cv.json"
+    taps = str(ROOT / "recordings" / "taps" / "lateral")
+    table = CliRunner().invoke(cli, ["crossval", taps, "--save-json", str(out)])
+    assert table.exit_code == 0, table.output
+    assert not table.output.lstrip().startswith("{")  # the table is still printed
+    as_json = CliRunner().invoke(cli, ["crossval", taps, "--json"])
+    assert json.loads(out.read_text()) | {"seconds": 0} == json.loads(as_json.output) | {"seconds": 0}
+    again = CliRunner().invoke(cli, ["crossval", taps, "--save-json", str(out)])
+    assert again.exit_code == 2 and "exists already" in again.output
+    assert CliRunner().invoke(cli, ["crossval", taps, "--save-json", str(out), "--force"]).exit_code == 0

@@ -19,6 +19,21 @@ def json_option(fn: Any) -> Any:
     return click.option("--json", "as_json", is_flag=True, help="Print one JSON document instead of a table.")(fn)
 
 
+def save_json_option(fn: Any) -> Any:
+    """--save-json FILE: also write the --json document to FILE (for `tactool view`, scripts)."""
+    return click.option("--save-json", "save_json", type=click.Path(path_type=Path), default=None, metavar="FILE",
+                        help="Also write the JSON document to FILE (e.g. for `tactool view FILE`), "
+                             "while printing the table.")(fn)  # fmt: skip
+
+
+def write_json(path: Path | None, data: Any, force: bool) -> None:
+    """Write ``data`` as JSON to ``path`` atomically, refusing an existing file without ``force``."""
+    if path is not None:
+        from tactool.io._files import atomic_write_text
+
+        atomic_write_text(path, json.dumps(data, indent=2) + "\n", force=force)
+
+
 def seed_option(fn: Any) -> Any:
     return click.option("--seed", type=int, default=0, show_default=True,
                         help="Seed of every random choice; the same seed gives the same result.")(fn)  # fmt: skip

@@ -23,7 +23,9 @@ from tactool.cli._shared import (
     paths_argument,
     positive,
     progress,
+    save_json_option,
     seed_option,
+    write_json,
 )
 
 ENGINES = ("hmmlearn", "fast")
@@ -343,11 +345,14 @@ def _thresholds(text: str | None) -> list[float] | None:
 @_parallel_options
 @seed_option
 @json_option
+@save_json_option
+@force_option
 @common_options
 @click.pass_context
 def crossval(ctx: click.Context, paths: tuple[Path, ...], runs: int | None, classifier: str | None,
              protocol: str | None, states: str, mix: str, engine: str, restarts: int, bins: int | None,
-             threshold: str | None, jobs: int, scheduler: str | None, seed: int, as_json: bool) -> None:  # fmt: skip
+             threshold: str | None, jobs: int, scheduler: str | None, seed: int, as_json: bool,
+             save_json: Path | None, force: bool) -> None:  # fmt: skip
     """Cross-validate: Algorithm 1 of the face paper (hmm) or the tap paper's first-tap protocol.
 
     Algorithm 1: in each run, fit every label's model on all its sessions, and score each
@@ -364,6 +369,7 @@ def crossval(ctx: click.Context, paths: tuple[Path, ...], runs: int | None, clas
       tactool crossval recordings/faces --scheduler tcp://127.0.0.1:8786
       tactool crossval recordings/taps/backward
       tactool crossval recordings/taps/lateral --threshold 0.9,0.99,0.999
+      tactool crossval recordings/faces --runs 3 --save-json crossval.json && tactool view crossval.json
     """
     spec = _spec(classifier=classifier, protocol=protocol, runs=runs, states=states, mix=mix, engine=engine,
                  restarts=restarts, bins=bins, seed=seed, jobs=jobs, scheduler=scheduler)  # fmt: skip
@@ -380,6 +386,7 @@ def crossval(ctx: click.Context, paths: tuple[Path, ...], runs: int | None, clas
             raise click.UsageError("--threshold needs the histogram classifier (tap sessions)")
         sweep = threshold_sweep(features, levels, bins=histogram_bins(bins), seed=seed, protocol=summary["protocol"])
         summary["threshold_sweep"] = sweep
+    write_json(save_json, summary, force)
     if as_json:
         emit_json(summary)
         return
@@ -393,9 +400,10 @@ def crossval(ctx: click.Context, paths: tuple[Path, ...], runs: int | None, clas
     else:
         click.echo(format_crossval(summary))
     if sweep:
-        keys = list(sweep[0])
+        from tactool.evaluate.active import format_threshold_sweep
+
         click.echo("")
-        click.echo(format_table(keys, [[row[k] for k in keys] for row in sweep], title="decide when sure: speed vs accuracy"))
+        click.echo(format_threshold_sweep(sweep))
 
 
 def format_margins(doc: dict[str, Any], runs: int) -> str:
@@ -414,11 +422,13 @@ def format_margins(doc: dict[str, Any], runs: int) -> str:
 @_parallel_options
 @seed_option
 @json_option
+@save_json_option
+@force_option
 @common_options
 @click.pass_context
 def margin(ctx: click.Context, paths: tuple[Path, ...], runs: int | None, classifier: str | None, states: str,
            mix: str, engine: str, restarts: int, bins: int | None, jobs: int, scheduler: str | None, seed: int,
-           as_json: bool) -> None:  # fmt: skip
+           as_json: bool, save_json: Path | None, force: bool) -> None:  # fmt: skip
     """Margins of log-likelihood per label, as the face paper's Table I (mean ± std).
 
     Runs the same cross-validation as `crossval` and, for each session and run, takes its true
@@ -436,6 +446,7 @@ def margin(ctx: click.Context, paths: tuple[Path, ...], runs: int | None, classi
     features = _load(ctx, paths)
     result = _run_crossval(ctx, features, spec)
     doc = margins(result.predictions)
+    write_json(save_json, doc, force)
     if as_json:
         emit_json(doc)
         return

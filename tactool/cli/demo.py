@@ -38,7 +38,8 @@ def demo(out: Path, runs: int, jobs: int, seed: int, force: bool) -> None:
 
     Records 4 faces x 10 trajectories and both tap scenarios, runs leave-one-out
     cross-validation and the margins of the face paper, the first-tap protocol of the tap
-    paper, and saves everything in a Rerun recording. Takes about two minutes on 2 cores.
+    paper, and saves everything in a Rerun recording (the results' JSON documents go to
+    OUT/results). Takes two to three minutes on 2 cores.
 
     \b
     Examples:
@@ -53,14 +54,18 @@ def demo(out: Path, runs: int, jobs: int, seed: int, force: bool) -> None:
     _step("Recording simulated taps (fingertip on an xy-table)")
     for scenario in SCENARIOS:
         _run(["record", "sim-tap", "--scenario", scenario, "--out", str(out / "taps" / scenario), *common])
+    results = out / "results"
+    overwrite = ["--force"] if force else []
+    faces = [str(out / "faces"), "--runs", str(runs), "--jobs", str(jobs), "--seed", str(seed), *overwrite]
     _step("Face identification: leave-one-out cross-validation (Algorithm 1)")
-    _run(["crossval", str(out / "faces"), "--runs", str(runs), "--jobs", str(jobs), "--seed", str(seed)])
+    _run(["crossval", *faces, "--save-json", str(results / "crossval_faces.json")])
     _step("Confidence: log-likelihood margins (Table I)")
-    _run(["margin", str(out / "faces"), "--runs", str(runs), "--jobs", str(jobs), "--seed", str(seed)])
+    _run(["margin", *faces, "--save-json", str(results / "margin_faces.json")])
     for scenario in SCENARIOS:
         _step(f"Edge or plane, {scenario} scenario: first-tap protocol")
-        _run(["crossval", str(out / "taps" / scenario), "--classifier", "histogram", "--seed", str(seed)])
+        _run(["crossval", str(out / "taps" / scenario), "--classifier", "histogram", "--seed", str(seed),
+              "--save-json", str(results / f"crossval_taps_{scenario}.json"), *overwrite])  # fmt: skip
     _step("Everything in Rerun")
     rrd = out / "demo.rrd"
-    _run(["view", str(out), "--save", str(rrd), *(["--force"] if force else [])])
+    _run(["view", str(out / "faces"), str(out / "taps"), str(results), "--save", str(rrd), *overwrite])
     click.echo(f"\nDone in {time.monotonic() - start:.0f} s. Open the views with:\n\n    rerun {rrd}\n")
