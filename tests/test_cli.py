@@ -114,3 +114,18 @@ def test_crossval_save_json_writes_the_json_document(tmp_path: Path) -> None:
     again = CliRunner().invoke(cli, ["crossval", taps, "--save-json", str(out)])
     assert again.exit_code == 2 and "exists already" in again.output
     assert CliRunner().invoke(cli, ["crossval", taps, "--save-json", str(out), "--force"]).exit_code == 0
+
+
+@pytest.mark.slow
+def test_demo_end_to_end(tmp_path: Path) -> None:
+    """`tactool demo` (what `make demo` runs) records, evaluates and saves the Rerun views."""
+    out = tmp_path / "demo"
+    result = CliRunner().invoke(cli, ["demo", "--out", str(out), "--runs", "1"])
+    assert result.exit_code == 0, result.output
+    assert len(list((out / "faces").rglob("*.mcap"))) == 40
+    assert len(list((out / "taps").rglob("*.mcap"))) == 32
+    crossval = json.loads((out / "results" / "crossval_faces.json").read_text())
+    assert crossval["protocol"] == "leave-one-out" and set(crossval["labels"]) == {"Doll1", "Doll2", "Robota", "HOAP"}
+    assert json.loads((out / "results" / "crossval_taps_backward.json").read_text())["classifier"] == "histogram"
+    assert (out / "demo.rrd").stat().st_size > 100_000
+    assert "margin of log-likelihood" in result.output and f"rerun {out / 'demo.rrd'}" in result.output

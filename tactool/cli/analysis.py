@@ -264,7 +264,7 @@ def classify(ctx: click.Context, model_path: Path, paths: tuple[Path, ...], wind
 
 
 # -- crossval / margin ---------------------------------------------------------------------------
-def _spec(**kw: Any) -> Any:
+def crossval_spec(**kw: Any) -> Any:
     from tactool.evaluate.crossval import CrossvalSpec, parse_range
 
     return CrossvalSpec(
@@ -275,7 +275,7 @@ def _spec(**kw: Any) -> Any:
     )  # fmt: skip
 
 
-def _run_crossval(ctx: click.Context, features: list[Any], spec: Any) -> Any:
+def run_crossval(ctx: click.Context, features: list[Any], spec: Any) -> Any:
     from tactool.evaluate.crossval import crossval as do_crossval
     from tactool.evaluate.crossval import total_fits
 
@@ -371,10 +371,10 @@ def crossval(ctx: click.Context, paths: tuple[Path, ...], runs: int | None, clas
       tactool crossval recordings/taps/lateral --threshold 0.9,0.99,0.999
       tactool crossval recordings/faces --runs 3 --save-json crossval.json && tactool view crossval.json
     """
-    spec = _spec(classifier=classifier, protocol=protocol, runs=runs, states=states, mix=mix, engine=engine,
+    spec = crossval_spec(classifier=classifier, protocol=protocol, runs=runs, states=states, mix=mix, engine=engine,
                  restarts=restarts, bins=bins, seed=seed, jobs=jobs, scheduler=scheduler)  # fmt: skip
     features = _load(ctx, paths)
-    result = _run_crossval(ctx, features, spec)
+    result = run_crossval(ctx, features, spec)
     summary = result.summary
     sweep = None
     levels = _thresholds(threshold)
@@ -441,10 +441,10 @@ def margin(ctx: click.Context, paths: tuple[Path, ...], runs: int | None, classi
     """
     from tactool.evaluate.margin import margins
 
-    spec = _spec(classifier=classifier, runs=runs, states=states, mix=mix, engine=engine, restarts=restarts,
+    spec = crossval_spec(classifier=classifier, runs=runs, states=states, mix=mix, engine=engine, restarts=restarts,
                  bins=bins, seed=seed, jobs=jobs, scheduler=scheduler)  # fmt: skip
     features = _load(ctx, paths)
-    result = _run_crossval(ctx, features, spec)
+    result = run_crossval(ctx, features, spec)
     doc = margins(result.predictions)
     write_json(save_json, doc, force)
     if as_json:

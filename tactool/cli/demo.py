@@ -24,6 +24,23 @@ def _run(args: list[str]) -> None:
     cli.main(args=args, prog_name="tactool", standalone_mode=False)
 
 
+def _faces(ctx: click.Context, faces: Path, results: Path, runs: int, jobs: int, seed: int, force: bool) -> None:
+    """`crossval` and `margin` on the face scans from a single run of Algorithm 1."""
+    from tactool.cli._shared import write_json
+    from tactool.cli.analysis import crossval_spec, run_crossval, format_crossval, format_margins
+    from tactool.evaluate.margin import margins
+    from tactool.preprocess import load_features
+
+    features = load_features([faces])
+    result = run_crossval(ctx, features, crossval_spec(runs=runs, jobs=jobs, seed=seed))
+    table = margins(result.predictions)
+    write_json(results / "crossval_faces.json", result.summary, force)
+    write_json(results / "margin_faces.json", table, force)
+    click.echo(format_crossval(result.summary))
+    click.echo("")
+    click.echo(format_margins(table, runs))
+
+
 @cli.command()
 @click.option("--out", "out", type=click.Path(path_type=Path), default=Path("demo"), show_default=True,
               help="Folder for the recordings, the results and demo.rrd.")  # fmt: skip
@@ -57,10 +74,11 @@ def demo(out: Path, runs: int, jobs: int, seed: int, force: bool) -> None:
     results = out / "results"
     overwrite = ["--force"] if force else []
     faces = [str(out / "faces"), "--runs", str(runs), "--jobs", str(jobs), "--seed", str(seed), *overwrite]
-    _step("Face identification: leave-one-out cross-validation (Algorithm 1)")
-    _run(["crossval", *faces, "--save-json", str(results / "crossval_faces.json")])
-    _step("Confidence: log-likelihood margins (Table I)")
-    _run(["margin", *faces, "--save-json", str(results / "margin_faces.json")])
+    _step("Face identification: leave-one-out cross-validation (Algorithm 1) and margins (Table I)")
+    # One run of Algorithm 1 gives both tables; the two commands would fit the same models twice.
+    click.echo(click.style(f"$ tactool crossval {' '.join(faces)} --save-json {results / 'crossval_faces.json'}", dim=True))
+    click.echo(click.style(f"$ tactool margin {' '.join(faces)} --save-json {results / 'margin_faces.json'}", dim=True))
+    _faces(click.get_current_context(), out / "faces", results, runs, jobs, seed, force)
     for scenario in SCENARIOS:
         _step(f"Edge or plane, {scenario} scenario: first-tap protocol")
         _run(["crossval", str(out / "taps" / scenario), "--classifier", "histogram", "--seed", str(seed),

@@ -71,11 +71,10 @@ class _Kinematics:
     scan, so moving the hand here does not disturb a later simulation in the same process."""
 
     def __init__(self) -> None:
-        import pybullet as p
-
         from tactool.sim import hand
+        from tactool.sim._bullet import pybullet
 
-        self.p = p
+        p = self.p = pybullet()
         self.hand_module = hand
         self.hand = hand.hand_world() if hasattr(hand, "hand_world") else hand.load_hand(p.connect(p.DIRECT), np.zeros(3))
         self.joints = self.hand.joint_ids(hand.JOINT_NAMES)
