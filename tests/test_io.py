@@ -231,3 +231,30 @@ def test_fast_cdr_encoders_match_mcap_ros2_bytes() -> None:
     assert cdr.encode_pose_stamped(t, "world", xyz, q) == reference(schemas.POSE_STAMPED, {
         "header": {"stamp": stamp, "frame_id": "world"},
         "pose": {"position": dict(zip("xyz", xyz.tolist())), "orientation": dict(zip("xyzw", q.tolist()))}})  # fmt: skip
+
+
+def test_fresh_simulated_recordings_pass_rerun_checks(tmp_path: Path) -> None:
+    """A fresh face scan and a fresh tap, straight from the simulators, pass `rerun mcap check`,
+    and `rerun mcap convert` turns the scan's joint states into time series."""
+    from tactool.sim.face_scan import simulate_scan
+    from tactool.sim.tap import simulate_tap
+
+    scan_path = write_session(tmp_path / "scan.mcap", simulate_scan("HOAP", 3, seed=7))
+    tap_path = write_session(tmp_path / "tap.mcap", simulate_tap("backward", 12, 7))
+    for path in (scan_path, tap_path):
+        check = subprocess.run([RERUN, "mcap", "check", path], capture_output=True, text=True, timeout=60)
+        assert check.returncode == 0 and "/hand/taxels" in check.stdout, check.stdout + check.stderr
+    rrd = tmp_path / "scan.rrd"
+    subprocess.run([RERUN, "mcap", "convert", scan_path, "-o", rrd], capture_output=True, timeout=60)
+    printed = subprocess.run([RERUN, "rrd", "print", rrd], capture_output=True, text=True, timeout=60).stdout
+    assert any("/hand/joint_states/position" in line and "Scalars:scalars" in line for line in printed.splitlines())
+
+
+def test_sample_recordings_pass_rerun_check() -> None:
+    from conftest import RECORDINGS
+
+    files = sorted(RECORDINGS.rglob("*.mcap"))
+    assert len(files) >= 72
+    for path in files:
+        check = subprocess.run([RERUN, "mcap", "check", path], capture_output=True, text=True, timeout=60)
+        assert check.returncode == 0, f"{path}: {check.stdout}{check.stderr}"
