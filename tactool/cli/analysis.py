@@ -15,6 +15,7 @@ from typing import Any
 import click
 
 from tactool.cli import cli, common_options
+from tactool.errors import TactoolError
 from tactool.cli._shared import (
     emit_json,
     force_option,
@@ -267,9 +268,15 @@ def classify(ctx: click.Context, model_path: Path, paths: tuple[Path, ...], wind
 def crossval_spec(**kw: Any) -> Any:
     from tactool.evaluate.crossval import CrossvalSpec, parse_range
 
+    def option_range(name: str, default: str) -> list[int]:
+        try:
+            return parse_range(kw.get(name, default))
+        except TactoolError as exc:
+            raise click.BadParameter(exc.problem, param_hint=f"'--{name}'") from None
+
     return CrossvalSpec(
         classifier=kw.get("classifier"), protocol=kw.get("protocol"), runs=kw.get("runs"),
-        states=parse_range(kw.get("states", "7")), mixes=parse_range(kw.get("mix", "2")),
+        states=option_range("states", "7"), mixes=option_range("mix", "2"),
         engine=kw.get("engine", "hmmlearn"), restarts=kw.get("restarts", 1), bins=kw.get("bins"),
         seed=kw.get("seed", 0), jobs=kw.get("jobs", 1), scheduler=kw.get("scheduler"),
     )  # fmt: skip
