@@ -322,7 +322,7 @@ def format_crossval(summary: dict[str, Any]) -> str:
     if summary.get("degenerate"):
         parts.append("degenerate fits handled: " + ", ".join(f"{k} {v}" for k, v in sorted(summary["degenerate"].items())))
     if "seconds" in summary:
-        parts.append(f"{summary['seconds']:.1f} s")
+        parts.append(f"took {summary['seconds']:.1f} s")
     return "\n\n".join(parts)
 
 
