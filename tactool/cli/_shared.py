@@ -26,6 +26,15 @@ def save_json_option(fn: Any) -> Any:
                              "while printing the table.")(fn)  # fmt: skip
 
 
+def check_outputs(*paths: Path | None, force: bool) -> None:
+    """Refuse an existing output before the work, not after it (fits can take minutes)."""
+    from tactool.io._files import check_output
+
+    for path in paths:
+        if path is not None:
+            check_output(Path(path), force)
+
+
 def write_json(path: Path | None, data: Any, force: bool) -> None:
     """Write ``data`` as JSON to ``path`` atomically, refusing an existing file without ``force``."""
     if path is not None:

@@ -15,8 +15,8 @@ from typing import Any
 import click
 
 from tactool.cli import cli, common_options
-from tactool.errors import TactoolError
 from tactool.cli._shared import (
+    check_outputs,
     emit_json,
     force_option,
     format_table,
@@ -28,6 +28,7 @@ from tactool.cli._shared import (
     seed_option,
     write_json,
 )
+from tactool.errors import TactoolError
 
 ENGINES = ("hmmlearn", "fast")
 
@@ -144,6 +145,7 @@ def export(ctx: click.Context, paths: tuple[Path, ...], fmt: str, out: Path | No
       tactool export recordings/faces --out faces.csv
       tactool export features/faces/Doll1 | head
     """
+    check_outputs(out, force=force)
     features = _load(ctx, paths, grid=grid, frac=frac)
     from tactool.evaluate.algorithm1 import sequence_name
 
@@ -198,6 +200,7 @@ def train(ctx: click.Context, paths: tuple[Path, ...], out: Path, classifier: st
         from tactool.models.hmm import get_engine
 
         get_engine(engine)
+    check_outputs(out, force=force)
     features = _load(ctx, paths)
     clf, finfo, training = do_train(features, classifier=classifier, n_states=n_states, n_mix=n_mix, engine=engine,
                                     restarts=restarts, bins=bins, seed=seed)  # fmt: skip
@@ -380,6 +383,7 @@ def crossval(ctx: click.Context, paths: tuple[Path, ...], runs: int | None, clas
     """
     spec = crossval_spec(classifier=classifier, protocol=protocol, runs=runs, states=states, mix=mix, engine=engine,
                  restarts=restarts, bins=bins, seed=seed, jobs=jobs, scheduler=scheduler)  # fmt: skip
+    check_outputs(save_json, force=force)
     features = _load(ctx, paths)
     result = run_crossval(ctx, features, spec)
     summary = result.summary
@@ -450,6 +454,7 @@ def margin(ctx: click.Context, paths: tuple[Path, ...], runs: int | None, classi
 
     spec = crossval_spec(classifier=classifier, runs=runs, states=states, mix=mix, engine=engine, restarts=restarts,
                  bins=bins, seed=seed, jobs=jobs, scheduler=scheduler)  # fmt: skip
+    check_outputs(save_json, force=force)
     features = _load(ctx, paths)
     result = run_crossval(ctx, features, spec)
     doc = margins(result.predictions)

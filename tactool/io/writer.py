@@ -11,16 +11,13 @@ left by a killed process is readable with ``tactool info`` and mended by ``tacto
 
 from __future__ import annotations
 
-import contextlib
 import json
 import logging
 import math
 import os
-import signal
 import time
 from collections.abc import Iterator
 from pathlib import Path
-from types import FrameType
 from typing import Any, BinaryIO
 
 import numpy as np
@@ -226,6 +223,16 @@ def write_features(path: str | Path, features: FeatureSet, force: bool = False) 
     path = Path(path)
     check_output(path, force)
     part = partial_path(path)
+    try:
+        _write_features(part, features)
+    except BaseException:
+        part.unlink(missing_ok=True)
+        raise
+    os.replace(part, path)
+    return path
+
+
+def _write_features(part: Path, features: FeatureSet) -> None:
     base_ns = features.provenance.get("t0_ns", 0)
     with open(part, "wb") as stream:
         writer = Ros2Writer(stream, chunk_size=1024 * 1024, compression=CompressionType.ZSTD)
@@ -248,24 +255,3 @@ def write_features(path: str | Path, features: FeatureSet, force: bool = False) 
         writer.finish()
         stream.flush()
         os.fsync(stream.fileno())
-    os.replace(part, path)
-    return path
-
-
-class Interrupted(Exception):
-    """SIGTERM or SIGINT arrived while recording; the file in progress is closed cleanly."""
-
-
-@contextlib.contextmanager
-def closing_on_signals() -> Iterator[None]:
-    """Turn SIGTERM and SIGINT into :class:`Interrupted`, so context managers close their files."""
-
-    def handler(signum: int, _frame: FrameType | None) -> None:
-        raise Interrupted(signal.Signals(signum).name)
-
-    previous = {s: signal.signal(s, handler) for s in (signal.SIGTERM, signal.SIGINT)}
-    try:
-        yield
-    finally:
-        for s, h in previous.items():
-            signal.signal(s, h)
