@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, ClassVar, Self
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -123,10 +123,6 @@ class HistogramClassifier(PerClassClassifier):
         if not len(sequences):
             raise ModelError("no training sequences")
         self.edges_ = bin_edges(sequences, int(self.bins))
-
-    def fit(self, sequences: Sequence[np.ndarray], labels: Sequence[str]) -> Self:
-        self.prepare(sequences)  # idempotent: the base class's fit may call it again
-        return super().fit(sequences, labels)
 
     def fit_class(self, sequences: Sequence[np.ndarray], seed: int) -> TaxelHistograms:
         """One class's histograms from its sequences, each (T_n, D). ``seed`` is unused: no randomness."""
