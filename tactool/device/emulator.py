@@ -102,7 +102,8 @@ class DeviceEmulator:
         conn.settimeout(None)
         t0 = self.lines[0][0]
         span_ns = self.lines[-1][0] - t0
-        period_ns = span_ns // max(len(self.lines) - 1, 1)  # the gap between repeats
+        frames = len(self.lines) - (1 if LineFormat(self.fmt) is LineFormat.CSV else 0)  # CSV: a header first
+        period_ns = span_ns // max(frames - 1, 1)  # the gap between repeats: one frame period
         start = time.monotonic()
         repeat = 0
         while True:
