@@ -129,3 +129,17 @@ def test_demo_end_to_end(tmp_path: Path) -> None:
     assert json.loads((out / "results" / "crossval_taps_backward.json").read_text())["classifier"] == "histogram"
     assert (out / "demo.rrd").stat().st_size > 100_000
     assert "margin of log-likelihood" in result.output and f"rerun {out / 'demo.rrd'}" in result.output
+
+
+def test_classify_refuses_features_preprocessed_differently(tmp_path: Path) -> None:
+    faces = ROOT / "recordings" / "faces"
+    model = tmp_path / "m.json"
+    trained = CliRunner().invoke(cli, ["train", str(faces / "HOAP"), str(faces / "Doll1"), "--states", "2", "--mix", "1",
+                                       "--out", str(model)])  # fmt: skip
+    assert trained.exit_code == 0, trained.output
+    assert CliRunner().invoke(cli, ["preprocess", str(faces / "HOAP" / "HOAP_00.mcap"), "--out", str(tmp_path / "f"),
+                                    "--grid", "100"]).exit_code == 0  # fmt: skip
+    result = CliRunner().invoke(cli, ["classify", "--model", str(model), str(tmp_path / "f")])
+    assert result.exit_code == 2 and "grid 100 (model: 140)" in result.output
+    same = CliRunner().invoke(cli, ["classify", "--model", str(model), str(faces / "HOAP" / "HOAP_00.mcap"), "--json"])
+    assert same.exit_code == 0 and json.loads(same.output)[0]["predicted"] == "HOAP"

@@ -102,6 +102,12 @@ def check_compatible(doc: dict[str, Any], fs: FeatureSet) -> None:
     if channels and list(fs.channel_names) != list(channels):
         raise ModelError(f"features have channels {list(fs.channel_names)}, the model was trained on {channels}",
                          sequence_name(fs))  # fmt: skip
+    trained = info.get("preprocess") or {}
+    given = fs.provenance.get("params", {})
+    differ = sorted(k for k in trained.keys() & given.keys() if trained[k] != given[k])
+    if differ:
+        said = ", ".join(f"{k} {given[k]!r} (model: {trained[k]!r})" for k in differ)
+        raise ModelError(f"features were preprocessed differently from the model's: {said}", sequence_name(fs))
 
 
 def classify(clf: PerClassClassifier, doc: dict[str, Any], features: Sequence[FeatureSet], *,
