@@ -154,10 +154,10 @@ def face_features_from_arrays(joint_t: np.ndarray, theta: np.ndarray, pose_t: np
     if travel < MIN_Z_TRAVEL_M:
         raise FeatureError(f"hand z moved only {travel * 1000:.2f} mm (from {z[0]:.4f} to {z[-1]:.4f} m); "
                            f"need at least {MIN_Z_TRAVEL_M * 1000:.0f} mm to resample onto {params.grid} points")  # fmt: skip
+    if len(monotone_along_z(z)) < MIN_SAMPLES // 2:  # checked before resampling relies on it
+        raise FeatureError("too short: the hand advances along z in too few samples to resample")
     x = linearise(theta)  # Eq. (2)
     z_grid, x_tilde = resample_on_z(z, x, int(params.grid))
-    if len(monotone_along_z(z)) < MIN_SAMPLES // 2:
-        raise FeatureError("too short: the hand advances along z in too few samples to resample")
     d = slope(z_grid, x_tilde)  # Eq. (3)
     values = lowess_smooth(z_grid[1:], d, float(params.frac))
     if not np.all(np.isfinite(values)):
