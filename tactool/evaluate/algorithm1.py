@@ -120,7 +120,7 @@ def _tasks(features: Sequence[FeatureSet], by_label: dict[str, list[int]], kind:
 
 
 def _score(features: Sequence[FeatureSet], by_label: dict[str, list[int]], models: dict[tuple[int, str, int | None], Any],
-           runs: int, window: Window | None) -> list[Prediction]:  # fmt: skip
+           runs: int, window: Window | None, leave_one_out: bool = True) -> list[Prediction]:  # fmt: skip
     preds = []
     for run in range(runs):
         for label, idx in by_label.items():
@@ -129,7 +129,7 @@ def _score(features: Sequence[FeatureSet], by_label: dict[str, list[int]], model
                 X = fs.values if window is None else fs.values[window_rows(len(fs.values), window)]
                 # Algorithm 1, lines 5-11: other labels' full models, own label's leave-one-out model
                 loglik = {other: float(models[(run, other, None)].score(X)) for other in by_label if other != label}
-                loglik[label] = float(models[(run, label, i)].score(X))
+                loglik[label] = float(models[(run, label, i if leave_one_out else None)].score(X))
                 loglik = dict(sorted(loglik.items()))
                 info = {} if window is None else {"window": list(window)}
                 preds.append(Prediction(sequence_name(fs), label, predicted_label(loglik), loglik, run, info))
@@ -138,8 +138,13 @@ def _score(features: Sequence[FeatureSet], by_label: dict[str, list[int]], model
 
 def algorithm1(features: Sequence[FeatureSet], *, kind: str = "hmm", params: dict[str, Any] | None = None,
                runs: int = 10, seed: int = 0, jobs: int = 1, scheduler: str | None = None,
-               windows: Sequence[Window] = (), advance: Callable[[int], None] | None = None) -> Algorithm1Result:  # fmt: skip
+               windows: Sequence[Window] = (), advance: Callable[[int], None] | None = None,
+               leave_one_out: bool = True) -> Algorithm1Result:  # fmt: skip
     """Run Algorithm 1 of the face paper for ``runs`` runs.
+
+    ``leave_one_out=False`` scores each sequence's own label with the full model, which was
+    trained on it (resubstitution): not Algorithm 1, but the optimistic bound it guards against,
+    and what a test uses to show that the protocol really holds each sequence out.
 
     ``features``: the sessions (each ``values`` (G, D)); ``kind``/``params``: the classifier
     (e.g. ``"hmm"``, ``{"n_states": 7, "n_mix": 2}``). ``windows``: extra scorings of the same
@@ -154,8 +159,8 @@ def algorithm1(features: Sequence[FeatureSet], *, kind: str = "hmm", params: dic
     degenerate: Counter[str] = Counter()
     for m in fitted:
         degenerate.update(getattr(m, "degenerate", {}) or {})
-    preds = _score(features, by_label, models, runs, None)
-    windowed = {tuple(w): _score(features, by_label, models, runs, tuple(w)) for w in windows}
+    preds = _score(features, by_label, models, runs, None, leave_one_out)
+    windowed = {tuple(w): _score(features, by_label, models, runs, tuple(w), leave_one_out) for w in windows}
     return Algorithm1Result(preds, dict(degenerate), time.perf_counter() - started, len(tasks), windowed)
 
 
