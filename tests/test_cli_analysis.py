@@ -97,8 +97,7 @@ def test_crossval_and_margin_json_follow_the_contract(tmp_path) -> None:
 
 def test_bad_options_are_one_line_errors(tmp_path) -> None:
     write_hmm_features(tmp_path, labels=("A", "B"), n=2, T=20, seed=SEED)
-    out = run("crossval", tmp_path, "--engine", "fast", code=2)
-    assert out.strip() == "tactool: error: engine 'fast' is not available yet; use --engine hmmlearn"
+    assert "'cuda' is not one of 'fast', 'hmmlearn'" in run("crossval", tmp_path, "--engine", "cuda", code=2)
     assert "A <= B" in run("crossval", tmp_path, "--states", "9:3", code=2)
     assert "for the histogram classifier" in run("crossval", tmp_path, "--protocol", "first-tap", code=2)
     assert "no such model file" in run("classify", "--model", tmp_path / "nope.json", tmp_path, code=2)

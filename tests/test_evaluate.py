@@ -72,7 +72,7 @@ def test_algorithm1_recovers_known_classes_from_feature_mcaps(tmp_path) -> None:
     assert len(features) == 12 and features[0].values.shape == (50, 2)
     done = []
     result = algorithm1(features, params=SMALL, runs=2, seed=SEED, windows=[(0.0, 0.5)], advance=done.append)
-    assert result.fits == len(done) == 2 * (3 + 12)
+    assert result.fits == sum(done) == 2 * (3 + 12)
     s = summarize(result.predictions, classifier="hmm", protocol="leave-one-out")
     assert s["accuracy"] == 1.0 and s["confusion"]["counts"] == [[8, 0, 0], [0, 8, 0], [0, 0, 8]]
     m = margins(result.predictions)
@@ -111,8 +111,8 @@ def test_crossval_spec_defaults_and_refusals() -> None:
         CrossvalSpec(protocol="first-tap").resolved(features)
     from tactool.errors import ModelError
 
-    with pytest.raises(ModelError, match="not available yet"):
-        crossval(features, CrossvalSpec(engine="fast", runs=1))
+    with pytest.raises(ModelError, match="unknown engine 'cuda'"):
+        crossval(features, CrossvalSpec(engine="cuda", runs=1))
 
 
 @pytest.mark.slow

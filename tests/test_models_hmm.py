@@ -20,7 +20,7 @@ def _data(seed: int = SEED, n: int = 4) -> tuple[list[np.ndarray], list[str]]:
 
 def test_defaults_are_the_papers() -> None:
     clf = GMMHMMClassifier()
-    assert (clf.n_states, clf.n_mix, clf.engine, clf.restarts) == (7, 2, "hmmlearn", 1)
+    assert (clf.n_states, clf.n_mix, clf.engine, clf.restarts) == (7, 2, "fast", 1)
 
 
 def test_recovers_known_hmms_and_is_deterministic() -> None:
@@ -60,8 +60,7 @@ def test_degenerate_data_never_crashes_and_is_counted() -> None:
 
 def test_engines_and_unfitted_models() -> None:
     assert get_engine("hmmlearn").name == "hmmlearn"
-    with pytest.raises(ModelError, match="'fast' is not available yet"):
-        get_engine("fast")
+    assert get_engine("fast").name == "fast"
     with pytest.raises(ModelError, match="unknown engine"):
         get_engine("cuda")
     with pytest.raises(ModelError, match="not fitted"):

@@ -29,8 +29,8 @@ from tactool.cli._shared import (
     write_json,
 )
 from tactool.errors import TactoolError
+from tactool.models.hmm import DEFAULT_ENGINE, ENGINE_CHOICES
 
-ENGINES = ("hmmlearn", "fast")
 
 
 # -- shared options ----------------------------------------------------------------------------
@@ -54,8 +54,8 @@ def _hmm_options(grid: bool) -> Any:
     def deco(fn: Any) -> Any:
         fn = click.option("--restarts", type=int, default=1, show_default=True, callback=positive,
                           help="Fit K HMMs per label from different seeds; keep the best training likelihood.")(fn)  # fmt: skip
-        fn = click.option("--engine", type=click.Choice(ENGINES), default="hmmlearn", show_default=True,
-                          help="EM implementation (fast: planned, not available yet).")(fn)  # fmt: skip
+        fn = click.option("--engine", type=click.Choice(ENGINE_CHOICES), default=DEFAULT_ENGINE, show_default=True,
+                          help="EM implementation: fast (batched, many models per call) or hmmlearn (the reference).")(fn)  # fmt: skip
         fn = click.option("--mix", "mix", default="2", show_default=True, help=mix_help)(fn)
         fn = click.option("--states", "states", default="7", show_default=True, help=states_help)(fn)
         return fn
@@ -196,10 +196,6 @@ def train(ctx: click.Context, paths: tuple[Path, ...], out: Path, classifier: st
     from tactool.models.persist import save_model
 
     n_states, n_mix = _single(states, "--states"), _single(mix, "--mix")
-    if engine != "hmmlearn":
-        from tactool.models.hmm import get_engine
-
-        get_engine(engine)
     check_outputs(out, force=force)
     features = _load(ctx, paths)
     clf, finfo, training = do_train(features, classifier=classifier, n_states=n_states, n_mix=n_mix, engine=engine,
@@ -280,7 +276,7 @@ def crossval_spec(**kw: Any) -> Any:
     return CrossvalSpec(
         classifier=kw.get("classifier"), protocol=kw.get("protocol"), runs=kw.get("runs"),
         states=option_range("states", "7"), mixes=option_range("mix", "2"),
-        engine=kw.get("engine", "hmmlearn"), restarts=kw.get("restarts", 1), bins=kw.get("bins"),
+        engine=kw.get("engine", DEFAULT_ENGINE), restarts=kw.get("restarts", 1), bins=kw.get("bins"),
         seed=kw.get("seed", 0), jobs=kw.get("jobs", 1), scheduler=kw.get("scheduler"),
     )  # fmt: skip
 

@@ -6,10 +6,13 @@ trained without it (leave-one-out). The sequence is correctly classified if its 
 likelihood is the highest (winner-take-all). Runs differ only by their seeds, derived from
 ``seed``: the HMM's K-means initialisation and EM reach different local optima (Sec. IV).
 
-Every model fit is an independent task, so a run of 4 labels × 10 sequences is 4 + 40 fits;
-:func:`tactool.evaluate.parallel.run_tasks` spreads them over processes or a Dask cluster.
-Task seeds depend only on (seed, run, label, held-out sequence), never on the scheduling, so
-``--jobs`` and ``--scheduler`` give the same numbers as one process.
+A run of 4 labels × 10 sequences is 4 + 40 independent fits. All fits of all runs go to the
+classifier's batch method at once (the GMM-HMM engines fit many models per call), and
+:func:`tactool.evaluate.parallel.piece_runner` splits them into a few large pieces for worker
+processes or a Dask cluster. Seeds depend only on (seed, run, label, held-out sequence), never
+on the scheduling, and every model is fitted on its own, so ``--jobs`` and ``--scheduler`` give
+the same numbers as one process. Scoring is batched too: every model scores all its sequences
+in one engine call.
 
 The protocol is generic over :class:`tactool.models.base.PerClassClassifier` kinds (the
 ``kind`` argument, resolved through :mod:`tactool.models.persist`), so taps can use it too.
@@ -27,7 +30,8 @@ from typing import Any
 import numpy as np
 
 from tactool.errors import InputError
-from tactool.evaluate.parallel import run_tasks
+from tactool.evaluate.parallel import piece_runner, run_tasks
+from tactool.models.hmm import score_models
 from tactool.evaluate.report import Prediction, predicted_label
 from tactool.session import FeatureSet
 
@@ -104,35 +108,71 @@ def n_fits(features: Sequence[FeatureSet], runs: int) -> int:
     return runs * (len({f.label for f in features}) + len(features))
 
 
-def _tasks(features: Sequence[FeatureSet], by_label: dict[str, list[int]], kind: str, params: dict[str, Any],
-           runs: int, seed: int) -> tuple[list[tuple[Any, ...]], list[tuple[int, str, int | None]]]:  # fmt: skip
-    X = [np.asarray(f.values, dtype=np.float64) for f in features]
-    tasks, keys = [], []
+Key = tuple[int, str, int | None]  # (run, label, held-out sequence index or None for the full model)
+
+
+def _jobs(features: Sequence[FeatureSet], by_label: dict[str, list[int]], runs: int,
+          seed: int) -> list[tuple[Key, list[int], int]]:  # fmt: skip
+    """Every fit of ``runs`` runs: (key, indices of its training sequences, seed)."""
+    jobs = []
     for run in range(runs):
         for li, (label, idx) in enumerate(by_label.items()):
-            tasks.append((kind, params, [X[i] for i in idx], X, task_seed(seed, run, li, None)))
-            keys.append((run, label, None))
+            jobs.append(((run, label, None), list(idx), task_seed(seed, run, li, None)))
             for i in idx:
-                context = [x for j, x in enumerate(X) if j != i]
-                tasks.append((kind, params, [X[j] for j in idx if j != i], context, task_seed(seed, run, li, i)))
-                keys.append((run, label, i))
-    return tasks, keys
+                jobs.append(((run, label, i), [j for j in idx if j != i], task_seed(seed, run, li, i)))
+    return jobs
 
 
-def _score(features: Sequence[FeatureSet], by_label: dict[str, list[int]], models: dict[tuple[int, str, int | None], Any],
+def fit_all(features: Sequence[FeatureSet], by_label: dict[str, list[int]], kind: str, params: dict[str, Any],
+            runs: int, seed: int, jobs: int = 1, scheduler: str | None = None,
+            advance: Callable[[int], None] | None = None) -> dict[Key, Any]:  # fmt: skip
+    """Fit every model of ``runs`` runs of Algorithm 1, keyed by (run, label, held-out index).
+
+    A classifier with a batch method (the GMM-HMM's ``fit_classes``) gets all the fits at once,
+    and ``jobs``/``scheduler`` split them into a few large pieces; any other classifier is fitted
+    task by task (``prepare`` on the fold's data, then ``fit_class``), one task per model.
+    """
+    from tactool.models.persist import make_classifier
+
+    X = [np.asarray(f.values, dtype=np.float64) for f in features]
+    plan = _jobs(features, by_label, runs, seed)
+    clf = make_classifier(kind, **params)
+    fit_classes = getattr(clf, "fit_classes", None)
+    if fit_classes is not None:
+        runner = piece_runner(clf.engine, jobs=jobs, scheduler=scheduler)  # type: ignore[attr-defined]
+        fitted = fit_classes([([X[j] for j in train], sd) for _, train, sd in plan], runner=runner, advance=advance)
+    else:
+        tasks = []
+        for (_, _, held), train, sd in plan:
+            context = [x for j, x in enumerate(X) if j != held]
+            tasks.append((kind, params, [X[j] for j in train], context, sd))
+        fitted = run_tasks(fit_task, tasks, jobs=jobs, scheduler=scheduler, advance=advance)
+    return {key: m for (key, _, _), m in zip(plan, fitted, strict=True)}
+
+
+def _score(features: Sequence[FeatureSet], by_label: dict[str, list[int]], models: dict[Key, Any],
            runs: int, window: Window | None, leave_one_out: bool = True) -> list[Prediction]:  # fmt: skip
+    X = [fs.values if window is None else fs.values[window_rows(len(fs.values), window)] for fs in features]
+    # Algorithm 1, lines 5-11: other labels' full models, own label's leave-one-out model
+    wants: dict[Key, list[int]] = {}
+    for run in range(runs):
+        for label, idx in by_label.items():
+            for i in idx:
+                for other in by_label:
+                    own = other == label
+                    key = (run, other, i if own and leave_one_out else None)
+                    wants.setdefault(key, []).append(i)
+    keys = list(wants)
+    scored = score_models([models[k] for k in keys], [[X[i] for i in wants[k]] for k in keys])
+    value = {(k, i): float(v) for k, vs in zip(keys, scored, strict=True) for i, v in zip(wants[k], vs, strict=True)}
     preds = []
     for run in range(runs):
         for label, idx in by_label.items():
             for i in idx:
-                fs = features[i]
-                X = fs.values if window is None else fs.values[window_rows(len(fs.values), window)]
-                # Algorithm 1, lines 5-11: other labels' full models, own label's leave-one-out model
-                loglik = {other: float(models[(run, other, None)].score(X)) for other in by_label if other != label}
-                loglik[label] = float(models[(run, label, i if leave_one_out else None)].score(X))
-                loglik = dict(sorted(loglik.items()))
+                loglik = {other: value[((run, other, i if other == label and leave_one_out else None), i)]
+                          for other in sorted(by_label)}  # fmt: skip
                 info = {} if window is None else {"window": list(window)}
-                preds.append(Prediction(sequence_name(fs), label, predicted_label(loglik), loglik, run, info))
+                preds.append(Prediction(sequence_name(features[i]), label, predicted_label(loglik), loglik, run, info))
     return preds
 
 
@@ -153,15 +193,13 @@ def algorithm1(features: Sequence[FeatureSet], *, kind: str = "hmm", params: dic
     params = dict(params or {})
     by_label = check_features(features)
     started = time.perf_counter()
-    tasks, keys = _tasks(features, by_label, kind, params, runs, seed)
-    fitted = run_tasks(fit_task, tasks, jobs=jobs, scheduler=scheduler, advance=advance)
-    models = dict(zip(keys, fitted, strict=True))
+    models = fit_all(features, by_label, kind, params, runs, seed, jobs, scheduler, advance)
     degenerate: Counter[str] = Counter()
-    for m in fitted:
+    for m in models.values():
         degenerate.update(getattr(m, "degenerate", {}) or {})
     preds = _score(features, by_label, models, runs, None, leave_one_out)
     windowed = {tuple(w): _score(features, by_label, models, runs, tuple(w), leave_one_out) for w in windows}
-    return Algorithm1Result(preds, dict(degenerate), time.perf_counter() - started, len(tasks), windowed)
+    return Algorithm1Result(preds, dict(degenerate), time.perf_counter() - started, len(models), windowed)
 
 
 def grid_search(features: Sequence[FeatureSet], states: Sequence[int], mixes: Sequence[int], *,
@@ -170,8 +208,8 @@ def grid_search(features: Sequence[FeatureSet], states: Sequence[int], mixes: Se
                 ) -> tuple[Algorithm1Result, list[dict[str, Any]]]:  # fmt: skip
     """Algorithm 1 for every (n_states, n_mix) cell, ranked by mean leave-one-out accuracy.
 
-    This is how the paper chose 7 states × 2 Gaussians. All cells' fits are submitted as one
-    batch (one progress bar). Returns the best cell's result and the ranked grid:
+    This is how the paper chose 7 states × 2 Gaussians. Each cell's fits go to the engine as one
+    batch (one progress bar over all cells). Returns the best cell's result and the ranked grid:
     ``[{"states", "mix", "accuracy", "std", "degenerate"}, ...]``, ``std`` over runs.
     Ties keep the smaller model (fewer states, then fewer Gaussians).
     """
@@ -179,15 +217,10 @@ def grid_search(features: Sequence[FeatureSet], states: Sequence[int], mixes: Se
     by_label = check_features(features)
     cells = [(s, m) for s in states for m in mixes]
     started = time.perf_counter()
-    all_tasks, all_keys = [], []
-    for s, m in cells:
-        tasks, keys = _tasks(features, by_label, "hmm", {**base, "n_states": s, "n_mix": m}, runs, seed)
-        all_tasks += tasks
-        all_keys += [((s, m), k) for k in keys]
-    fitted = run_tasks(fit_task, all_tasks, jobs=jobs, scheduler=scheduler, advance=advance)
     results: dict[tuple[int, int], Algorithm1Result] = {}
     for s, m in cells:
-        models = {k: f for (cell, k), f in zip(all_keys, fitted, strict=True) if cell == (s, m)}
+        models = fit_all(features, by_label, "hmm", {**base, "n_states": s, "n_mix": m}, runs, seed, jobs, scheduler,
+                         advance)  # fmt: skip
         degenerate: Counter[str] = Counter()
         for f in models.values():
             degenerate.update(getattr(f, "degenerate", {}) or {})

@@ -34,17 +34,13 @@ def features_description(features: Sequence[FeatureSet]) -> dict[str, Any]:
 
 
 def train(features: Sequence[FeatureSet], *, classifier: str | None = None, n_states: int = 7, n_mix: int = 2,
-          engine: str = "hmmlearn", restarts: int = 1, bins: int | None = None,
+          engine: str = "fast", restarts: int = 1, bins: int | None = None,
           seed: int = 0) -> tuple[PerClassClassifier, dict[str, Any], dict[str, Any]]:  # fmt: skip
     """Fit one model per label on all ``features``. Returns (classifier, features info, training info)."""
     from tactool.models.persist import make_classifier
 
     check_features(features, min_per_label=1)
     kind = infer_classifier(features, classifier)
-    if kind == "hmm":
-        from tactool.models.hmm import get_engine
-
-        get_engine(engine)
     clf = make_classifier(kind, n_states=n_states, n_mix=n_mix, engine=engine, restarts=restarts, bins=bins, seed=seed)
     clf.fit([fs.values for fs in features], [fs.label for fs in features])
     training = {

@@ -70,7 +70,7 @@ class CrossvalSpec:
     runs: int | None = None
     states: list[int] = field(default_factory=lambda: [7])
     mixes: list[int] = field(default_factory=lambda: [2])
-    engine: str = "hmmlearn"
+    engine: str = "fast"
     restarts: int = 1
     bins: int | None = None
     seed: int = 0
@@ -100,7 +100,7 @@ def total_fits(features: Sequence[FeatureSet], spec: CrossvalSpec) -> int:
     spec = spec.resolved(features)
     if spec.classifier != "hmm":
         return 0
-    return n_fits(features, spec.runs or 1) * len(spec.states) * len(spec.mixes)
+    return n_fits(features, spec.runs or 1) * len(spec.states) * len(spec.mixes) * max(1, spec.restarts)
 
 
 @dataclass
@@ -129,7 +129,7 @@ def crossval(features: Sequence[FeatureSet], spec: CrossvalSpec,
     if spec.classifier == "hmm":
         from tactool.models.hmm import get_engine
 
-        get_engine(spec.engine)  # refuse an unavailable engine before any work
+        get_engine(spec.engine)  # refuse an unknown engine before any work
         params = spec.hmm_params()
         if len(spec.states) > 1 or len(spec.mixes) > 1:
             result, grid = grid_search(features, spec.states, spec.mixes, params=params, runs=spec.runs or 1,

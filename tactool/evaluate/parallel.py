@@ -29,21 +29,27 @@ def single_threaded(fn: Callable[..., Any], *args: Any) -> Any:
 
 
 def run_tasks(fn: Callable[..., Any], tasks: Sequence[tuple[Any, ...]], *, jobs: int = 1,
-              scheduler: str | None = None, advance: Callable[[int], None] | None = None) -> list[Any]:  # fmt: skip
+              scheduler: str | None = None, advance: Callable[[int], None] | None = None,
+              sizes: Sequence[int] | None = None) -> list[Any]:  # fmt: skip
     """``[fn(*t) for t in tasks]``, computed by ``jobs`` processes or the Dask ``scheduler``.
 
-    ``fn`` must be a module-level function (it is sent to other processes). ``advance(1)`` is
-    called as each task finishes. ``scheduler`` is a Dask distributed address, e.g.
+    ``fn`` must be a module-level function (it is sent to other processes). ``advance(sizes[i])``
+    (default 1) is called as task i finishes. ``scheduler`` is a Dask distributed address, e.g.
     ``tcp://127.0.0.1:8786``; it needs the optional ``dask`` extra.
     """
-    advance = advance or (lambda n=1: None)
+    step = advance or (lambda n=1: None)
+    size = list(sizes) if sizes is not None else [1] * len(tasks)
+
+    def done(i: int) -> None:
+        step(size[i])
+
     results: list[Any] = [None] * len(tasks)
     if scheduler:
-        return _run_dask(fn, tasks, scheduler, advance)
+        return _run_dask(fn, tasks, scheduler, done)
     if jobs <= 1 or len(tasks) <= 1:
         for i, t in enumerate(tasks):
             results[i] = fn(*t)
-            advance(1)
+            done(i)
         return results
     import multiprocessing
 
@@ -53,12 +59,12 @@ def run_tasks(fn: Callable[..., Any], tasks: Sequence[tuple[Any, ...]], *, jobs:
         futures = {pool.submit(single_threaded, fn, *t): i for i, t in enumerate(tasks)}
         for fut in as_completed(futures):
             results[futures[fut]] = fut.result()
-            advance(1)
+            done(futures[fut])
     return results
 
 
 def _run_dask(fn: Callable[..., Any], tasks: Sequence[tuple[Any, ...]], scheduler: str,
-              advance: Callable[[int], None]) -> list[Any]:  # fmt: skip
+              done: Callable[[int], None]) -> list[Any]:  # fmt: skip
     try:
         from distributed import Client
         from distributed import as_completed as dask_completed
@@ -74,7 +80,47 @@ def _run_dask(fn: Callable[..., Any], tasks: Sequence[tuple[Any, ...]], schedule
         index = {f.key: i for i, f in enumerate(futures)}
         for fut in dask_completed(futures, loop=client.loop):
             results[index[fut.key]] = fut.result()
-            advance(1)
+            done(index[fut.key])
     finally:
         client.close()
     return results
+
+
+#: Pieces per worker process: a few, so that a slow piece does not leave a core idle for long.
+PIECES_PER_JOB = 4
+#: Pieces sent to a Dask cluster (its size is not known in advance).
+DASK_PIECES = 16
+
+
+def split_evenly(items: Sequence[Any], n: int) -> list[list[Any]]:
+    """``items`` cut into at most ``n`` contiguous pieces whose sizes differ by at most one."""
+    n = max(1, min(n, len(items)))
+    q, r = divmod(len(items), n)
+    out, start = [], 0
+    for k in range(n):
+        stop = start + q + (1 if k < r else 0)
+        out.append(list(items[start:stop]))
+        start = stop
+    return out
+
+
+def piece_runner(engine: str, *, jobs: int = 1,
+                 scheduler: str | None = None) -> Callable[[Sequence[Any], Callable[[int], None] | None], list[Any]]:  # fmt: skip
+    """A runner for :meth:`tactool.models.hmm.GMMHMMClassifier.fit_classes`.
+
+    In one process the engine gets the whole list; with ``jobs`` > 1 or a ``scheduler`` the list
+    is cut into a few large pieces (:data:`PIECES_PER_JOB` per process, :data:`DASK_PIECES` on a
+    cluster), one task each. Every model is fitted on its own inside a piece, so the pieces
+    change no result.
+    """
+    from tactool.models.hmm import fit_piece_task, get_engine
+
+    def run(problems: Sequence[Any], advance: Callable[[int], None] | None = None) -> list[Any]:
+        if not scheduler and jobs <= 1:
+            return get_engine(engine).fit_piece(problems, advance)
+        pieces = split_evenly(problems, DASK_PIECES if scheduler else PIECES_PER_JOB * jobs)
+        results = run_tasks(fit_piece_task, [(engine, p) for p in pieces], jobs=jobs, scheduler=scheduler,
+                            advance=advance, sizes=[len(p) for p in pieces])  # fmt: skip
+        return [r for piece in results for r in piece]
+
+    return run

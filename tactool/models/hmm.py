@@ -6,9 +6,10 @@ slopes d x̃ / dz of the index and middle fingers, Eq. 3). States are initialise
 parameters estimated by Baum-Welch (EM). The paper's choice, 7 states × 2 Gaussians with the
 same number of states for every face, is the default.
 
-The EM itself lives behind :class:`HMMEngine`, so that another implementation can replace
-hmmlearn without touching the classifier, persistence or Algorithm 1. Only ``hmmlearn`` exists
-today; ``fast`` is accepted by name and refused with a clear error (later work).
+The EM itself lives behind :class:`HMMEngine`: ``fast`` (the default, :mod:`tactool.models.hmm_fast`,
+many models per call) or ``hmmlearn`` (the reference, one model per call). Engines take lists of
+fit problems, so Algorithm 1 hands a run's fits (or every run's, restart's and grid cell's) to the
+engine at once, and ``--jobs``/``--scheduler`` split that list into a few large pieces.
 
 Degenerate fits never crash a run (a covariance that is not positive-definite, an EM that
 fails or does not converge, too few samples for K-means): covariances are floored, a failed
@@ -22,7 +23,8 @@ from __future__ import annotations
 import logging
 import warnings
 from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, ClassVar, Protocol
 
@@ -30,11 +32,9 @@ import numpy as np
 
 from tactool.errors import ModelError
 from tactool.models.base import PerClassClassifier
+from tactool.models.hmm_fast import FitProblem
 
 log = logging.getLogger(__name__)
-# hmmlearn logs "Model is not converging" at WARNING with no handler of its own, which Python
-# would print on stderr; tactool counts non-convergence instead (and the CLI owns stderr).
-logging.getLogger("hmmlearn").addHandler(logging.NullHandler())
 
 #: Kinds of degenerate event counted by the fit (keys of the counts dictionaries).
 DEGENERATE_KINDS = ("retried", "floored", "repaired_transitions", "not_converged", "too_few_samples", "fallback")
@@ -114,18 +114,29 @@ def validate_params(p: GMMHMMParams, n_states: int | None = None, n_mix: int | N
 class FitResult:
     params: GMMHMMParams
     train_loglik: float  # log-likelihood of the training sequences under the fitted model
-    converged: bool
+    converged: bool  # EM stopped because the gain fell below ``tol`` (not at ``n_iter``)
+    iterations: int = 0
+
+
+#: Progress callback: ``advance(n)`` after n more fits are done.
+Advance = Callable[[int], None]
 
 
 class HMMEngine(Protocol):
-    """What an EM implementation provides. ``sequences`` are (T_n, D) arrays."""
+    """What an EM implementation provides: many fits and many scorings per call.
+
+    ``fit_piece`` returns one result per problem, in order; ``None`` marks a fit that failed
+    (a covariance that is not positive-definite, a non-finite log-likelihood), which the
+    classifier retries with another seed and a larger floor.
+    """
 
     name: str
 
-    def fit(self, sequences: Sequence[np.ndarray], *, n_states: int, n_mix: int, seed: int,
-            min_covar: float, n_iter: int, tol: float) -> FitResult: ...  # fmt: skip
+    def fit_piece(self, problems: Sequence[FitProblem], advance: Advance | None = None) -> list[FitResult | None]: ...
 
-    def score(self, params: GMMHMMParams, X: np.ndarray) -> float: ...
+    def score_piece(self, models: Sequence[GMMHMMParams], groups: Sequence[Sequence[np.ndarray]]) -> list[np.ndarray]:
+        """``groups[b]`` scored under ``models[b]``: one (N_b,) array of log-likelihoods per model."""
+        ...
 
 
 def _one_thread() -> Any:
@@ -140,8 +151,23 @@ def _one_thread() -> Any:
     return threadpool_limits(limits=1)
 
 
+@contextmanager
+def _global_numpy_seed(seed: int) -> Iterator[None]:
+    """hmmlearn's K-means initialisation falls back to numpy's *global* generator for a near-empty
+    cluster. Seed it for the call and restore the caller's state afterwards."""
+    state = np.random.get_state()
+    np.random.seed(seed % 2**32)
+    try:
+        yield
+    finally:
+        np.random.set_state(state)
+
+
 class HmmlearnEngine:
-    """hmmlearn's GMMHMM: full covariance, K-means initialisation (its ``_init``), Baum-Welch."""
+    """hmmlearn's GMMHMM: full covariance, K-means initialisation (its ``_init``), Baum-Welch.
+
+    The reference and the oracle of the ``fast`` engine; one hmmlearn call per fit and per score.
+    """
 
     name = "hmmlearn"
 
@@ -151,24 +177,38 @@ class HmmlearnEngine:
         return GMMHMM(n_components=n_states, n_mix=n_mix, covariance_type="full", min_covar=min_covar,
                       n_iter=n_iter, tol=tol, random_state=seed, init_params="stmcw", params="stmcw")  # fmt: skip
 
-    def fit(self, sequences: Sequence[np.ndarray], *, n_states: int, n_mix: int, seed: int,
-            min_covar: float, n_iter: int, tol: float) -> FitResult:  # fmt: skip
-        X = np.concatenate(sequences)  # (sum T_n, D)
-        lengths = [len(s) for s in sequences]
-        model = self._model(n_states, n_mix, seed, min_covar, n_iter, tol)
-        # hmmlearn's K-means init falls back to the global np.random for a near-empty cluster;
-        # seed it too, so that the same seed gives the same model.
-        np.random.seed(seed % 2**32)
-        with warnings.catch_warnings(), _one_thread():
-            warnings.simplefilter("ignore")  # sklearn/hmmlearn chatter; problems are counted instead
-            model.fit(X, lengths)
-            params = GMMHMMParams(model.startprob_.copy(), model.transmat_.copy(), model.weights_.copy(),
-                                  model.means_.copy(), model.covars_.copy())  # fmt: skip
+    def fit_one(self, p: FitProblem) -> FitResult:
+        X = np.concatenate(p.sequences)  # (sum T_n, D)
+        lengths = [len(s) for s in p.sequences]
+        model = self._model(p.n_states, p.n_mix, p.seed, p.min_covar, p.n_iter, p.tol)
+        logger = logging.getLogger("hmmlearn")
+        quiet, logger.disabled = logger.disabled, True  # "not converging" is counted, not printed
+        try:
+            with warnings.catch_warnings(), _one_thread(), _global_numpy_seed(p.seed):
+                warnings.simplefilter("ignore")  # sklearn/hmmlearn chatter; problems are counted instead
+                model.fit(X, lengths)
+                params = GMMHMMParams(model.startprob_.copy(), model.transmat_.copy(), model.weights_.copy(),
+                                      model.means_.copy(), model.covars_.copy())  # fmt: skip
+                try:
+                    train = float(model.score(X, lengths))
+                except (ValueError, np.linalg.LinAlgError):
+                    train = float("-inf")
+        finally:
+            logger.disabled = quiet
+        h = list(model.monitor_.history)
+        return FitResult(params, train, len(h) >= 2 and h[-1] - h[-2] < p.tol, int(model.monitor_.iter))
+
+    def fit_piece(self, problems: Sequence[FitProblem], advance: Advance | None = None) -> list[FitResult | None]:
+        out: list[FitResult | None] = []
+        for p in problems:
             try:
-                train = float(model.score(X, lengths))
-            except (ValueError, np.linalg.LinAlgError):
-                train = float("-inf")
-        return FitResult(params, train, bool(model.monitor_.converged))
+                out.append(self.fit_one(p))
+            except (ValueError, np.linalg.LinAlgError) as exc:
+                log.info("hmmlearn fit failed (seed %d): %s", p.seed, exc)
+                out.append(None)
+            if advance:
+                advance(1)
+        return out
 
     def score(self, params: GMMHMMParams, X: np.ndarray) -> float:
         S, M, _ = params.shape
@@ -178,18 +218,59 @@ class HmmlearnEngine:
         model.weights_, model.means_, model.covars_ = params.weights, params.means, params.covars
         return float(model.score(np.asarray(X, dtype=np.float64)))
 
+    def score_piece(self, models: Sequence[GMMHMMParams], groups: Sequence[Sequence[np.ndarray]]) -> list[np.ndarray]:
+        return [np.array([self.score(p, x) for x in g]) for p, g in zip(models, groups, strict=True)]
 
-ENGINES: dict[str, type] = {"hmmlearn": HmmlearnEngine}
-#: Names accepted by --engine; those not in ENGINES are planned and refused with a clear error.
-ENGINE_CHOICES = ("hmmlearn", "fast")
+
+class FastEngine:
+    """The batched engine of :mod:`tactool.models.hmm_fast` (compiled loops when numba is there)."""
+
+    name = "fast"
+
+    def __init__(self, kernel: str | None = None) -> None:
+        from tactool.models import hmm_fast
+
+        self.kernel = kernel or hmm_fast.default_kernel()
+
+    def fit_piece(self, problems: Sequence[FitProblem], advance: Advance | None = None) -> list[FitResult | None]:
+        from tactool.models import hmm_fast
+
+        out: list[FitResult | None] = [None] * len(problems)
+        for group in hmm_fast.shape_groups(problems, self.kernel):
+            with _one_thread():  # BLAS threads on small matrices only contend (see _one_thread)
+                fitted = hmm_fast.fit_piece([problems[i] for i in group], kernel=self.kernel, advance=advance)
+            for i, r in zip(group, fitted, strict=True):
+                ok = r.iterations > 0 and np.isfinite(r.train_loglik) and np.isfinite(r.means).all()
+                params = GMMHMMParams(r.startprob, r.transmat, r.weights, r.means, r.covars)
+                out[i] = FitResult(params, r.train_loglik, r.converged, r.iterations) if ok else None
+        return out
+
+    def score(self, params: GMMHMMParams, X: np.ndarray) -> float:
+        return float(self.score_piece([params], [[X]])[0][0])
+
+    def score_piece(self, models: Sequence[GMMHMMParams], groups: Sequence[Sequence[np.ndarray]]) -> list[np.ndarray]:
+        from tactool.models import hmm_fast
+
+        arrays = [(p.startprob, p.transmat, p.weights, p.means, p.covars) for p in models]
+        seqs = [[np.asarray(x, dtype=np.float64) for x in g] for g in groups]
+        return hmm_fast.score_piece(arrays, seqs, kernel=self.kernel)
+
+
+ENGINES: dict[str, type] = {"fast": FastEngine, "hmmlearn": HmmlearnEngine}
+#: Names accepted by --engine; the first is the default.
+ENGINE_CHOICES = ("fast", "hmmlearn")
+DEFAULT_ENGINE = "fast"
 
 
 def get_engine(name: str) -> HMMEngine:
     if name in ENGINES:
-        return ENGINES[name]()
-    if name in ENGINE_CHOICES:
-        raise ModelError(f"engine {name!r} is not available yet; use --engine hmmlearn")
+        return ENGINES[name]()  # type: ignore[no-any-return]
     raise ModelError(f"unknown engine {name!r}; choose one of {', '.join(ENGINE_CHOICES)}")
+
+
+def fit_piece_task(engine: str, problems: Sequence[FitProblem]) -> list[FitResult | None]:
+    """One piece of a batch of fits (a worker's job): module-level, so that it can be sent away."""
+    return get_engine(engine).fit_piece(problems)
 
 
 def _floor_covars(covars: np.ndarray, floor: float) -> tuple[np.ndarray, int]:
@@ -241,7 +322,7 @@ class GMMHMMClassModel:
     """The fitted GMM-HMM of one label (a :class:`tactool.models.base.ClassModel`)."""
 
     params: GMMHMMParams
-    engine: str = "hmmlearn"
+    engine: str = DEFAULT_ENGINE
     train_loglik: float = float("nan")
     degenerate: dict[str, int] = field(default_factory=dict)
 
@@ -254,6 +335,31 @@ class GMMHMMClassModel:
                 "degenerate": dict(self.degenerate), **self.params.to_state()}  # fmt: skip
 
 
+#: Runs a list of fit problems (in this process, or split over workers), reporting progress to
+#: its second argument; see ``fit_classes``.
+Runner = Callable[[Sequence[FitProblem], Advance | None], list[FitResult | None]]
+
+
+def score_models(models: Sequence[Any], groups: Sequence[Sequence[np.ndarray]]) -> list[np.ndarray]:
+    """``groups[b]`` scored under ``models[b]``, batched per engine for GMM-HMMs.
+
+    Any other class model (histograms, a user's own) is scored one sequence at a time through
+    its ``score``. Returns one (N_b,) array per model.
+    """
+    out: list[np.ndarray | None] = [None] * len(models)
+    by_engine: dict[str, list[int]] = {}
+    for b, m in enumerate(models):
+        if isinstance(m, GMMHMMClassModel):
+            by_engine.setdefault(m.engine, []).append(b)
+        else:
+            out[b] = np.array([float(m.score(x)) for x in groups[b]])
+    for name, idx in by_engine.items():
+        scores = get_engine(name).score_piece([models[b].params for b in idx], [groups[b] for b in idx])
+        for b, v in zip(idx, scores, strict=True):
+            out[b] = v
+    return out  # type: ignore[return-value]
+
+
 class GMMHMMClassifier(PerClassClassifier):
     """One GMM-HMM per label, winner-take-all on log-likelihood (face paper Sec. III-B).
 
@@ -262,13 +368,13 @@ class GMMHMMClassifier(PerClassClassifier):
     from different seeds and keep the best training log-likelihood (the remedy the paper's
     Sec. V proposes). ``min_covar`` is the covariance floor (units of the features squared).
     ``n_iter``/``tol``: Baum-Welch runs until the log-likelihood gains less than ``tol`` (hmmlearn's
-    default 0.01) or for at most ``n_iter`` iterations; the paper trains to convergence, and
-    100 iterations (≈3 s per fit for 10 × 140 × 2 data) is where most fits stop by ``tol``.
+    default 0.01) or for at most ``n_iter`` iterations; the paper trains to convergence.
+    ``engine``: ``"fast"`` (batched, :mod:`tactool.models.hmm_fast`) or ``"hmmlearn"`` (the reference).
     """
 
     kind: ClassVar[str] = "hmm"
 
-    def __init__(self, n_states: int = 7, n_mix: int = 2, engine: str = "hmmlearn", restarts: int = 1,
+    def __init__(self, n_states: int = 7, n_mix: int = 2, engine: str = DEFAULT_ENGINE, restarts: int = 1,
                  min_covar: float = 1e-3, n_iter: int = 100, tol: float = 1e-2, seed: int = 0) -> None:  # fmt: skip
         self.n_states = n_states
         self.n_mix = n_mix
@@ -281,61 +387,113 @@ class GMMHMMClassifier(PerClassClassifier):
 
     def fit_class(self, sequences: Sequence[np.ndarray], seed: int) -> GMMHMMClassModel:
         """Fit one label's model from its sequences, each (T_n, D); never raises on degenerate data."""
-        if not sequences:
-            raise ValueError("fit_class needs at least one sequence")
-        engine = get_engine(self.engine)
-        counts: Counter[str] = Counter()
-        seqs = [np.asarray(s, dtype=np.float64) for s in sequences]
-        n_samples = sum(len(s) for s in seqs)
-        best: FitResult | None = None
-        if n_samples < self.n_states * self.n_mix:
-            # K-means cannot place S·M centres on fewer samples.
-            counts["too_few_samples"] += 1
-            log.warning("%d samples cannot fit %d states × %d Gaussians; using the background model",
-                        n_samples, self.n_states, self.n_mix)  # fmt: skip
-        else:
-            for k, child in enumerate(np.random.SeedSequence(seed).spawn(max(1, self.restarts))):
-                result = self._fit_one(engine, seqs, child, counts)
-                if result is not None and (best is None or result.train_loglik > best.train_loglik):
-                    best = result
-                log.debug("restart %d: training log-likelihood %s", k, None if result is None else result.train_loglik)
-        if best is None:
-            counts["fallback"] += 1
-            params = background_params(seqs, self.n_states, self.n_mix, self.min_covar)
-            best = FitResult(params, float("nan"), False)
-        elif not best.converged:
-            counts["not_converged"] += 1
-        return GMMHMMClassModel(best.params, self.engine, best.train_loglik, dict(counts))
+        return self.fit_classes([(sequences, seed)])[0]
 
-    def _fit_one(self, engine: HMMEngine, seqs: list[np.ndarray], seeds: np.random.SeedSequence,
-                 counts: Counter[str]) -> FitResult | None:  # fmt: skip
-        floor = self.min_covar
-        for attempt, child in enumerate(seeds.spawn(MAX_RETRIES + 1)):
-            seed = int(child.generate_state(1)[0])
-            try:
-                result = engine.fit(seqs, n_states=self.n_states, n_mix=self.n_mix, seed=seed,
-                                    min_covar=floor, n_iter=self.n_iter, tol=self.tol)  # fmt: skip
-                p = result.params
-                p.covars, floored = _floor_covars(p.covars, floor)
-                p.startprob, bad_start = _repair_rows(p.startprob[None, :])
-                p.startprob = p.startprob[0]
-                p.transmat, bad_rows = _repair_rows(p.transmat)
-                p.weights, bad_w = _repair_rows(p.weights)
-                if floored:
-                    counts["floored"] += floored
-                if bad_start or bad_rows or bad_w:
-                    counts["repaired_transitions"] += bad_start + bad_rows + bad_w
-                if not (np.isfinite(p.means).all() and np.isfinite(result.train_loglik)):
-                    raise ValueError("non-finite parameters or training log-likelihood")
-                if floored or bad_start or bad_rows or bad_w:
-                    result.train_loglik = sum(engine.score(p, s) for s in seqs)
-                validate_params(p)
-                return result
-            except (ValueError, np.linalg.LinAlgError, ModelError) as exc:
-                counts["retried"] += 1
-                log.info("degenerate fit (attempt %d, floor %g): %s; retrying", attempt, floor, exc)
-                floor *= 10
-        return None
+    def fit(self, sequences: Sequence[np.ndarray], labels: Sequence[str]) -> "GMMHMMClassifier":
+        """Fit one model per distinct label, all labels in one batch (seeds as the base class)."""
+        if len(sequences) != len(labels):
+            raise ValueError(f"{len(sequences)} sequences but {len(labels)} labels")
+        self.labels_ = sorted(set(labels))
+        seeds = [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(self.seed).spawn(len(self.labels_))]
+        jobs = [([x for x, y in zip(sequences, labels, strict=True) if y == lab], sd)
+                for lab, sd in zip(self.labels_, seeds, strict=True)]  # fmt: skip
+        self.models_ = dict(zip(self.labels_, self.fit_classes(jobs), strict=True))
+        return self
+
+    def fit_classes(self, jobs: Sequence[tuple[Sequence[np.ndarray], int]], runner: Runner | None = None,
+                    advance: Advance | None = None) -> list[GMMHMMClassModel]:  # fmt: skip
+        """Fit many label models at once: ``jobs[i]`` is (sequences, seed) of one model.
+
+        This is the batched seam of Algorithm 1: every fit of a run (or of every run, restart and
+        grid cell) goes to the engine together. ``runner(problems, advance)`` executes a list of
+        problems (default: the engine in this process); ``advance(n)`` reports first attempts done. Restart k of job i, attempt
+        a, uses the seed and floor that ``fit_class`` would give it alone, so batching changes no
+        result. Failed attempts are retried in a next round with a new seed and 10× the floor.
+        """
+        engine = get_engine(self.engine)
+        run: Runner = runner or engine.fit_piece
+        seqs = [[np.asarray(s, dtype=np.float64) for s in job[0]] for job in jobs]
+        if any(not s for s in seqs):
+            raise ValueError("every fit needs at least one sequence")
+        counts: list[Counter[str]] = [Counter() for _ in jobs]
+        best: list[FitResult | None] = [None] * len(jobs)
+        attempt_seeds = [[[int(c.generate_state(1)[0]) for c in r.spawn(MAX_RETRIES + 1)]
+                          for r in np.random.SeedSequence(seed).spawn(max(1, self.restarts))]
+                         for _, seed in jobs]  # fmt: skip
+        pending: list[tuple[int, int]] = []
+        for i, s in enumerate(seqs):
+            if sum(len(x) for x in s) < self.n_states * self.n_mix:
+                # K-means cannot place S·M centres on fewer samples.
+                counts[i]["too_few_samples"] += 1
+                log.warning("%d samples cannot fit %d states × %d Gaussians; using the background model",
+                            sum(len(x) for x in s), self.n_states, self.n_mix)  # fmt: skip
+            else:
+                pending += [(i, r) for r in range(max(1, self.restarts))]
+        for attempt in range(MAX_RETRIES + 1):
+            if not pending:
+                break
+            floor = self.min_covar * 10**attempt
+            problems = [FitProblem(tuple(seqs[i]), self.n_states, self.n_mix, attempt_seeds[i][r][attempt], floor,
+                                   self.n_iter, self.tol) for i, r in pending]  # fmt: skip
+            results = run(problems, advance if attempt == 0 else None)  # progress counts first attempts
+            retry = []
+            for (i, r), result in zip(pending, results, strict=True):
+                accepted = self._accept(engine, seqs[i], result, floor, counts[i])
+                if accepted is None:
+                    counts[i]["retried"] += 1
+                    log.info("degenerate fit (attempt %d, floor %g); retrying", attempt, floor)
+                    retry.append((i, r))
+                elif best[i] is None or accepted.train_loglik > best[i].train_loglik:  # type: ignore[union-attr]
+                    best[i] = accepted
+            pending = retry
+        models = []
+        for i, result in enumerate(best):
+            if result is None:
+                counts[i]["fallback"] += 1
+                result = FitResult(background_params(seqs[i], self.n_states, self.n_mix, self.min_covar), float("nan"), False)
+            elif not result.converged:
+                counts[i]["not_converged"] += 1
+            models.append(GMMHMMClassModel(result.params, self.engine, result.train_loglik, dict(counts[i])))
+        return models
+
+    @staticmethod
+    def _accept(engine: HMMEngine, seqs: list[np.ndarray], result: FitResult | None, floor: float,
+                counts: Counter[str]) -> FitResult | None:  # fmt: skip
+        """Floor, repair and validate one fitted model; None if it is unusable (to be retried)."""
+        if result is None:
+            return None
+        p = result.params
+        try:
+            p.covars, floored = _floor_covars(p.covars, floor)
+            start, bad_start = _repair_rows(p.startprob[None, :])
+            p.startprob = start[0]
+            p.transmat, bad_rows = _repair_rows(p.transmat)
+            p.weights, bad_w = _repair_rows(p.weights)
+            if not (np.isfinite(p.means).all() and np.isfinite(result.train_loglik)):
+                raise ValueError("non-finite parameters or training log-likelihood")
+            if floored:
+                counts["floored"] += floored
+            if bad_start or bad_rows or bad_w:
+                counts["repaired_transitions"] += bad_start + bad_rows + bad_w
+            if floored or bad_start or bad_rows or bad_w:
+                result.train_loglik = float(engine.score_piece([p], [seqs])[0].sum())
+            validate_params(p)
+        except (ValueError, np.linalg.LinAlgError, ModelError) as exc:
+            log.info("unusable fit: %s", exc)
+            return None
+        return result
+
+    def loglik_many(self, sequences: Sequence[np.ndarray]) -> np.ndarray:
+        """Log-likelihood of each sequence under each label's model, batched: (n, n_labels)."""
+        self._check_fitted()
+        models = [self.models_[lab] for lab in self.labels_]
+        scores = score_models(models, [list(sequences)] * len(models))
+        return np.stack(scores, axis=1) if scores else np.zeros((len(sequences), 0))
+
+    def loglik(self, X: np.ndarray) -> dict[str, float]:
+        """Log-likelihood of ``X`` (T, D) under each label's model (one batched call)."""
+        row = self.loglik_many([X])[0]
+        return {lab: float(v) for lab, v in zip(self.labels_, row, strict=True)}
 
     @classmethod
     def class_model_from_state(cls, state: dict[str, Any], params: dict[str, Any]) -> GMMHMMClassModel:

@@ -1,0 +1,354 @@
+"""Compiled inner loops of the ``fast`` engine (numba): Baum-Welch, the forward algorithm, Lloyd.
+
+The numpy implementation in :mod:`tactool.models.hmm_fast` is vectorised over models, but the
+forward-backward recursion is 2 × 140 sequential numpy calls per iteration and K-means'
+distance arrays are large, so most of its time is still call overhead and memory traffic.
+These kernels run the same arithmetic in compiled loops, one model at a time, with
+everything a model needs in cache. ``benchmarks/engine.py`` measures both, compile time on a
+cold cache included; the tests check that both give the same numbers.
+
+Shapes: a model's data is ``X`` (P, D), the concatenated (centred) sequences, with ``starts``
+and ``lengths`` (N,) marking the sequences. Parameters are π (S,), A (S, S), w (S, M),
+μ (S, M, D), Σ (S, M, D, D). Numba compiles on first use and caches the machine code beside
+this file (``cache=True``), so only the first run on a machine pays the compile time.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+LOG_2PI = math.log(2 * math.pi)
+
+
+@njit(cache=True)
+def _precisions(covars: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Σ⁻¹ (S, M, D, D) and log|Σ| + D log 2π (S, M)."""
+    S, M, D, _ = covars.shape
+    prec = np.empty_like(covars)
+    const = np.empty((S, M))
+    for s in range(S):
+        for m in range(M):
+            L = np.linalg.cholesky(covars[s, m])
+            Linv = np.linalg.inv(L)
+            prec[s, m] = Linv.T @ Linv
+            ld = 0.0
+            for d in range(D):
+                ld += 2.0 * math.log(L[d, d])
+            const[s, m] = ld + D * LOG_2PI
+    return prec, const
+
+
+@njit(cache=True)
+def _emissions(x: np.ndarray, means: np.ndarray, prec: np.ndarray, const: np.ndarray, logw: np.ndarray,
+               ew: np.ndarray, e: np.ndarray, shift: np.ndarray) -> None:  # fmt: skip
+    """Scaled emission probabilities of one sequence ``x`` (L, D).
+
+    ``shift[t]`` = max over (s, m) of log w_sm + log N(x_t | μ_sm, Σ_sm); ``ew[t, s, m]`` =
+    exp(that − shift[t]); ``e[t, s]`` = Σ_m ew[t, s, m]. Working relative to the best component
+    at each step needs S·M − 1 exponentials and no logarithm per step.
+    """
+    L, D = x.shape
+    S, M = logw.shape
+    diff = np.empty(D)
+    for t in range(L):
+        mx = -np.inf
+        for s in range(S):
+            for m in range(M):
+                for d in range(D):
+                    diff[d] = x[t, d] - means[s, m, d]
+                q = 0.0
+                for d in range(D):
+                    acc = 0.0
+                    for f in range(D):
+                        acc += prec[s, m, d, f] * diff[f]
+                    q += diff[d] * acc
+                v = logw[s, m] - 0.5 * (q + const[s, m])
+                ew[t, s, m] = v
+                if v > mx:
+                    mx = v
+        shift[t] = mx
+        for s in range(S):
+            tot = 0.0
+            for m in range(M):
+                v = ew[t, s, m]
+                v = 1.0 if v == mx else math.exp(v - mx)
+                ew[t, s, m] = v
+                tot += v
+            e[t, s] = tot
+
+
+@njit(cache=True)
+def _forward(e: np.ndarray, shift: np.ndarray, startprob: np.ndarray, transmat: np.ndarray, alpha: np.ndarray,
+             c: np.ndarray) -> float:  # fmt: skip
+    """Scaled forward pass over one sequence; α̂ (L, S) sums to 1 at each step, c (L,) are the
+    scale factors. Returns the log-likelihood (−inf if the sequence is impossible)."""
+    L, S = e.shape
+    ll = 0.0
+    for t in range(L):
+        if shift[t] == -np.inf:
+            return -np.inf
+        total = 0.0
+        for j in range(S):
+            if t == 0:
+                a = startprob[j]
+            else:
+                a = 0.0
+                for i in range(S):
+                    a += alpha[t - 1, i] * transmat[i, j]
+            a *= e[t, j]
+            alpha[t, j] = a
+            total += a
+        if total <= 0.0:
+            return -np.inf
+        inv = 1.0 / total
+        for j in range(S):
+            alpha[t, j] *= inv
+        c[t] = total
+        ll += math.log(total) + shift[t]
+    return ll
+
+
+@njit(cache=True)
+def score_many(X: np.ndarray, starts: np.ndarray, lengths: np.ndarray, startprob: np.ndarray, transmat: np.ndarray,
+               weights: np.ndarray, means: np.ndarray, covars: np.ndarray) -> np.ndarray:  # fmt: skip
+    """Log-likelihood of each sequence of ``X`` under one model (N,)."""
+    S, M = weights.shape
+    prec, const = _precisions(covars)
+    logw = np.empty_like(weights)
+    for s in range(S):
+        for m in range(M):
+            logw[s, m] = math.log(weights[s, m]) if weights[s, m] > 0 else -np.inf
+    out = np.empty(len(starts))
+    Lmax = 1
+    for n in range(len(lengths)):
+        Lmax = max(Lmax, lengths[n])
+    ew = np.empty((Lmax, S, M))
+    e = np.empty((Lmax, S))
+    shift = np.empty(Lmax)
+    alpha = np.empty((Lmax, S))
+    c = np.empty(Lmax)
+    for n in range(len(starts)):
+        L = lengths[n]
+        if L == 0:
+            out[n] = 0.0
+            continue
+        x = X[starts[n] : starts[n] + L]
+        _emissions(x, means, prec, const, logw, ew[:L], e[:L], shift[:L])
+        out[n] = _forward(e[:L], shift[:L], startprob, transmat, alpha[:L], c[:L])
+    return out
+
+
+@njit(cache=True)
+def _e_step(X: np.ndarray, starts: np.ndarray, lengths: np.ndarray, startprob: np.ndarray, transmat: np.ndarray,
+            weights: np.ndarray, means: np.ndarray, covars: np.ndarray, stats_start: np.ndarray,
+            stats_trans: np.ndarray, stats_post: np.ndarray, nk: np.ndarray, m1: np.ndarray,
+            m2: np.ndarray) -> float:  # fmt: skip
+    """Accumulate one model's sufficient statistics over its sequences; returns the total
+    log-likelihood of the parameters given (before the M-step)."""
+    P, D = X.shape
+    S, M = weights.shape
+    prec, const = _precisions(covars)
+    logw = np.empty_like(weights)
+    for s in range(S):
+        for m in range(M):
+            logw[s, m] = math.log(weights[s, m]) if weights[s, m] > 0 else -np.inf
+    Lmax = 1
+    for n in range(len(lengths)):
+        Lmax = max(Lmax, lengths[n])
+    ew = np.empty((Lmax, S, M))
+    e = np.empty((Lmax, S))
+    shift = np.empty(Lmax)
+    alpha = np.empty((Lmax, S))
+    c = np.empty(Lmax)
+    beta = np.empty(S)
+    nbeta = np.empty(S)
+    r = np.empty(S)
+    stats_start[:] = 0.0
+    stats_trans[:] = 0.0
+    stats_post[:] = 0.0
+    nk[:] = 0.0
+    m1[:] = 0.0
+    m2[:] = 0.0
+    total = 0.0
+    for n in range(len(starts)):
+        L = lengths[n]
+        if L == 0:
+            continue
+        x = X[starts[n] : starts[n] + L]
+        _emissions(x, means, prec, const, logw, ew[:L], e[:L], shift[:L])
+        ll = _forward(e[:L], shift[:L], startprob, transmat, alpha[:L], c[:L])
+        total += ll
+        if not np.isfinite(ll):
+            return -np.inf
+        for s in range(S):
+            beta[s] = 1.0
+        for t in range(L - 1, -1, -1):
+            if t < L - 1:
+                for j in range(S):
+                    r[j] = e[t + 1, j] * beta[j] / c[t + 1]
+                for i in range(S):
+                    acc = 0.0
+                    for j in range(S):
+                        aij = transmat[i, j] * r[j]
+                        acc += aij
+                        stats_trans[i, j] += alpha[t, i] * aij
+                    nbeta[i] = acc
+                for i in range(S):
+                    beta[i] = nbeta[i]
+            for s in range(S):
+                g = alpha[t, s] * beta[s]
+                if t == 0:
+                    stats_start[s] += g
+                stats_post[s] += g
+                if g == 0.0:
+                    continue
+                for m in range(M):
+                    gm = g if M == 1 else g * ew[t, s, m] / e[t, s]
+                    nk[s, m] += gm
+                    for d in range(D):
+                        m1[s, m, d] += gm * x[t, d]
+                        for f in range(D):
+                            m2[s, m, d, f] += gm * x[t, d] * x[t, f]
+    return total
+
+
+@njit(cache=True)
+def _floor(c: np.ndarray, floor: float) -> bool:
+    """Symmetrise ``c`` (D, D) in place and raise its eigenvalues to ``floor``; True if changed."""
+    D = c.shape[0]
+    for i in range(D):
+        for j in range(i + 1, D):
+            v = 0.5 * (c[i, j] + c[j, i])
+            c[i, j] = v
+            c[j, i] = v
+    if D == 2:  # the smallest eigenvalue in closed form: most calls, no LAPACK
+        h = 0.5 * (c[0, 0] - c[1, 1])
+        lo = 0.5 * (c[0, 0] + c[1, 1]) - math.sqrt(h * h + c[0, 1] * c[0, 1])
+        if lo >= floor * (1 - 1e-9):
+            return False
+    w, v = np.linalg.eigh(c)
+    if w[0] >= floor * (1 - 1e-9):
+        return False
+    for k in range(D):
+        if w[k] < floor:
+            w[k] = floor
+    c[:, :] = (v * w) @ v.T
+    return True
+
+
+@njit(cache=True)
+def _m_step(stats_start: np.ndarray, stats_trans: np.ndarray, stats_post: np.ndarray, nk: np.ndarray,
+            m1: np.ndarray, m2: np.ndarray, startprob: np.ndarray, transmat: np.ndarray, weights: np.ndarray,
+            means: np.ndarray, covars: np.ndarray, floor: float) -> int:  # fmt: skip
+    """Exact EM update in place (see :mod:`tactool.models.hmm_fast`); returns floored covariances."""
+    S, M, D = means.shape
+    tot = stats_start.sum()
+    for s in range(S):
+        startprob[s] = stats_start[s] / tot if tot != 0 else stats_start[s]
+        row = stats_trans[s].sum()
+        for j in range(S):
+            transmat[s, j] = stats_trans[s, j] / row if row != 0 else stats_trans[s, j]
+    floored = 0
+    for s in range(S):
+        for m in range(M):
+            if stats_post[s] > 0:
+                weights[s, m] = nk[s, m] / stats_post[s]
+            if nk[s, m] > 1e-300:
+                for d in range(D):
+                    means[s, m, d] = m1[s, m, d] / nk[s, m]
+                for d in range(D):
+                    for f in range(D):
+                        covars[s, m, d, f] = m2[s, m, d, f] / nk[s, m] - means[s, m, d] * means[s, m, f]
+            if _floor(covars[s, m], floor):
+                floored += 1
+    return floored
+
+
+@njit(cache=True)
+def fit_one(X: np.ndarray, starts: np.ndarray, lengths: np.ndarray, startprob: np.ndarray, transmat: np.ndarray,
+            weights: np.ndarray, means: np.ndarray, covars: np.ndarray, floor: float, n_iter: int, tol: float,
+            history: np.ndarray) -> tuple[int, bool, int]:  # fmt: skip
+    """Baum-Welch on one model in place from the given initial parameters.
+
+    ``history`` (n_iter,) receives the total log-likelihood before each M-step. Returns
+    (iterations run, converged by ``tol``, covariances floored by the last M-step); −1
+    iterations means the log-likelihood became non-finite (a degenerate fit).
+    """
+    S, M, D = means.shape
+    ss = np.empty(S)
+    st = np.empty((S, S))
+    sp = np.empty(S)
+    nk = np.empty((S, M))
+    m1 = np.empty((S, M, D))
+    m2 = np.empty((S, M, D, D))
+    floored = 0
+    for it in range(n_iter):
+        ll = _e_step(X, starts, lengths, startprob, transmat, weights, means, covars, ss, st, sp, nk, m1, m2)
+        history[it] = ll
+        if not np.isfinite(ll):
+            return -1, False, floored
+        floored = _m_step(ss, st, sp, nk, m1, m2, startprob, transmat, weights, means, covars, floor)
+        if it >= 1 and history[it] - history[it - 1] < tol:
+            return it + 1, True, floored
+    return n_iter, False, floored
+
+
+@njit(cache=True)
+def lloyd(X: np.ndarray, w: np.ndarray, centres: np.ndarray, tol: float, max_iter: int) -> float:
+    """Lloyd iterations in place on ``centres`` (k, D) over points ``X`` (P, D) with 0/1 weights
+    ``w``; stops when the squared centre shift is at most ``tol``. Returns the inertia."""
+    P, D = X.shape
+    k = centres.shape[0]
+    sums = np.empty((k, D))
+    cnt = np.empty(k)
+    inertia = 0.0
+    for it in range(max_iter + 1):
+        sums[:] = 0.0
+        cnt[:] = 0.0
+        inertia = 0.0
+        for p in range(P):
+            if w[p] == 0:
+                continue
+            best = np.inf
+            arg = 0
+            for j in range(k):
+                dist = 0.0
+                for d in range(D):
+                    diff = X[p, d] - centres[j, d]
+                    dist += diff * diff
+                if dist < best:
+                    best = dist
+                    arg = j
+            inertia += best
+            cnt[arg] += 1.0
+            for d in range(D):
+                sums[arg, d] += X[p, d]
+        if it == max_iter:
+            break
+        shift = 0.0
+        for j in range(k):
+            if cnt[j] > 0:
+                for d in range(D):
+                    v = sums[j, d] / cnt[j]
+                    shift += (v - centres[j, d]) ** 2
+                    centres[j, d] = v
+        if shift <= tol:
+            # inertia of the final centres
+            inertia = 0.0
+            for p in range(P):
+                if w[p] == 0:
+                    continue
+                best = np.inf
+                for j in range(k):
+                    dist = 0.0
+                    for d in range(D):
+                        diff = X[p, d] - centres[j, d]
+                        dist += diff * diff
+                    if dist < best:
+                        best = dist
+                inertia += best
+            break
+    return inertia
