@@ -30,9 +30,12 @@ quick: $(STAMP)
 recordings: $(STAMP)
 	PATH="$(CURDIR)/$(BIN):$$PATH" bash scripts/make_recordings.sh
 
-# Regenerate docs/results.md's face section: the full protocol, 10 runs (about 20 min on 2 cores).
+# Regenerate docs/results.md's face sections: the full protocol, 10 runs, then the grid search and
+# restarts (fast engine; a few minutes on 2 cores). scripts/results_engine.py --agreement adds the
+# comparison with hmmlearn (about 10 more minutes).
 results: $(STAMP)
 	$(BIN)/python scripts/results.py --runs 10 --jobs 2 --restarts 3 --restart-runs 2
+	$(BIN)/python scripts/results_engine.py --jobs 2
 
 bench: $(STAMP)
 	for b in benchmarks/*.py; do $(BIN)/python $$b || exit 1; done

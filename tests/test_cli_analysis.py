@@ -128,3 +128,22 @@ def test_real_recordings_crossval_and_margin(tmp_path) -> None:
     assert doc["per_label"]["HOAP"]["accuracy"] == 1.0
     m = json.loads(run("margin", *files, "--runs", "1", *SMALL, "--json"))
     assert m["per_label"]["HOAP"]["mean"] > 0
+
+
+@needs_faces
+@pytest.mark.slow
+def test_dask_scheduler_with_two_workers_gives_the_local_json() -> None:
+    """A real Dask scheduler and two worker processes on 127.0.0.1: ``crossval --scheduler``
+    prints the JSON of a local run with the fast engine, every field but ``seconds``."""
+    distributed = pytest.importorskip("distributed")
+    files = [FACES / face / f"{face}_{i:02d}.mcap" for face in ("HOAP", "Doll1", "Doll2") for i in range(4)]
+    args = ["crossval", *files, "--runs", "2", "--engine", "fast", "--json"]
+    local = json.loads(run(*args))
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1", dashboard_address=None,
+                                  processes=True) as cluster:  # fmt: skip
+        assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
+        with distributed.Client(cluster.scheduler_address) as client:
+            assert len(client.scheduler_info()["workers"]) == 2
+        remote = json.loads(run(*args, "--scheduler", cluster.scheduler_address))
+    local.pop("seconds"), remote.pop("seconds")
+    assert remote == local

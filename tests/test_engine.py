@@ -185,3 +185,32 @@ def test_engines_score_loaded_models_alike(doll1) -> None:
     a = FastEngine().score_piece([p], [doll1])[0]
     b = HmmlearnEngine().score_piece([p], [doll1])[0]
     np.testing.assert_allclose(a, b, rtol=1e-8)
+
+
+def test_three_features_score_and_floor_like_the_reference() -> None:
+    """D = 3 takes the general paths (Cholesky and Jacobi written out in the kernel)."""
+    from hmmlearn.hmm import GMMHMM
+
+    from tactool.models import _hmm_kernels as K
+
+    rng = np.random.default_rng(5)
+    S, M, D = 3, 2, 3
+    a = rng.normal(size=(S, M, D, D))
+    covars = a @ np.swapaxes(a, -1, -2) + 0.1 * np.eye(D)
+    params = (np.full(S, 1 / S), rng.dirichlet(np.ones(S), size=S), rng.dirichlet(np.ones(M), size=S),
+              rng.normal(size=(S, M, D)), covars)  # fmt: skip
+    seqs = [rng.normal(size=(n, D)) for n in (30, 45)]
+    m = GMMHMM(n_components=S, n_mix=M, covariance_type="full")
+    m.n_features = D
+    m.startprob_, m.transmat_, m.weights_, m.means_, m.covars_ = params
+    for kernel in KERNELS:
+        ours = F.score_piece([params], [seqs], kernel=kernel)[0]
+        np.testing.assert_allclose(ours, [m.score(s) for s in seqs], rtol=1e-8)
+    # eigenvalue floor: the kernel's Jacobi and numpy's eigh agree, and only what was below moves
+    c = covars[0, 0].copy()
+    floor = float(np.linalg.eigvalsh(c)[1])  # between the smallest and the largest eigenvalue
+    expected, changed = F.floor_eigenvalues(c[None], floor)
+    assert changed[0] and K._floor(c, floor)
+    np.testing.assert_allclose(c, expected[0], atol=1e-10)
+    w = np.linalg.eigvalsh(c)
+    assert w.min() >= floor * (1 - 1e-9) and np.isclose(w.max(), np.linalg.eigvalsh(covars[0, 0]).max())

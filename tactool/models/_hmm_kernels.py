@@ -25,20 +25,92 @@ LOG_2PI = math.log(2 * math.pi)
 
 @njit(cache=True)
 def _precisions(covars: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Σ⁻¹ (S, M, D, D) and log|Σ| + D log 2π (S, M)."""
+    """Σ⁻¹ (S, M, D, D) and log|Σ| + D log 2π (S, M), by a Cholesky factorisation written out
+    (D is small; numba's LAPACK bindings would cost seconds of compile time)."""
     S, M, D, _ = covars.shape
     prec = np.empty_like(covars)
     const = np.empty((S, M))
+    L = np.zeros((D, D))
+    Li = np.zeros((D, D))
     for s in range(S):
         for m in range(M):
-            L = np.linalg.cholesky(covars[s, m])
-            Linv = np.linalg.inv(L)
-            prec[s, m] = Linv.T @ Linv
+            c = covars[s, m]
             ld = 0.0
-            for d in range(D):
-                ld += 2.0 * math.log(L[d, d])
+            for j in range(D):
+                acc = c[j, j]
+                for k in range(j):
+                    acc -= L[j, k] * L[j, k]
+                if not acc > 0.0:
+                    raise ValueError("covariance is not positive-definite")
+                L[j, j] = math.sqrt(acc)
+                ld += 2.0 * math.log(L[j, j])
+                for i in range(j + 1, D):
+                    acc = c[i, j]
+                    for k in range(j):
+                        acc -= L[i, k] * L[j, k]
+                    L[i, j] = acc / L[j, j]
+            # L⁻¹ by forward substitution, then Σ⁻¹ = L⁻ᵀ L⁻¹
+            for j in range(D):
+                for i in range(D):
+                    if i < j:
+                        Li[i, j] = 0.0
+                    elif i == j:
+                        Li[i, j] = 1.0 / L[i, i]
+                    else:
+                        acc = 0.0
+                        for k in range(j, i):
+                            acc -= L[i, k] * Li[k, j]
+                        Li[i, j] = acc / L[i, i]
+            for i in range(D):
+                for j in range(D):
+                    acc = 0.0
+                    for k in range(max(i, j), D):
+                        acc += Li[k, i] * Li[k, j]
+                    prec[s, m, i, j] = acc
             const[s, m] = ld + D * LOG_2PI
     return prec, const
+
+
+@njit(cache=True)
+def _jacobi_eigh(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Eigenvalues (unordered) and eigenvectors (columns) of a small symmetric matrix by cyclic
+    Jacobi rotations (written out for the same reason as :func:`_precisions`)."""
+    D = a.shape[0]
+    A = a.copy()
+    V = np.eye(D)
+    for _ in range(100):
+        off = 0.0
+        scale = 0.0
+        for i in range(D):
+            scale += A[i, i] * A[i, i]
+            for j in range(i + 1, D):
+                off += A[i, j] * A[i, j]
+        if off <= 1e-30 * scale or off == 0.0:
+            break
+        for p in range(D):
+            for q in range(p + 1, D):
+                if A[p, q] == 0.0:
+                    continue
+                theta = 0.5 * (A[q, q] - A[p, p]) / A[p, q]
+                t = (1.0 if theta >= 0 else -1.0) / (abs(theta) + math.sqrt(theta * theta + 1.0))
+                c = 1.0 / math.sqrt(t * t + 1.0)
+                sn = t * c
+                for k in range(D):
+                    akp, akq = A[k, p], A[k, q]
+                    A[k, p] = c * akp - sn * akq
+                    A[k, q] = sn * akp + c * akq
+                for k in range(D):
+                    apk, aqk = A[p, k], A[q, k]
+                    A[p, k] = c * apk - sn * aqk
+                    A[q, k] = sn * apk + c * aqk
+                for k in range(D):
+                    vkp, vkq = V[k, p], V[k, q]
+                    V[k, p] = c * vkp - sn * vkq
+                    V[k, q] = sn * vkp + c * vkq
+    w = np.empty(D)
+    for i in range(D):
+        w[i] = A[i, i]
+    return w, V
 
 
 @njit(cache=True)
@@ -57,14 +129,19 @@ def _emissions(x: np.ndarray, means: np.ndarray, prec: np.ndarray, const: np.nda
         mx = -np.inf
         for s in range(S):
             for m in range(M):
-                for d in range(D):
-                    diff[d] = x[t, d] - means[s, m, d]
-                q = 0.0
-                for d in range(D):
-                    acc = 0.0
-                    for f in range(D):
-                        acc += prec[s, m, d, f] * diff[f]
-                    q += diff[d] * acc
+                if D == 2:  # the face features: written out, no inner loops
+                    d0 = x[t, 0] - means[s, m, 0]
+                    d1 = x[t, 1] - means[s, m, 1]
+                    q = prec[s, m, 0, 0] * d0 * d0 + 2.0 * prec[s, m, 0, 1] * d0 * d1 + prec[s, m, 1, 1] * d1 * d1
+                else:
+                    for d in range(D):
+                        diff[d] = x[t, d] - means[s, m, d]
+                    q = 0.0
+                    for d in range(D):
+                        acc = 0.0
+                        for f in range(D):
+                            acc += prec[s, m, d, f] * diff[f]
+                        q += diff[d] * acc
                 v = logw[s, m] - 0.5 * (q + const[s, m])
                 ew[t, s, m] = v
                 if v > mx:
@@ -205,13 +282,20 @@ def _e_step(X: np.ndarray, starts: np.ndarray, lengths: np.ndarray, startprob: n
                 stats_post[s] += g
                 if g == 0.0:
                     continue
+                ge = g / e[t, s]
                 for m in range(M):
-                    gm = g if M == 1 else g * ew[t, s, m] / e[t, s]
+                    gm = g if M == 1 else ge * ew[t, s, m]
                     nk[s, m] += gm
                     for d in range(D):
-                        m1[s, m, d] += gm * x[t, d]
-                        for f in range(D):
-                            m2[s, m, d, f] += gm * x[t, d] * x[t, f]
+                        gx = gm * x[t, d]
+                        m1[s, m, d] += gx
+                        for f in range(d, D):  # upper triangle; mirrored below
+                            m2[s, m, d, f] += gx * x[t, f]
+    for s in range(S):
+        for m in range(M):
+            for d in range(D):
+                for f in range(d):
+                    m2[s, m, d, f] = m2[s, m, f, d]
     return total
 
 
@@ -224,18 +308,24 @@ def _floor(c: np.ndarray, floor: float) -> bool:
             v = 0.5 * (c[i, j] + c[j, i])
             c[i, j] = v
             c[j, i] = v
-    if D == 2:  # the smallest eigenvalue in closed form: most calls, no LAPACK
+    for i in range(D):
+        for j in range(D):
+            if not np.isfinite(c[i, j]):
+                raise ValueError("covariance is not finite")
+    if D == 2:  # the smallest eigenvalue in closed form: most calls
         h = 0.5 * (c[0, 0] - c[1, 1])
         lo = 0.5 * (c[0, 0] + c[1, 1]) - math.sqrt(h * h + c[0, 1] * c[0, 1])
         if lo >= floor * (1 - 1e-9):
             return False
-    w, v = np.linalg.eigh(c)
-    if w[0] >= floor * (1 - 1e-9):
+    w, v = _jacobi_eigh(c)
+    if w.min() >= floor * (1 - 1e-9):
         return False
-    for k in range(D):
-        if w[k] < floor:
-            w[k] = floor
-    c[:, :] = (v * w) @ v.T
+    for i in range(D):
+        for j in range(D):
+            acc = 0.0
+            for k in range(D):
+                acc += v[i, k] * max(w[k], floor) * v[j, k]
+            c[i, j] = acc
     return True
 
 

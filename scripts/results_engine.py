@@ -1,0 +1,170 @@
+#!/usr/bin/env python
+"""Regenerate the model-selection part of docs/results.md: the grid search, restarts, engines.
+
+    .venv/bin/python scripts/results_engine.py --jobs 2                 # grid search and restarts
+    .venv/bin/python scripts/results_engine.py --jobs 2 --agreement     # also fast against hmmlearn
+
+On recordings/faces, every table from Algorithm 1 with 10 runs and ``--seed 0``:
+
+* the paper's grid search (states 3..9 × Gaussians 1..2), ranked, beside the paper's choice 7 × 2;
+* ``--restarts`` 1, 3 and 10: accuracy and its run-to-run spread;
+* with ``--agreement``: the fast engine against hmmlearn with the same settings, per face
+  (hmmlearn takes about 10 minutes of this on 2 cores).
+
+It rewrites the text between ``<!-- engine:begin -->`` and ``<!-- engine:end -->`` in
+docs/results.md, keeping the previous agreement table when ``--agreement`` is not given.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import re
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from tactool import __version__  # noqa: E402
+from tactool.evaluate.crossval import CrossvalSpec, crossval  # noqa: E402
+from tactool.preprocess import load_features  # noqa: E402
+
+BEGIN, END = "<!-- engine:begin -->", "<!-- engine:end -->"
+AGREE_BEGIN, AGREE_END = "<!-- agreement:begin -->", "<!-- agreement:end -->"
+FACES = ("HOAP", "Robota", "Doll1", "Doll2")
+RUNS = 10
+
+
+def table(headers: list[str], rows: list[list[object]]) -> str:
+    out = ["| " + " | ".join(headers) + " |", "|" + "|".join("---" for _ in headers) + "|"]
+    return "\n".join(out + ["| " + " | ".join(str(c) for c in row) + " |" for row in rows])
+
+
+def per_run(summary: dict, predictions: list) -> list[float]:
+    return [float(np.mean([p.correct for p in predictions if p.run == r])) for r in range(RUNS)]
+
+
+def timed(label: str, features: list, spec: CrossvalSpec) -> tuple[dict, list, float]:
+    print(f"{label} ...", file=sys.stderr, flush=True)
+    t = time.perf_counter()
+    result = crossval(features, spec)
+    return result.summary, result.predictions, time.perf_counter() - t
+
+
+def grid_section(features: list, jobs: int) -> tuple[str, float]:
+    spec = CrossvalSpec(runs=RUNS, states=list(range(3, 10)), mixes=[1, 2], jobs=jobs)
+    summary, _, seconds = timed("grid search 3:9 x 1:2", features, spec)
+    rows = []
+    for rank, c in enumerate(summary["grid"], 1):
+        mark = " (the paper's choice)" if (c["states"], c["mix"]) == (7, 2) else ""
+        rows.append([rank, f"{c['states']} × {c['mix']}{mark}", f"{100 * c['accuracy']:.1f}", f"{100 * c['std']:.1f}",
+                     c["degenerate"]])  # fmt: skip
+    text = "\n".join([
+        "### The paper's grid search",
+        "",
+        f"`tactool crossval recordings/faces --states 3:9 --mix 1:2 --runs {RUNS} --jobs {jobs}`: Algorithm 1 for "
+        f"every cell, {RUNS} runs each, ranked by mean accuracy over runs (± the standard deviation over runs). "
+        f"It took {seconds:.0f} s.",
+        "",
+        table(["rank", "states × Gaussians", "accuracy %", "± over runs", "degenerate events"], rows),
+        "",
+    ])  # fmt: skip
+    return text, seconds
+
+
+def restarts_section(features: list, jobs: int) -> tuple[str, float]:
+    rows, total = [], 0.0
+    for k in (1, 3, 10):
+        summary, preds, seconds = timed(f"restarts {k}", features, CrossvalSpec(runs=RUNS, restarts=k, jobs=jobs))
+        total += seconds
+        acc = per_run(summary, preds)
+        mis = summary["misclassified"]
+        faces = " / ".join(f"{100 * summary['per_label'][f]['accuracy']:.0f}" for f in FACES)
+        rows.append([k, f"{100 * summary['accuracy']:.1f}", f"{100 * min(acc):.1f}–{100 * max(acc):.1f}",
+                     f"{100 * float(np.std(acc)):.1f}", f"{mis['mean']:.1f} ± {mis['std']:.1f}", faces, f"{seconds:.0f}"])  # fmt: skip
+    text = "\n".join([
+        "### Restarts",
+        "",
+        f"`--restarts K` fits K models per face from different seeds and keeps the best training likelihood "
+        f"(the paper's proposed remedy, Sec. V). {RUNS} runs each, 7 × 2:",
+        "",
+        table(["restarts", "accuracy %", "per-run range %", "std over runs", "misclassified / run",
+               "HOAP / Robota / Doll1 / Doll2 %", "seconds"], rows),  # fmt: skip
+        "",
+    ])
+    return text, total
+
+
+def agreement_section(features: list, jobs: int) -> str:
+    out = {}
+    for engine in ("fast", "hmmlearn"):
+        summary, _, seconds = timed(f"engine {engine}", features, CrossvalSpec(runs=RUNS, engine=engine, jobs=jobs))
+        out[engine] = (summary, seconds)
+    rows = []
+    for face in (*FACES, "overall"):
+        a = [out[e][0]["accuracy"] if face == "overall" else out[e][0]["per_label"][face]["accuracy"] for e in out]
+        rows.append([face, f"{100 * a[0]:.1f}", f"{100 * a[1]:.1f}", f"{100 * (a[0] - a[1]):+.1f}"])
+    rows.append(["seconds", f"{out['fast'][1]:.0f}", f"{out['hmmlearn'][1]:.0f}",
+                 f"{out['hmmlearn'][1] / out['fast'][1]:.0f}× faster"])  # fmt: skip
+    return "\n".join([
+        AGREE_BEGIN,
+        "### The fast engine against hmmlearn",
+        "",
+        f"The same protocol ({RUNS} runs, 7 × 2, `--seed 0`, `--jobs {jobs}`) with each engine, generated "
+        f"{datetime.date.today()} by `scripts/results_engine.py --agreement`. The engines draw their K-means "
+        "starts from different generators and hmmlearn's covariance update is not the exact M-step "
+        "(docs/engine.md), so the runs reach different local optima; the accuracies are two samples of the same "
+        "procedure, not the same numbers.",
+        "",
+        table(["face", "fast %", "hmmlearn %", "difference (points)"], rows),
+        "",
+        AGREE_END,
+    ])  # fmt: skip
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--agreement", action="store_true", help="also run the protocol with hmmlearn (~10 min)")
+    args = parser.parse_args()
+    started = time.perf_counter()
+    features = load_features([ROOT / "recordings" / "faces"])
+    grid, _ = grid_section(features, args.jobs)
+    restarts, _ = restarts_section(features, args.jobs)
+    doc_path = ROOT / "docs" / "results.md"
+    doc = doc_path.read_text()
+    if args.agreement:
+        agreement = agreement_section(features, args.jobs)
+    else:
+        m = re.search(re.escape(AGREE_BEGIN) + ".*?" + re.escape(AGREE_END), doc, flags=re.S)
+        agreement = m.group(0) if m else f"{AGREE_BEGIN}\n(run `scripts/results_engine.py --agreement`)\n{AGREE_END}"
+    took = time.perf_counter() - started
+    body = "\n".join([
+        BEGIN,
+        "## Choosing the model: grid search and restarts",
+        "",
+        f"Generated by `.venv/bin/python scripts/results_engine.py --jobs {args.jobs}` (part of `make results`) on "
+        f"{datetime.date.today()}, tactool {__version__}, fast engine, on the 40 sample recordings; it took "
+        f"{took:.0f} s on this 2-core machine{', hmmlearn agreement included' if args.agreement else ''}.",
+        "",
+        grid,
+        restarts,
+        agreement,
+        END,
+    ])  # fmt: skip
+    if BEGIN in doc:
+        doc = re.sub(re.escape(BEGIN) + ".*?" + re.escape(END), lambda _: body, doc, flags=re.S)
+    elif "<!-- face:end -->" in doc:  # right after the face protocol's section
+        doc = doc.replace("<!-- face:end -->", "<!-- face:end -->\n\n" + body, 1)
+    else:
+        doc = doc.rstrip() + "\n\n" + body + "\n"
+    doc_path.write_text(doc)
+    print(f"docs/results.md updated in {took:.0f} s", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()
