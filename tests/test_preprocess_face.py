@@ -36,7 +36,7 @@ def test_features_have_G_rows_two_fingers_and_follow_the_known_slope() -> None:
         expected = np.gradient(profile(z, "B", f), z)
         interior = slice(10, -10)
         assert np.max(np.abs(fs.values[interior, f] - expected[interior])) < 0.05 * np.ptp(expected)
-    assert fs.provenance["params"] == {"grid": 140, "frac": 0.05}
+    assert fs.provenance["params"] == {"grid": 140, "frac": 0.05, "lowess_robust": False}
     assert fs.provenance["joints"] == {"index": "l_hand_index_proximal_joint", "middle": "l_hand_medium_proximal_joint"}
 
 
@@ -105,7 +105,7 @@ def test_preprocess_files_writes_feature_mcaps_with_provenance(tmp_path) -> None
     assert written[0].parent.name == "A"
     fs = read_features(written[0])
     assert fs.values.shape == (50, 2) and fs.label == "A"
-    assert fs.provenance["params"] == {"grid": 50, "frac": 0.05}
+    assert fs.provenance["params"] == {"grid": 50, "frac": 0.05, "lowess_robust": False}
     assert len(fs.provenance["source_sha256"]) == 64
     assert fs.provenance["source_file"].endswith("A_00.mcap")
     with pytest.raises(OutputError, match="exists already"):
@@ -114,3 +114,28 @@ def test_preprocess_files_writes_feature_mcaps_with_provenance(tmp_path) -> None
     mixed = load_features([raw[0], written[1]])
     assert [f.values.shape for f in mixed] == [(140, 2), (50, 2)]
     assert mixed[0].provenance["file"] == str(raw[0])
+
+
+def test_default_lowess_is_plain_and_robust_is_an_option() -> None:
+    """The paper's lowess is one weighted least-squares fit per point (it=0); --lowess-robust
+    adds statsmodels' robustifying iterations (it=3), which reweight points by their residuals."""
+    from statsmodels.nonparametric.smoothers_lowess import lowess
+
+    from tactool.preprocess.face import lowess_smooth
+
+    z = np.linspace(0.0, 0.2, 140)
+    for seed in range(3):
+        rng = np.random.default_rng(seed)
+        y = np.sin(z * 30)[:, None] + 0.05 * rng.standard_normal((140, 1))
+        y[70, 0] += 5.0  # one spike: the two variants treat it differently
+        plain = lowess_smooth(z, y, 0.05)
+        robust = lowess_smooth(z, y, 0.05, robust=True)
+        np.testing.assert_allclose(plain[:, 0], lowess(y[:, 0], z, frac=0.05, it=0, delta=0.0, return_sorted=False))
+        np.testing.assert_allclose(robust[:, 0], lowess(y[:, 0], z, frac=0.05, it=3, delta=0.0, return_sorted=False))
+        assert abs(plain[70, 0] - robust[70, 0]) > 0.5
+    session = raw_scan("B", index=0, seed=SEED)
+    default = preprocess_session(session, path="B_00.mcap")
+    chosen = preprocess_session(session, path="B_00.mcap", lowess_robust=True)
+    assert default.provenance["params"]["lowess_robust"] is False
+    assert chosen.provenance["params"]["lowess_robust"] is True
+    assert not np.allclose(default.values, chosen.values)

@@ -104,13 +104,13 @@ def test_scan_length_and_streams(doll1_scan):
     assert s.taxels.shape == (n, 2, 12) and s.finger_names == ("index", "middle")
     assert s.taxels.min() >= 0 and s.taxels.max() <= 255
     assert np.all(s.taxels == np.round(s.taxels))
-    z = s.position[:, 2]
+    z = doll1_scan.true_z
     assert np.all(np.diff(z) <= 1e-12) and z[0] - z[-1] > 0.13  # downwards, forehead to chin
     assert np.ptp(s.position[:, 0]) == 0 and np.ptp(s.position[:, 1]) == 0  # a vertical line
 
 
 def test_speed_accelerates_then_decelerates(doll1_scan):
-    v = -np.diff(doll1_scan.session.position[:, 2]) * RECORD_HZ
+    v = -np.diff(doll1_scan.true_z) * RECORD_HZ
     peak = int(np.argmax(v))
     assert 0.25 * len(v) < peak < 0.75 * len(v)
     assert v[:5].mean() < 0.2 * v.max() and v[-5:].mean() < 0.2 * v.max()

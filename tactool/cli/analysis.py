@@ -39,6 +39,11 @@ def _grid_frac_options(fn: Any) -> Any:
                       help="lowess span, fraction of the grid points in each local fit (face scans; default 0.05).")(fn)  # fmt: skip
     fn = click.option("--grid", type=int, default=None, callback=positive,
                       help="G, points of the regular z grid (face scans; default 140, the paper's).")(fn)  # fmt: skip
+    fn = click.option("--lowess-robust", "lowess_robust", is_flag=True, default=None,
+                      help="statsmodels' robust lowess (it=3) instead of the paper's plain one (face scans).")(fn)  # fmt: skip
+    fn = click.option("--baseline", "baseline", type=click.Choice(["before", "after"]), default=None,
+                      help="Taps: drift baseline from the samples before the contact, detected online "
+                           "(default, causal) or from after the release (not causal).")(fn)  # fmt: skip
     return fn
 
 
@@ -103,7 +108,7 @@ def _single(value: str, name: str) -> int:
 @common_options
 @click.pass_context
 def preprocess(ctx: click.Context, paths: tuple[Path, ...], out: Path, grid: int | None, frac: float | None,
-               force: bool) -> None:  # fmt: skip
+               lowess_robust: bool | None, baseline: str | None, force: bool) -> None:  # fmt: skip
     """Turn raw recordings into feature files, one per session (OUT/<label>/<name>.mcap).
 
     Face scans: x = sin(θ) of each finger's proximal joint (Eq. 2 of the face paper), resampled
@@ -115,13 +120,16 @@ def preprocess(ctx: click.Context, paths: tuple[Path, ...], out: Path, grid: int
     Examples:
       tactool preprocess recordings/faces --out features/faces
       tactool preprocess recordings/faces/Doll1 --out features --grid 100 --frac 0.1 --force
+      tactool preprocess recordings/faces --out features-robust --lowess-robust
+      tactool preprocess recordings/taps/backward --out features/taps --baseline before
     """
     from tactool.io import expand_paths
     from tactool.preprocess import preprocess_files
 
     files = expand_paths(paths)
     with progress(ctx, len(files), "preprocessing") as advance:
-        written = preprocess_files(files, out, force=force, advance=advance, grid=grid, frac=frac)
+        written = preprocess_files(files, out, force=force, advance=advance, grid=grid, frac=frac,
+                                   lowess_robust=lowess_robust or None, baseline=baseline)
     click.echo(f"{len(written)} feature files written to {out}")
 
 
@@ -134,7 +142,7 @@ def preprocess(ctx: click.Context, paths: tuple[Path, ...], out: Path, grid: int
 @common_options
 @click.pass_context
 def export(ctx: click.Context, paths: tuple[Path, ...], fmt: str, out: Path | None, grid: int | None,
-           frac: float | None, force: bool) -> None:  # fmt: skip
+           frac: float | None, lowess_robust: bool | None, baseline: str | None, force: bool) -> None:  # fmt: skip
     """Write features as a table: file,label,finger,g,z,value (one row per value).
 
     For taps the `finger` column holds the channel (taxel) name and `z` the time in seconds.
@@ -146,7 +154,7 @@ def export(ctx: click.Context, paths: tuple[Path, ...], fmt: str, out: Path | No
       tactool export features/faces/Doll1 | head
     """
     check_outputs(out, force=force)
-    features = _load(ctx, paths, grid=grid, frac=frac)
+    features = _load(ctx, paths, grid=grid, frac=frac, lowess_robust=lowess_robust or None, baseline=baseline)
     from tactool.evaluate.algorithm1 import sequence_name
 
     buf = io.StringIO()
@@ -245,7 +253,7 @@ def classify(ctx: click.Context, model_path: Path, paths: tuple[Path, ...], wind
     clf, doc = load_model(model_path)
     win = ScoreWindow.parse(window) if window else None
     pre = (doc.get("features") or {}).get("preprocess") or {}
-    features = _load(ctx, paths, **{k: v for k, v in pre.items() if k in ("grid", "frac")})
+    features = _load(ctx, paths, **{k: v for k, v in pre.items() if k in ("grid", "frac", "lowess_robust", "baseline")})
     results = do_classify(clf, doc, features, window=win, threshold=threshold)
     if as_json:
         emit_json(results)

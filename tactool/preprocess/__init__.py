@@ -20,8 +20,8 @@ from tactool.session import Experiment, FeatureSet, Session
 
 log = logging.getLogger(__name__)
 
-#: Parameters that only the face-scan steps take (the CLI's --grid and --frac).
-FACE_PARAMS = ("grid", "frac")
+#: Parameters that only the face-scan steps take (the CLI's --grid, --frac and --lowess-robust).
+FACE_PARAMS = ("grid", "frac", "lowess_robust")
 
 
 def preprocess_session(session: Session, *, path: str | Path | None = None, **params: Any) -> FeatureSet:

@@ -14,7 +14,11 @@ d x̃_f^g / dz on a regular grid of the hand's vertical coordinate z:
    so that the hand's varying speed does not matter.
 3. ``d x̃ / dz`` by the backward finite difference of Eq. (3): G values per finger.
 4. De-noised with lowess (statsmodels; local linear regression, i.e. degree 1) with span
-   ``frac``. Default 0.05: each local fit uses 5% of the G points (7 of 140, about 1 cm of a
+   ``frac``. Plain lowess by default (``it=0``: one weighted least-squares fit per point, the
+   paper's "local regression using weighted linear least squares and a 1st degree polynomial
+   model"); ``lowess_robust=True`` (``preprocess --lowess-robust``) adds statsmodels' three
+   robustifying iterations (``it=3``), which down-weight outlying points and so change the
+   smoothed slopes where the face has sharp features. Default 0.05: each local fit uses 5% of the G points (7 of 140, about 1 cm of a
    20 cm face). Eq. (3) divides sensor noise by Δz, so some smoothing is needed, but the
    facial features the HMM must see (the nose bump, the eye sockets: 2–4 cm) span 10–30 grid
    points and must survive; 0.05 keeps them while removing sample-to-sample noise. The paper
@@ -52,10 +56,12 @@ FINGER_JOINTS: dict[str, tuple[tuple[str, ...], ...]] = {
 
 @dataclass(frozen=True)
 class FaceParams:
-    """Preprocessing parameters: ``grid`` G (points), ``frac`` lowess span (fraction of G)."""
+    """Preprocessing parameters: ``grid`` G (points), ``frac`` lowess span (fraction of G),
+    ``lowess_robust`` (statsmodels' robust lowess, it=3, instead of the paper's plain one)."""
 
     grid: int = DEFAULT_GRID
     frac: float = DEFAULT_FRAC
+    lowess_robust: bool = False
 
     def __post_init__(self) -> None:
         if int(self.grid) < 10:
@@ -64,7 +70,7 @@ class FaceParams:
             raise FeatureError(f"--frac must be in (0, 1], got {self.frac}")
 
     def as_dict(self) -> dict[str, Any]:
-        return {"grid": int(self.grid), "frac": float(self.frac)}
+        return {"grid": int(self.grid), "frac": float(self.frac), "lowess_robust": bool(self.lowess_robust)}
 
 
 def finger_joint_indices(joint_names: tuple[str, ...] | list[str]) -> dict[str, int]:
@@ -121,12 +127,14 @@ def slope(z_grid: np.ndarray, x_tilde: np.ndarray) -> np.ndarray:
     return np.diff(x_tilde, axis=0) / dz
 
 
-def lowess_smooth(z: np.ndarray, y: np.ndarray, frac: float) -> np.ndarray:
-    """Lowess of each column of ``y`` (G, F) against ``z`` (G,): local linear fits, span ``frac``."""
+def lowess_smooth(z: np.ndarray, y: np.ndarray, frac: float, robust: bool = False) -> np.ndarray:
+    """Lowess of each column of ``y`` (G, F) against ``z`` (G,): local linear fits, span ``frac``;
+    plain (it=0) unless ``robust`` (it=3)."""
     from statsmodels.nonparametric.smoothers_lowess import lowess
 
+    it = 3 if robust else 0
     # delta=0: the grid is small, so every point gets its own local fit.
-    return np.column_stack([lowess(y[:, f], z, frac=frac, it=3, delta=0.0, return_sorted=False)
+    return np.column_stack([lowess(y[:, f], z, frac=frac, it=it, delta=0.0, return_sorted=False)
                             for f in range(y.shape[1])])  # fmt: skip
 
 
@@ -159,19 +167,20 @@ def face_features_from_arrays(joint_t: np.ndarray, theta: np.ndarray, pose_t: np
     x = linearise(theta)  # Eq. (2)
     z_grid, x_tilde = resample_on_z(z, x, int(params.grid))
     d = slope(z_grid, x_tilde)  # Eq. (3)
-    values = lowess_smooth(z_grid[1:], d, float(params.frac))
+    values = lowess_smooth(z_grid[1:], d, float(params.frac), bool(params.lowess_robust))
     if not np.all(np.isfinite(values)):
         raise FeatureError("preprocessing produced NaN values (lowess span too small for this grid?)")
     return z_grid[1:], values
 
 
-def preprocess_face(session: Session, *, grid: int = DEFAULT_GRID, frac: float = DEFAULT_FRAC) -> FeatureSet:
+def preprocess_face(session: Session, *, grid: int = DEFAULT_GRID, frac: float = DEFAULT_FRAC,
+                    lowess_robust: bool = False) -> FeatureSet:
     """A face-scan :class:`Session` → :class:`FeatureSet` of slopes (G, 2), channels (index, middle).
 
     Raises FeatureError for missing topics, too few samples, non-finite values, or a hand that
     does not move along z. The caller adds the file name to the error.
     """
-    params = FaceParams(grid=grid, frac=frac)
+    params = FaceParams(grid=grid, frac=frac, lowess_robust=bool(lowess_robust))
     missing = [topic for topic, n in (("/hand/joint_states", len(session.joint_t)), ("/hand/pose", len(session.pose_t))) if n == 0]
     if missing:
         raise FeatureError(f"missing topic{'s' if len(missing) > 1 else ''} {', '.join(missing)} (a face scan needs both)")

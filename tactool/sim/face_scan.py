@@ -29,7 +29,7 @@ from tactool.sim import hand as hand_model
 from tactool.sim._bullet import pybullet
 from tactool.sim.faces import FACE_NAMES, FaceModel, load_face
 from tactool.layout import fingertip_layout
-from tactool.sim.taxels import SkinModel, penetration_t
+from tactool.sim.taxels import SkinModel, penetration_t, quantise, reading
 
 log = logging.getLogger(__name__)
 
@@ -82,6 +82,8 @@ class Motion:
     z_end: float
     speed_scale: float
     skew: float
+    z_offset: float = 0.0  # recorded minus true hand z at the start, m (forward kinematics error)
+    z_scale: float = 0.0  # recorded travel / true travel - 1
 
     @property
     def duration(self) -> float:
@@ -111,6 +113,20 @@ DISTANCE_JITTER = 0.0025
 SPEED_JITTER = 0.06
 SKEW_JITTER = 0.2
 OFFSET_JITTER = 0.001
+#: The operator starts and stops each scan by hand: the start and stop heights vary by up to
+#: this much either way (uniform, m), independently, so scans cover different z ranges (the
+#: face paper's Fig. 6 shows scans of different extents).
+START_STOP_JITTER = 0.003
+#: The hand z the robot records is its forward kinematics, not the true height (the face
+#: paper: the end-effector position is unreliable). Per scan, the recorded z is
+#: ``z_start + offset + (1 + scale) (z - z_start) + noise``: ``offset ~ N(0, Z_OFFSET_SD)`` (the
+#: arm's joint-offset calibration error, a few mm at the hand), ``scale ~ N(0, Z_SCALE_SD)``
+#: (joint-offset errors change the lever arms, so a vertical travel is seen a couple of % too
+#: long or short), white ``noise ~ N(0, Z_NOISE_SD)`` per sample (the arm's encoders: about
+#: 0.05 deg of jitter at a ~0.3 m reach). Chosen from these physical magnitudes, not tuned.
+Z_OFFSET_SD = 0.004
+Z_SCALE_SD = 0.02
+Z_NOISE_SD = 0.0003
 #: The joint encoders: 12-bit absolute magnetic encoders (the mk3 hand's), so angles are
 #: quantised to 2 pi / 4096 rad, after a jitter of this standard deviation (rad).
 ENCODER_STEP = 2 * np.pi / 4096
@@ -135,15 +151,26 @@ def plan_motion(face: FaceModel, index: int, trajectories: int, rng: np.random.G
     distance = face.hand_face_distance + rng.uniform(-DISTANCE_JITTER, DISTANCE_JITTER)
     speed = 1.0 + rng.uniform(-SPEED_JITTER, SPEED_JITTER)
     skew = rng.uniform(-SKEW_JITTER, SKEW_JITTER)
+    start = rng.uniform(-START_STOP_JITTER, START_STOP_JITTER)
+    stop = rng.uniform(-START_STOP_JITTER, START_STOP_JITTER)
+    z_offset = rng.normal(0.0, Z_OFFSET_SD)
+    z_scale = rng.normal(0.0, Z_SCALE_SD)
     pad_z = float(hand_model.nominal_pads()[:, 2].mean())  # pads above the palm frame, m
     return Motion(
         offset=float(offset),
         distance=float(distance),
-        z_start=face.height - TOP_MARGIN - pad_z,
-        z_end=BOTTOM_MARGIN - pad_z,
+        z_start=face.height - TOP_MARGIN - pad_z + float(start),
+        z_end=BOTTOM_MARGIN - pad_z + float(stop),
         speed_scale=float(speed),
         skew=float(skew),
+        z_offset=float(z_offset),
+        z_scale=float(z_scale),
     )
+
+
+def recorded_z(motion: Motion, z: np.ndarray, noise: np.ndarray) -> np.ndarray:
+    """The hand z the robot records for true heights ``z`` (N,) m, with per-sample ``noise`` (N,)."""
+    return motion.z_start + motion.z_offset + (1.0 + motion.z_scale) * (z - motion.z_start) + noise
 
 
 
@@ -162,6 +189,8 @@ class ScanResult:
     torque: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     #: Proximal joint velocity per recorded sample, (N, 2), rad/s.
     velocity: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    #: The hand's true z per recorded sample, (N,) m (the session holds the recorded z).
+    true_z: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 def simulate_scan(
@@ -209,6 +238,7 @@ def run_scan(
     n_steps = n_settle + (n_samples - 1) * SUBSTEPS + 1
     taxel_noise = rng.normal(0.0, skin.noise, size=(n_steps, 2, layout.count))
     encoder_noise = rng.normal(0.0, ENCODER_NOISE, size=(n_samples, len(hand_model.JOINT_NAMES)))
+    z_noise = rng.normal(0.0, Z_NOISE_SD, size=n_samples)
 
     # The palm frame's path: x centres the pads on the offset, y keeps the distance.
     hand_x = motion.offset - float(hand_model.nominal_pads()[:, 0].mean())
@@ -233,7 +263,6 @@ def run_scan(
     sites_local, normals_local = hand_model.pad_sites(layout.positions, layout.normals)
     sites_local_t = np.ascontiguousarray(sites_local.T)
     normals_local_t = np.ascontiguousarray(normals_local.T)
-    inv_d0 = 1.0 / skin.saturation_depth
     orientation = np.array(hand_model.HAND_ORIENTATION, float)
     alpha = 1.0 - np.exp(-2 * np.pi * ctrl.derivative_cutoff_hz * DT)  # derivative filter
     s_prev = np.zeros(2)
@@ -260,8 +289,8 @@ def run_scan(
         sites = rot @ sites_local_t + origin[:, :, None]  # (2, 3, P): columns are the sites
         depth, face_n = penetration_t(model, sites)  # (2, P), (2, 3, P)
         inside = np.maximum(depth, 0.0)
-        clean = 255.0 * (1.0 - np.exp(inside * -inv_d0))
-        values = np.minimum(np.maximum(np.rint(clean + taxel_noise[k]), 0.0), 255.0)
+        clean = reading(depth, rot @ normals_local_t, face_n, skin, axis=1)  # (2, P), the facing term included
+        values = quantise(clean, taxel_noise[k])
         s = values.sum(1) * (1.0 / layout.count)  # Eq. (1) of the face paper
 
         # The skin pushes the finger out along the face normals, with friction against sliding.
@@ -308,6 +337,8 @@ def run_scan(
         p.stepSimulation(physicsClientId=client)
 
     joint_position = np.round((joint_position + encoder_noise) / ENCODER_STEP) * ENCODER_STEP
+    true_z = position[:, 2].copy()
+    position[:, 2] = recorded_z(motion, true_z, z_noise)  # what the robot's kinematics report
     t_ns = SIM_EPOCH_NS + np.round(np.arange(n_samples) * (1e9 / RECORD_HZ)).astype(np.int64)
     params: dict[str, Any] = {
         "horizontal_offset_m": round(motion.offset, 6),
@@ -317,6 +348,9 @@ def run_scan(
         "duration_s": round(motion.duration, 6),
         "z_start_m": round(motion.z_start, 6),
         "z_end_m": round(motion.z_end, 6),
+        "z_offset_m": round(motion.z_offset, 6),
+        "z_scale": round(motion.z_scale, 6),
+        "z_noise_sd_m": Z_NOISE_SD,
         "trajectories": trajectories,
         "physics_hz": PHYSICS_HZ,
         "record_hz": RECORD_HZ,
@@ -342,7 +376,7 @@ def run_scan(
         position=position,
         orientation=np.tile(orientation, (n_samples, 1)),
     )
-    return ScanResult(session, motion, pressure, pad, torque, velocity)
+    return ScanResult(session, motion, pressure, pad, torque, velocity, true_z)
 
 
 def output_path(out_dir: Path, face: str, index: int) -> Path:

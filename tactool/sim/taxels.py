@@ -40,15 +40,6 @@ class SkinModel:
         return {f"skin_{k}": v for k, v in asdict(self).items()}
 
 
-def penetration(face: FaceModel, sites: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Depth of ``sites`` (..., 3) inside the face (m, > 0 inside) and the face normals (..., 3)."""
-    y, gx, gz = face.surface(sites[..., 0], sites[..., 2])
-    norm = np.sqrt(1.0 + gx * gx + gz * gz)
-    depth = (y - sites[..., 1]) / norm
-    normals = np.stack([-gx, np.ones_like(gx), -gz], axis=-1) / norm[..., None]
-    return depth, normals
-
-
 def penetration_t(face: FaceModel, sites: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """:func:`penetration` for sites given as columns (F, 3, P); normals come back as (F, 3, P).
 
@@ -62,13 +53,21 @@ def penetration_t(face: FaceModel, sites: np.ndarray) -> tuple[np.ndarray, np.nd
     return depth.reshape(f, n), normals
 
 
-def reading(depth: np.ndarray, site_normals: np.ndarray, face_normals: np.ndarray, skin: SkinModel) -> np.ndarray:
-    """Noise-free taxel readings 0..255 (float) for site depths (...,) and normals (..., 3)."""
-    facing = np.clip(-(site_normals * face_normals).sum(-1), 0.0, 1.0)
-    c = np.clip(depth, 0.0, None) * facing
-    return 255.0 * (1.0 - np.exp(-c / skin.saturation_depth))
+def reading(depth: np.ndarray, site_normals: np.ndarray, face_normals: np.ndarray, skin: SkinModel,
+            axis: int = -1) -> np.ndarray:
+    """Noise-free taxel readings 0..255 (float): ``255 (1 - exp(-c / d0))``, ``c = d max(0, -n . N)``.
+
+    ``depth`` (...) m inside the face; ``site_normals`` n and ``face_normals`` N hold their 3
+    components along ``axis`` (-1: (..., 3); 1: columns (F, 3, P) as in :func:`penetration_t`).
+    A taxel pressed straight on reads its full compression; one tilted by an angle a reads
+    ``cos a`` of it; one facing away reads nothing. This is the only taxel model; the face scan
+    calls it at every physics step.
+    """
+    facing = np.clip(-(site_normals * face_normals).sum(axis), 0.0, 1.0)
+    c = np.maximum(depth, 0.0) * facing
+    return 255.0 * (1.0 - np.exp(c * (-1.0 / skin.saturation_depth)))
 
 
 def quantise(values: np.ndarray, noise: np.ndarray) -> np.ndarray:
     """Readings as the sensor gives them: add ``noise`` (same shape), round, clip to 0..255."""
-    return np.clip(np.rint(values + noise), 0.0, 255.0)
+    return np.minimum(np.maximum(np.rint(values + noise), 0.0), 255.0)
