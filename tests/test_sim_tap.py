@@ -110,24 +110,48 @@ def test_drift_is_the_same_whichever_tap_is_simulated():
     assert np.array_equal(alone.taxels, simulate_tap("lateral", 5, SEED + 3).taxels)
 
 
-def test_edge_presses_the_column_by_the_wall_in_backward(backward):
-    plane = np.mean([drop(s)[CONTACT].mean(0) for s in backward[:10]], 0)  # (12,)
-    edge = np.mean([drop(s)[CONTACT].mean(0) for s in backward[10:]], 0)
-    column = [1, 5, 9]  # taxels 2, 6, 10 (the paper's 2 and 10)
-    other = [2, 6, 10]  # taxels 3, 7, 11, over the void on the edge
-    assert (edge[column] > 1.2 * plane[column]).all()
-    assert (edge[other] < 0.5 * plane[other]).all()
-    # Each tap on its own, too: the patterns do not overlap.
-    for s in backward:
-        d = drop(s)[CONTACT].mean(0)
-        ratio = d[column].sum() / max(d[other].sum(), 1.0)
-        assert (ratio > 5) == (s.meta.label == "edge"), s.meta.index
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_backward_edge_moves_under_the_fingertip(seed):
+    """Backward follows the xy-table across the edge (docs/tap-rig.md): the plane taps all
+    have the whole pad on the wall; across the edge region the edge moves from the tip to
+    behind the pad centre, so the tip ring (taxels 9-12) loses its load tap by tap while the
+    base ring (1-4) takes more, and the pad sinks deeper. Holds on every seed tried."""
+    taps = scenario_taps("backward")
+    assert [t.inside_mm for t in taps] == [18.0 - x for x in range(20)]
+    sessions = [simulate_tap("backward", t.index, seed) for t in taps]
+    d = np.array([drop(s)[CONTACT].mean(0) for s in sessions])  # (20, 12)
+    tip, base = d[:, 8:12].sum(1), d[:, 0:4].sum(1)
+    plane_tip = tip[:10]
+    assert plane_tip.min() > 0.6 * plane_tip.max()  # the plane taps differ only by the rig's errors
+    assert tip[10] > 0.6 * plane_tip.mean()  # the first edge tap: the edge is still ahead of the tip ring
+    assert (tip[-3:] < 0.2 * plane_tip.mean()).all()  # the last: the tip ring over the void
+    assert base[-3:].mean() > 1.3 * base[:10].mean()
+    depth = np.array([s.meta.params["hold_depth_mm"] for s in sessions])
+    assert depth[-3:].mean() > depth[:10].mean() + 0.1
 
 
-def test_edge_in_lateral_unloads_the_tip(lateral):
+def test_rig_errors_have_their_documented_sizes():
+    """Per tap, the finger's pose carries σ 0.3° about each axis and the hold depth σ 0.05 mm
+    (TapModel.pose_error_deg, depth_error_m): measured over 3 seeds × 3 scenarios."""
+    pose, depth = [], []
+    for seed in (0, 1, 2):
+        for scenario in ("backward", "lateral", "across"):
+            for t in scenario_taps(scenario):
+                p = simulate_tap(scenario, t.index, seed).meta.params
+                pose.append(p["pose_error_deg"])
+                depth.append(p["depth_error_mm"])
+    pose, depth = np.array(pose), np.array(depth)
+    assert len(depth) == 3 * (20 + 12 + 11)
+    assert np.allclose(pose.std(0), MODEL.pose_error_deg, rtol=0.3)
+    assert abs(depth.std() - MODEL.depth_error_m * 1000) < 0.3 * MODEL.depth_error_m * 1000
+    assert np.abs(pose.mean(0)).max() < 0.15
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_edge_in_lateral_unloads_the_tip(seed):
     tip = [8, 9, 10, 11]  # taxels 9-12, over the void when the tip overhangs the edge
     middle = [4, 5, 6, 7]
-    for s in lateral:
+    for s in [simulate_tap("lateral", t.index, seed) for t in scenario_taps("lateral")]:
         d = drop(s)[CONTACT].mean(0)
         if s.meta.label == "plane":
             assert d[tip].sum() > 2 * d[middle].sum()
@@ -142,7 +166,9 @@ def test_across_the_edge_the_pattern_moves_with_the_pad():
     void = np.array([drop(s)[CONTACT].mean(0)[[2, 6, 10]].sum() for s in taps])
     depth = np.array([s.meta.params["hold_depth_mm"] for s in taps])
     assert (np.diff(void[2:8]) < 0).all() and void[0] > 100 and void[-1] < 5
-    assert (np.diff(depth[2:]) > 0).all() and depth[0] == pytest.approx(1.0, abs=0.01)
+    # deeper beyond the edge, up to the rig's own depth error (σ 0.05 mm); 1 mm on the flat face
+    assert (np.diff(depth[2:]) > -0.1).all() and depth[-1] > depth[2] + 1.0
+    assert depth[0] == pytest.approx(1.0, abs=4 * MODEL.depth_error_m * 1000)
     assert [s.meta.params["inside_mm"] for s in taps] == [float(v) for v in range(5, -6, -1)]
 
 

@@ -83,6 +83,8 @@ class TapModel:
     dither_sd: float = 0.02  # the force loop's depth dither (fraction of depth), AR(1)
     dither_ar: float = 0.9
     table_jitter_m: float = 0.00005  # xy-table positioning error, σ per axis
+    depth_error_m: float = 0.00005  # per tap: where the force loop stops, σ (5 % of the 1 mm reference depth)
+    pose_error_deg: float = 0.3  # per tap: the finger's settling in its mount, σ about each axis
     baseline_offset_lo: float = 0.5  # baseline = 244 - offset - drift, offset ~ U(lo, hi) per taxel
     baseline_offset_hi: float = 2.5  # at the scenario's start
     drift_rate_mean: float = 0.2  # the baseline's slow trend (reading falls), units per second,
@@ -97,9 +99,9 @@ class TapSpec:
 
     index: int
     region: str  # "plane" or "edge"
-    x_mm: float  # table position along the scan (along the wall's edge)
-    inside_mm: float  # pad centre's distance from the edge into the wall; < 0 over the void
-    block_x_mm: float  # x of the first tap of this tap's block, where inside_mm was set
+    x_mm: float  # table position along the scan (along the wall's edge, or across it in backward)
+    inside_mm: float  # nominal pad centre's distance from the edge into the wall; < 0 over the void
+    block_x_mm: float  # x of the first tap of this tap's block, where the table was set
 
 
 @functools.cache
@@ -116,12 +118,16 @@ def _scenario(name: str) -> dict[str, Any]:
 
 
 def scenario_taps(scenario: str) -> list[TapSpec]:
-    """The taps of ``scenario`` in the order taken (plane first, then edge, as in Sec. 2B)."""
+    """The taps of ``scenario`` in the order taken (plane first, then edge, as in Sec. 2B).
+
+    A scan along the edge (lateral, across) keeps each block's ``inside_mm``; the scan across
+    it (backward) moves the pad towards the edge: ``inside_mm = edge_x_mm - x_mm``."""
+    doc = _scenario(scenario)
     taps: list[TapSpec] = []
-    for block in _scenario(scenario)["taps"]:
+    for block in doc["taps"]:
         for x in block["x_mm"]:
-            taps.append(TapSpec(len(taps), block["region"], float(x), float(block["inside_mm"]),
-                                float(block["x_mm"][0])))  # fmt: skip
+            inside = float(doc["edge_x_mm"]) - float(x) if doc["scan"] == "across-edge" else float(block["inside_mm"])
+            taps.append(TapSpec(len(taps), block["region"], float(x), inside, float(block["x_mm"][0])))
     return taps
 
 
@@ -143,9 +149,14 @@ def _finger_rotation(doc: dict[str, Any]) -> Rotation:
     return down * mount
 
 
-#: Wall frame → table frame: the table's x runs along the edge (x = v), y into the wall (y = -u)
-#: (up to the wall's small misalignment, ``wall_yaw_deg``).
-TABLE_FROM_WALL = Rotation.from_matrix(np.array([[0.0, 1, 0], [-1, 0, 0], [0, 0, 1]]))
+#: Wall frame → table frame, by the scan's direction (up to the wall's small misalignment,
+#: ``wall_yaw_deg``). Along the edge (lateral, across): the table's x runs along the edge
+#: (x = v), y into the wall (y = -u). Across the edge (backward): x runs towards the edge and
+#: beyond (x = u), y along it (y = v).
+TABLE_FROM_WALL = {
+    "along-edge": Rotation.from_matrix(np.array([[0.0, 1, 0], [-1, 0, 0], [0, 0, 1]])),
+    "across-edge": Rotation.identity(),
+}
 
 
 @dataclass(frozen=True)
@@ -229,18 +240,24 @@ class _Scene:
             )  # fmt: skip
             self.probe_bodies.append((body, first))
 
-    def place(self, u: float, v: float, z: float) -> None:
-        """Put the fingertip frame's origin at (u, v, z) in the wall frame (metres).
+    def place(self, u: float, v: float, z: float, tilt: Rotation | None = None) -> None:
+        """Put the fingertip frame's origin at (u, v, z) in the wall frame (metres), the finger
+        turned by ``tilt`` (a rotation in the wall frame about the fingertip's origin) from its
+        mount's nominal orientation.
 
         The simulation runs in the table carriage's frame: the fingertip (hundreds of probe
-        links) stays at the origin and the wall, one box, takes the opposite displacement,
-        which is the same relative motion and far cheaper for PyBullet to update."""
-        pb.resetBasePositionAndOrientation(self.wall, (self.wall_centre - [u, v, z]).tolist(), [0, 0, 0, 1],
-                                           physicsClientId=self.client)  # fmt: skip
+        links) stays at the origin and the wall, one box, takes the opposite displacement and
+        rotation, which is the same relative pose and far cheaper for PyBullet to update."""
+        if tilt is None:
+            pos, quat = self.wall_centre - [u, v, z], [0.0, 0, 0, 1]
+        else:
+            back = tilt.inv()
+            pos, quat = back.apply(self.wall_centre - [u, v, z]), back.as_quat()
+        pb.resetBasePositionAndOrientation(self.wall, np.asarray(pos).tolist(), list(quat), physicsClientId=self.client)
 
-    def penetrations(self, u: float, v: float, z: float) -> np.ndarray:
+    def penetrations(self, u: float, v: float, z: float, tilt: Rotation | None = None) -> np.ndarray:
         """Each load probe's penetration into the wall, metres, shape (J,); 0 where apart."""
-        self.place(u, v, z)
+        self.place(u, v, z, tilt)
         out = np.zeros(self.n_probes)
         for body, first in self.probe_bodies:
             for point in pb.getClosestPoints(body, self.wall, 0.0, physicsClientId=self.client):
@@ -249,9 +266,9 @@ class _Scene:
                     out[first + link] = max(out[first + link], -distance)
         return out
 
-    def distances(self, u: float, v: float, z: float, reach: float) -> np.ndarray:
+    def distances(self, u: float, v: float, z: float, reach: float, tilt: Rotation | None = None) -> np.ndarray:
         """Each probe's signed distance to the wall, metres (J,), up to ``reach``."""
-        self.place(u, v, z)
+        self.place(u, v, z, tilt)
         out = np.full(self.n_probes, reach)
         for body, first in self.probe_bodies:
             for point in pb.getClosestPoints(body, self.wall, reach, physicsClientId=self.client):
@@ -259,14 +276,14 @@ class _Scene:
                     out[first + point[3]] = min(out[first + point[3]], point[8])
         return out
 
-    def touch_height(self, u: float, v: float, start: float = 0.01) -> float:
+    def touch_height(self, u: float, v: float, start: float = 0.01, tilt: Rotation | None = None) -> float:
         """Table height at which the pad first touches the wall, metres.
 
         Lowering by the smallest probe distance never overshoots (a vertical drop of h brings
         no point closer than h), so the steps converge on the touch from above."""
         z = start
         for _ in range(12):
-            gap = float(self.distances(u, v, z, 0.02).min())
+            gap = float(self.distances(u, v, z, 0.02, tilt).min())
             if gap < 1e-8:
                 break
             z -= gap
@@ -304,10 +321,11 @@ class _Profile:
     """Pad load and taxel loads as functions of the table's depth below touch, from PyBullet
     penetrations on a grid of depths (the motion is vertical, so depth is one coordinate)."""
 
-    def __init__(self, scene: _Scene, u: float, v: float, model: TapModel, levels: int = 16) -> None:
-        self.z_touch = scene.touch_height(u, v)
+    def __init__(self, scene: _Scene, u: float, v: float, model: TapModel, levels: int = 16,
+                 tilt: Rotation | None = None) -> None:  # fmt: skip
+        self.z_touch = scene.touch_height(u, v, tilt=tilt)
         self.depths = np.linspace(0.0, model.max_depth_m, levels)  # (L,)
-        pen = np.stack([scene.penetrations(u, v, self.z_touch - s) for s in self.depths])  # (L, J)
+        pen = np.stack([scene.penetrations(u, v, self.z_touch - s, tilt) for s in self.depths])  # (L, J)
         pad = _pad(fingertip_layout().radius)
         # Winkler layer: pressure ∝ penetration; the unit of k cancels in the calibration.
         self.load = pen @ pad.areas  # (L,) pad load, arbitrary units
@@ -340,9 +358,11 @@ def _calibration(scenario: str, model: TapModel) -> tuple[float, float]:
     return force * float(doc["press_scale"]), p_sat
 
 
-def _tap_seed(seed: int, index: int) -> np.random.SeedSequence:
-    # Child 0 is the fingertip's gains (and its children the scenarios' drifts); tap i uses child i + 1.
-    return np.random.SeedSequence(seed).spawn(index + 2)[index + 1]
+def _tap_seed(seed: int, index: int, scenario: str) -> np.random.SeedSequence:
+    # Child 0 is the fingertip's gains (and its children the scenarios' drifts); tap i uses child
+    # i + 1's child number SCENARIOS.index(scenario), so tap i of two scenarios draws independently.
+    k = SCENARIOS.index(scenario)
+    return np.random.SeedSequence(seed).spawn(index + 2)[index + 1].spawn(k + 1)[k]
 
 
 def tap_samples(model: TapModel) -> int:
@@ -398,24 +418,40 @@ def simulate_tap(scenario: str, index: int, seed: int = 0, model: TapModel | Non
         raise InputError(f"tap index {index} out of range for scenario {scenario!r} (0..{len(taps) - 1})")
     spec = taps[index]
     layout = fingertip_layout()
-    rng = np.random.default_rng(_tap_seed(seed, index))
+    rng = np.random.default_rng(_tap_seed(seed, index, scenario))
     force, p_sat = _calibration(scenario, model)
     gains = _fingertip_gains(seed, model.gain_sd)
 
-    # The table's setting (metres, table frame): x along the scan; y is where the block's
-    # first tap put the pad centre, ``inside_mm`` into the wall. The wall was laid by hand,
-    # ``wall_yaw_deg`` off the table's x axis, so the pad's distance from the edge changes
-    # slightly along a block.
+    # The table's setting (metres, table frame): x along the scan, set to the tap's position
+    # with the table's positioning error. The wall was laid by hand, ``wall_yaw_deg`` off the
+    # table's axes: along the edge (lateral, across), the pad's distance from the edge changes
+    # slightly along a block; across it (backward), the scan crosses the edge at that angle.
+    # Either way the finger meets the edge yawed by as much.
     jitter = model.table_jitter_m * rng.standard_normal(2)
-    table_x = spec.x_mm / 1000 + jitter[0]
-    table_y = spec.inside_mm / 1000 + jitter[1]
     yaw = math.radians(doc["wall_yaw_deg"])
-    along = table_x - spec.block_x_mm / 1000
-    u = -table_y + along * math.sin(yaw)  # wall frame: u < 0 is on the wall
-    v = table_x
+    along = spec.x_mm / 1000 + jitter[0] - spec.block_x_mm / 1000  # table travel since the block's first tap
+    if doc["scan"] == "across-edge":
+        table_x = spec.x_mm / 1000 + jitter[0]
+        table_y = jitter[1]
+        first_u = -(float(doc["edge_x_mm"]) - spec.block_x_mm) / 1000
+        u = first_u + along * math.cos(yaw) - table_y * math.sin(yaw)
+        v = table_y * math.cos(yaw) + along * math.sin(yaw)
+    else:
+        table_x = spec.x_mm / 1000 + jitter[0]
+        table_y = spec.inside_mm / 1000 + jitter[1]
+        u = -table_y + along * math.sin(yaw)  # wall frame: u < 0 is on the wall
+        v = table_x
+    # The rig's own small errors, per tap: the finger settles in its mount a little differently
+    # (pitch, roll, yaw about the fingertip's axes, σ ``pose_error_deg``), and the table's force
+    # loop stops a little off the set force's depth (σ ``depth_error_m``).
+    pose_error = model.pose_error_deg * rng.standard_normal(3)  # (pitch, roll, yaw) degrees
+    depth_error = model.depth_error_m * rng.standard_normal()
+    nominal = _finger_rotation(doc)
+    wobble = Rotation.from_euler("ZYX", [pose_error[2], -pose_error[0], pose_error[1]], degrees=True)
+    tilt = Rotation.from_euler("z", -yaw) * nominal * wobble * nominal.inv()  # in the wall frame
 
-    prof = _Profile(_scene(scenario), u, v, model)
-    hold = prof.depth_for(force)
+    prof = _Profile(_scene(scenario), u, v, model, tilt=tilt)
+    hold = min(max(prof.depth_for(force) + depth_error, 0.2 * model.reference_depth_m), model.max_depth_m)
 
     n_pre, n_con, n_post, n_ramp = model.approach_samples, model.contact_samples, model.release_samples, model.ramp_samples
     n = tap_samples(model)
@@ -447,7 +483,7 @@ def simulate_tap(scenario: str, index: int, seed: int = 0, model: TapModel | Non
     raw = np.clip(np.rint(baseline - drop + noise), 0, NO_CONTACT)  # (N, P)
 
     position = np.stack([np.full(n, table_x), np.full(n, table_y), prof.z_touch - depth], 1)  # (N, 3)
-    quat = (TABLE_FROM_WALL * _finger_rotation(doc)).as_quat()  # the fingertip frame in the table frame
+    quat = (TABLE_FROM_WALL[doc["scan"]] * tilt * nominal).as_quat()  # the fingertip frame in the table frame
     stamps = SIM_EPOCH_NS + np.rint(t * 1e9).astype(np.int64)
 
     params = {
@@ -455,6 +491,10 @@ def simulate_tap(scenario: str, index: int, seed: int = 0, model: TapModel | Non
         "x_mm": spec.x_mm,
         "region": spec.region,
         "inside_mm": spec.inside_mm,
+        "inside_actual_mm": round(-u * 1000, 4),  # with the table's error and the wall's yaw
+        "pose_error_deg": [round(float(e), 4) for e in pose_error],  # pitch, roll, yaw
+        "depth_error_mm": round(depth_error * 1000, 4),
+        "scan": doc["scan"],
         "contact_start": n_pre,
         "contact_samples": n_con,
         "hold_depth_mm": round(hold * 1000, 4),
