@@ -16,17 +16,18 @@ PATTERNS = {
 
 def make_tap_session(label: str = "plane", index: int = 0, seed: int = 0, *, pre: int = 80, contact: int = 250,
                      post: int = 80, drift: float = 10.0, noise: float = 1.0, ramp: int = 5,
-                     pattern: np.ndarray | None = None) -> Session:
+                     pattern: np.ndarray | None = None, offset: float = 0.0) -> Session:
     """One tap at 50 Hz: ``pre`` no-contact samples, ``contact`` samples, ``post`` no-contact.
 
-    Each taxel's no-contact level drifts linearly down from 244 by up to ``drift`` raw units
-    over the session (so it never saturates at 244); the contact lowers the raw value by the
+    Each taxel's no-contact level starts ``offset`` units below 244 (a tap late in a drifting
+    session) and drifts linearly down by up to ``drift`` raw units over the session (so it never
+    saturates at 244); the contact lowers the raw value by the
     class ``pattern`` with ``ramp``-sample rises and falls; Gaussian noise of std ``noise``.
     """
     rng = np.random.default_rng(seed)
     m = pre + contact + post
     t = SIM_EPOCH_NS + np.arange(m, dtype=np.int64) * 20_000_000
-    level = 244.0 - np.linspace(0.0, 1.0, m)[:, None] * rng.uniform(0.2, 1.0, 12) * drift  # (M, 12)
+    level = 244.0 - offset - np.linspace(0.0, 1.0, m)[:, None] * rng.uniform(0.2, 1.0, 12) * drift  # (M, 12)
     profile = np.zeros(m)
     profile[pre:pre + contact] = 1.0
     if ramp:

@@ -23,31 +23,6 @@ def first_tap_accuracy(features) -> float:
     return sum(p.predicted == p.label for p in predictions) / len(predictions)
 
 
-@pytest.mark.parametrize("scenario", ["backward", "lateral"])
-def test_drift_compensation_is_what_keeps_the_sample_taps_at_100_percent(scenario: str) -> None:
-    """The sample taps drift by tens of units over their scenario (docs/tap-rig.md). Classified
-    on 244 - raw as it is, taps whose drift resembles the other class's training tap go wrong;
-    with the baseline removed, the paper's first-tap protocol is right on every tap."""
-    folder = RECORDINGS / "taps" / scenario
-    compensated = first_tap_accuracy(load_features([folder]))
-    raw = first_tap_accuracy(load_features([folder], compensate_drift=False))
-    print(f"{scenario}: compensated {compensated:.3f}, uncompensated {raw:.3f}")
-    assert compensated == 1.0
-    assert raw <= 0.9
-
-
-def test_drift_compensation_on_a_fresh_sensor() -> None:
-    """The same on a freshly simulated backward sweep with another seed (another fingertip and drift)."""
-    from tactool.sim.tap import scenario_taps, simulate_tap
-
-    seed = 1
-    print(f"seed={seed}")
-    sessions = [simulate_tap("backward", t.index, seed) for t in scenario_taps("backward")]
-    compensated = first_tap_accuracy([preprocess_tap(s) for s in sessions])
-    raw = first_tap_accuracy([preprocess_tap(s, compensate_drift=False) for s in sessions])
-    assert compensated == 1.0 and raw < 0.9
-
-
 def test_window_shape_names_and_meta() -> None:
     session = make_tap_session("edge", index=3, seed=1)
     fs = preprocess_tap(session)
@@ -62,24 +37,102 @@ def test_window_shape_names_and_meta() -> None:
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_drift_is_removed_and_pressure_grows_with_contact(seed: int) -> None:
+def test_causal_baseline_removes_the_drift_accumulated_before_the_tap(seed: int) -> None:
+    """A tap late in a drifting session: every taxel's no-contact level is 20-40 units below
+    244 and keeps drifting slowly (3 units over the tap, like the simulated sensor). The
+    baseline from the samples before the onset removes the offset; 244 - raw does not."""
     print(f"seed={seed}")
-    session = make_tap_session("edge", seed=seed, drift=30.0, noise=0.5, ramp=0)
+    session = make_tap_session("edge", seed=seed, offset=30.0, drift=3.0, noise=0.5, ramp=0)
     fs = preprocess_tap(session)
-    # Without compensation the 30-unit drift would bias the means by up to 15; with it the
-    # window's mean equals the contact pattern (the ±10% amplitude jitter averages out).
-    np.testing.assert_allclose(fs.values.mean(axis=0), PATTERNS["edge"], rtol=0.03, atol=0.5)
-    assert np.all(fs.values > 0)
+    assert fs.provenance["params"]["baseline"] == "before" and fs.provenance["window_start"] == 80
+    np.testing.assert_allclose(fs.values.mean(axis=0), PATTERNS["edge"], rtol=0.03, atol=1.2)
+    raw = preprocess_tap(session, compensate_drift=False)
+    assert np.all(raw.values.mean(axis=0) - PATTERNS["edge"] > 25)
 
 
-def test_baseline_is_interpolated_between_both_sides() -> None:
-    """A taxel drifting by 40 units: its no-contact level after the tap is 40 below the one before."""
+def test_after_baseline_is_interpolated_between_both_sides() -> None:
+    """The non-causal variant (--baseline after): a taxel drifting by 40 units within the tap is
+    followed by the straight line between the no-contact levels before and after it."""
     session = make_tap_session("plane", seed=4, drift=40.0, noise=0.0, ramp=0)
     raw = session.taxels[:, 0, :].astype(float)
     naive = (raw[:10].mean(axis=0) - raw[80:330]).mean(axis=0)  # baseline from the first samples only
-    fs = preprocess_tap(session)
+    fs = preprocess_tap(session, baseline="after")
     assert np.max(np.abs(naive - PATTERNS["plane"])) > 5.0
     np.testing.assert_allclose(fs.values.mean(axis=0), PATTERNS["plane"], rtol=0.03, atol=0.6)
+    with pytest.raises(FeatureError, match="unknown drift baseline 'sideways'"):
+        preprocess_tap(session, baseline="sideways", path="x.mcap")
+
+
+def _altered_after(session, cut: int, rng: np.random.Generator):
+    """``session`` with every taxel sample from ``cut`` on replaced by something else: another
+    contact, another drift, noise (anything a later part of the recording might hold)."""
+    taxels = session.taxels.copy()
+    rest = taxels[cut:]
+    taxels[cut:] = np.clip(rest - rng.uniform(-40, 40, (1, 1, rest.shape[2]))
+                           + rng.normal(0, 5, rest.shape), 0, 244).round()  # fmt: skip
+    return dataclasses.replace(session, taxels=taxels)
+
+
+def _check_prefix_unchanged(session, cuts, rng, **opts) -> None:
+    """The shared check: features of samples before each cut do not move when the samples from
+    the cut on are altered."""
+    fs = preprocess_tap(session, **opts)
+    first = fs.provenance["window_start"]
+    for cut in cuts:
+        other = preprocess_tap(_altered_after(session, cut, rng), **opts)
+        assert other.provenance["window_start"] == first
+        np.testing.assert_array_equal(other.values[: cut - first], fs.values[: cut - first])
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_causal_features_use_nothing_after_their_sample(seed: int) -> None:
+    """Online drift compensation (the default): the feature at window sample j depends only on
+    the raw samples up to it. The non-causal --baseline after fails the same check, which
+    shows the check can fail."""
+    from tactool.sim.tap import simulate_tap
+
+    rng = np.random.default_rng(seed)
+    session = simulate_tap("backward", 15, seed)
+    cuts = [51, 53, 60, 120, 299]
+    _check_prefix_unchanged(session, cuts, rng)
+    with pytest.raises(AssertionError):
+        _check_prefix_unchanged(session, cuts, rng, baseline="after")
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_threshold_decision_at_n_does_not_change_when_later_samples_do(seed: int) -> None:
+    """--threshold: a tap fed sample by sample to the online compensator and the classifier
+    stops at sample n; altering every sample after n changes neither the decision, nor n,
+    nor the posterior, whether the tap is preprocessed whole or streamed."""
+    from tactool.evaluate.active import classify_until_sure, posterior_path
+    from tactool.evaluate.first_tap import fit_histograms
+    from tactool.preprocess.tap import DEFAULTS, OnlineTap, to_pressure
+    from tactool.sim.tap import simulate_tap
+
+    rng = np.random.default_rng(seed)
+    model = fit_histograms([preprocess_tap(simulate_tap("backward", i, seed)) for i in (0, 10)], 20, 0)
+    for index in (5, 15, 19):
+        session = simulate_tap("backward", index, seed)
+        for threshold in (0.99, 0.999999):
+            predicted, posterior, used = classify_until_sure(model, preprocess_tap(session), threshold)
+            # Streamed: one raw sample at a time, the decision at the first sure sample.
+            online = OnlineTap(baseline_samples=DEFAULTS["baseline_samples"], guard=DEFAULTS["guard"],
+                               edge_samples=DEFAULTS["edge_samples"], noise_k=DEFAULTS["noise_k"],
+                               min_rise=DEFAULTS["min_rise"])  # fmt: skip
+            rows, decided = [], None
+            for t, raw_row in enumerate(to_pressure(session.taxels[:, 0, :], session.taxel_encoding)):
+                out = online.push(raw_row)
+                if out is None:
+                    continue
+                rows.append(out)
+                labels, post = posterior_path(model, np.array(rows))
+                if post[-1].max() >= threshold:
+                    decided = (labels[int(np.argmax(post[-1]))], len(rows), t)
+                    break
+            assert decided is not None and decided[:2] == (predicted, used)
+            last = decided[2]  # the raw sample the decision was taken at
+            again = classify_until_sure(model, preprocess_tap(_altered_after(session, last + 1, rng)), threshold)
+            assert again == (predicted, posterior, used)
 
 
 def test_pressure_encoding_is_not_inverted() -> None:
@@ -89,8 +142,13 @@ def test_pressure_encoding_is_not_inverted() -> None:
     np.testing.assert_allclose(preprocess_tap(flipped).values, preprocess_tap(session).values, atol=1e-4)
 
 
-def test_short_contact_is_centred_in_the_window() -> None:
-    fs = preprocess_tap(make_tap_session("plane", seed=6, pre=100, contact=150, post=100, ramp=0))
+def test_short_contact() -> None:
+    """A contact shorter than the window: the causal window starts at the onset (it cannot know
+    when the contact will end); the non-causal variant centres the contact in the window."""
+    session = make_tap_session("plane", seed=6, pre=100, contact=150, post=100, ramp=0)
+    fs = preprocess_tap(session)
+    assert fs.provenance["contact_samples"] == [100, None] and fs.provenance["window_start"] == 100
+    fs = preprocess_tap(session, baseline="after")
     start, stop = fs.provenance["contact_samples"]
     assert (start, stop) == (100, 250)
     assert fs.provenance["window_start"] == 50

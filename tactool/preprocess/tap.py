@@ -9,24 +9,31 @@ before classifying). :func:`preprocess_tap` turns a :class:`~tactool.session.Ses
 pressure.
 
 Method, per taxel, on the pressure ``p = 244 - raw`` (raw units; for ``pressure-0-255`` files
-``p = raw``):
+``p = raw``). The default, ``baseline="before"``, is causal, as the iCub's online drift
+compensation module must be: every output sample depends only on the samples recorded up to
+it (:class:`OnlineTap` does the work, one sample at a time).
 
-1. A rough baseline, the straight line between the medians of the first and the last
-   ``edge_samples`` samples (every recording starts and ends without contact), gives the
-   activity ``s(t) = Σ_taxels max(p - baseline, 0)``, shape (M,).
-2. Contact is where ``s`` exceeds a threshold: ``noise_k`` robust standard deviations (MAD) of
-   ``s`` over the no-contact edges, and at least ``min_fraction`` of the peak. The longest run
-   (gaps shorter than ``bridge`` samples bridged) is the tap; its first sample is the onset.
-3. Drift compensation: the baseline during the contact is interpolated linearly in time
-   between the mean of the last ``baseline_samples`` no-contact samples before the contact and
-   the mean of the first ``baseline_samples`` after it (``guard`` samples next to the contact
-   are skipped, so the rise and fall of the tap do not leak into the baseline). With
-   no-contact samples on one side only, that side's mean is used as a constant. The
-   compensated pressure is ``p - baseline``: about 0 without contact, whatever the drift.
-   (``compensate_drift=False`` skips this step and keeps ``p`` against the nominal 244, which
-   is how docs/results-taps.md measures what the compensation buys.)
-4. The window is ``window`` samples from the onset. If the contact run is shorter than the
-   window, the window is centred on the run instead, so that it holds the whole contact.
+1. While no contact has been seen, each taxel's baseline is the mean of the last
+   ``baseline_samples`` samples before the current one, leaving out the ``guard`` most recent
+   (so the very start of a press does not leak into it); at least ``edge_samples`` such
+   samples are needed before anything is decided.
+2. Contact onset is the first sample whose activity ``s = Σ_taxels max(p - baseline, 0)``
+   exceeds the activity of those reference samples by ``noise_k`` robust standard deviations
+   (MAD, at least 1 unit) and by ``min_rise`` units. It uses the samples seen so far only.
+3. At the onset the baseline is frozen: the compensated pressure is ``p - baseline``, about 0
+   without contact, whatever the drift before the tap. (``compensate_drift=False`` keeps ``p``
+   against the nominal 244 instead; docs/results-taps.md measures what compensation buys.)
+4. The window is ``window`` samples from the onset (or the last ``window`` samples of the
+   recording if it ends sooner).
+
+``baseline="after"`` is the earlier, non-causal variant, kept for comparison
+(``preprocess --baseline after``): the contact run is found from the whole tap (a rough line
+between the medians of the first and last ``edge_samples`` samples, a threshold of ``noise_k``
+MADs and ``min_fraction`` of the tap's peak, the longest run with gaps under ``bridge``
+bridged), the baseline is a straight line in time between the means of ``baseline_samples``
+no-contact samples before the contact and after the release (``guard`` skipped next to it), and
+a contact shorter than the window is centred in it. Its early samples depend on samples
+recorded seconds later, so decisions taken on them (``--threshold``) are not causal.
 """
 
 from __future__ import annotations
@@ -57,7 +64,12 @@ DEFAULTS: dict[str, Any] = {
     "min_fraction": 0.1,
     "bridge": 5,
     "compensate_drift": True,  # False: p = 244 - raw as it is, to measure what compensation buys
+    "baseline": "before",  # "before": causal, online (default); "after": the non-causal variant
+    "min_rise": 10.0,  # "before": least activity above the reference's, units summed over taxels
 }
+
+#: The two drift baselines (``preprocess --baseline``).
+BASELINES: tuple[str, ...] = ("before", "after")
 
 
 def taxel_names(finger_names: tuple[str, ...], per_finger: int) -> tuple[str, ...]:
@@ -125,6 +137,76 @@ def find_contact(p: np.ndarray, *, edge_samples: int, noise_k: float, min_fracti
     return start, stop
 
 
+class OnlineTap:
+    """Causal drift compensation and contact onset, fed one sample at a time (method, above).
+
+    ``push(p_t)`` takes one sample of pressure (D,) and returns the compensated pressure (D,)
+    once the onset has been seen, None before. Nothing it returns depends on a later sample.
+    """
+
+    def __init__(self, *, baseline_samples: int, guard: int, edge_samples: int, noise_k: float, min_rise: float,
+                 compensate: bool = True) -> None:  # fmt: skip
+        self.baseline_samples, self.guard, self.edge_samples = int(baseline_samples), int(guard), max(1, int(edge_samples))
+        self.noise_k, self.min_rise, self.compensate = float(noise_k), float(min_rise), bool(compensate)
+        self.seen: list[np.ndarray] = []
+        self.baseline: np.ndarray | None = None  # frozen at the onset
+        self.onset: int | None = None
+
+    def push(self, p_t: np.ndarray) -> np.ndarray | None:
+        p_t = np.asarray(p_t, dtype=np.float64)
+        t = len(self.seen)
+        self.seen.append(p_t)
+        if self.baseline is None:
+            stop = t - self.guard
+            if stop < self.edge_samples:
+                return None
+            ref = np.asarray(self.seen[max(0, stop - self.baseline_samples) : stop])  # (R, D)
+            level = ref.mean(axis=0)
+            quiet = np.clip(ref - level, 0.0, None).sum(axis=1)
+            floor = float(np.median(quiet))
+            sigma = max(_mad_sigma(quiet), 1.0)
+            activity = float(np.clip(p_t - level, 0.0, None).sum())
+            if activity <= floor + max(self.noise_k * sigma, self.min_rise):
+                return None
+            self.baseline, self.onset = level, t
+        return p_t - self.baseline if self.compensate else p_t.copy()
+
+    def levels(self) -> np.ndarray:
+        """The baseline each sample seen so far was (or would have been) compensated with, (T, D):
+        the frozen baseline, and before the onset the running one used at that sample."""
+        out = np.zeros((len(self.seen), len(self.seen[0]) if self.seen else 0))
+        for t in range(len(self.seen)):
+            if self.onset is not None and t >= self.onset:
+                out[t] = self.baseline
+            else:
+                stop = t - self.guard
+                lo = max(0, stop - self.baseline_samples)
+                out[t] = np.mean(self.seen[lo:stop], axis=0) if stop > lo else self.seen[t]
+        return out
+
+
+def causal_pressure(p: np.ndarray, *, baseline_samples: int, guard: int, edge_samples: int, noise_k: float,
+                    min_rise: float, compensate: bool = True, path: str | None = None) -> tuple[np.ndarray, int]:  # fmt: skip
+    """Pressure ``p`` (M, D) compensated causally, and the onset sample: :class:`OnlineTap` run
+    over the recording. Before the onset each sample is compensated with the running baseline.
+
+    Raises FeatureError when no onset is found.
+    """
+    tap = OnlineTap(baseline_samples=baseline_samples, guard=guard, edge_samples=edge_samples, noise_k=noise_k,
+                    min_rise=min_rise, compensate=compensate)  # fmt: skip
+    for row in p:
+        if tap.push(row) is not None:
+            break
+    if tap.onset is None:
+        raise FeatureError("no contact found: the taxels never rise above the no-contact noise of the samples "
+                           "before them", path)  # fmt: skip
+    assert tap.baseline is not None
+    out = p - (tap.baseline if compensate else 0.0)
+    if compensate:
+        out[: tap.onset] = p[: tap.onset] - tap.levels()[: tap.onset]
+    return out, int(tap.onset)
+
+
 def drift_baseline(p: np.ndarray, t_s: np.ndarray, start: int, stop: int, *, baseline_samples: int, guard: int,
                    path: str | None = None) -> np.ndarray:
     """Each taxel's no-contact level at every sample, shape (M, D), from pressure ``p`` (M, D).
@@ -181,19 +263,29 @@ def preprocess_tap(session: Session, **params: Any) -> FeatureSet:
     t_s = (t_ns - t_ns[0]) / 1e9  # (M,) seconds
 
     p = to_pressure(raw.reshape(m, f * per_finger), session.taxel_encoding)  # (M, D)
-    start, stop = find_contact(p, edge_samples=int(opts["edge_samples"]), noise_k=float(opts["noise_k"]),
-                               min_fraction=float(opts["min_fraction"]), bridge=int(opts["bridge"]), path=path)
-    baseline = drift_baseline(p, t_s, start, stop, baseline_samples=int(opts["baseline_samples"]),
-                              guard=int(opts["guard"]), path=path)
-    if not opts["compensate_drift"]:
-        baseline = np.zeros_like(p)  # the pressure against 244, whatever the drift
-    pressure = p - baseline  # (M, D)
-
-    length = stop - start
-    first = start if length >= window else start - (window - length) // 2
-    first = min(max(first, 0), m - window)
+    mode = str(opts["baseline"])
+    if mode not in BASELINES:
+        raise FeatureError(f"unknown drift baseline {mode!r} (choose from {', '.join(BASELINES)})", path)
+    if mode == "before":
+        pressure, start = causal_pressure(p, baseline_samples=int(opts["baseline_samples"]), guard=int(opts["guard"]),
+                                          edge_samples=int(opts["edge_samples"]), noise_k=float(opts["noise_k"]),
+                                          min_rise=float(opts["min_rise"]), compensate=bool(opts["compensate_drift"]),
+                                          path=path)  # fmt: skip
+        stop = None
+        first = min(start, m - window)  # only the recording's length, never a later sample's value
+    else:
+        start, stop = find_contact(p, edge_samples=int(opts["edge_samples"]), noise_k=float(opts["noise_k"]),
+                                   min_fraction=float(opts["min_fraction"]), bridge=int(opts["bridge"]), path=path)
+        baseline = drift_baseline(p, t_s, start, stop, baseline_samples=int(opts["baseline_samples"]),
+                                  guard=int(opts["guard"]), path=path)
+        if not opts["compensate_drift"]:
+            baseline = np.zeros_like(p)  # the pressure against 244, whatever the drift
+        pressure = p - baseline  # (M, D)
+        length = stop - start
+        first = start if length >= window else start - (window - length) // 2
+        first = min(max(first, 0), m - window)
     if first != start:
-        log.debug("%s: contact of %d samples; window starts at %d instead of onset %d", path, length, first, start)
+        log.debug("%s: window starts at %d instead of onset %d", path, first, start)
     cut = slice(first, first + window)
     values = pressure[cut]  # (window, D)
     if not np.all(np.isfinite(values)):
@@ -208,7 +300,8 @@ def preprocess_tap(session: Session, **params: Any) -> FeatureSet:
         provenance={
             "preprocess": "tap",
             "params": opts,
-            "contact_samples": [int(start), int(stop)],  # half-open sample range of the contact run
+            # half-open sample range of the contact run ("after"); the onset only ("before": causal)
+            "contact_samples": [int(start), None if stop is None else int(stop)],
             "window_start": int(first),
             "t0_ns": int(t_ns[first]),
         },
