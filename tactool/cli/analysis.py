@@ -426,8 +426,9 @@ def crossval(ctx: click.Context, paths: tuple[Path, ...], runs: int | None, clas
 
 
 def format_margins(doc: dict[str, Any], runs: int) -> str:
-    rows = [[lab, f"{v['mean']:.2f} ± {v['std']:.2f}", v["n"], v["negative"]] for lab, v in doc["per_label"].items()]
-    return format_table(["label", "margin of log-likelihood", "scored", "negative"], rows,
+    rows = [[lab, f"{v['mean']:.2f} ± {v['std']:.2f}", f"{v['std_of_run_means']:.2f}", v["n"], v["negative"]]
+            for lab, v in doc["per_label"].items()]  # fmt: skip
+    return format_table(["label", "margin of log-likelihood (mean ± std)", "std of run means", "scored", "negative"], rows,
                         title=f"margin = log-likelihood of the true label minus the best other, over {runs} run(s) "
                               "(face paper, Table I)")  # fmt: skip
 

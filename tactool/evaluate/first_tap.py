@@ -4,6 +4,8 @@ First-tap (tap paper, Sec. 2B and 3A): "The first set of plane and edge data wer
 training phase and the remaining sets for testing." Each class's model is its first tap (the
 lowest tap index of that class); every other tap is a test tap, classified by Eq. (2).
 Leave-one-out: each tap in turn is tested against a classifier fitted on every other tap.
+First k taps (``k`` > 1 with ``first-tap``): each class's model is fitted on its first k taps,
+the rest are tested; a one-tap model of a 10 mm region is the paper's protocol's weakness.
 
 Both protocols are deterministic (histograms have no randomness), so they report one run
 (``run=0``). :func:`localise` is the "where" counterpart: the same histogram machinery with
@@ -54,31 +56,35 @@ def tap_info(fs: FeatureSet) -> dict[str, Any]:
     return info
 
 
-def first_taps(features: Sequence[FeatureSet]) -> list[int]:
-    """Positions in ``features`` of each class's first tap (lowest ``meta.index``; ties: first given).
+def first_taps(features: Sequence[FeatureSet], k: int = 1) -> list[int]:
+    """Positions in ``features`` of each class's first tap (lowest ``meta.index``; ties: first
+    given), or its first ``k`` taps.
 
     Taps of several scenarios (``params["scenario"]``) given together are series of their own,
     as in the paper, which trains each scenario on its own first taps: then each class has one
     first tap per scenario.
     """
-    best: dict[tuple[str, str], int] = {}
+    if k < 1:
+        raise InputError(f"the first-k protocol needs k >= 1, got {k}")
+    series: dict[tuple[str, str], list[int]] = defaultdict(list)
     for i, fs in enumerate(features):
-        key = (str(fs.meta.params.get("scenario", "")), fs.label)
-        j = best.get(key)
-        if j is None or fs.meta.index < features[j].meta.index:
-            best[key] = i
-    return sorted(best.values())
+        series[(str(fs.meta.params.get("scenario", "")), fs.label)].append(i)
+    chosen: list[int] = []
+    for members in series.values():
+        chosen += sorted(members, key=lambda i: (features[i].meta.index, i))[:k]
+    return sorted(chosen)
 
 
-def splits(features: Sequence[FeatureSet], protocol: str = "first-tap") -> Iterator[tuple[list[int], list[int]]]:
-    """``(train, test)`` positions in ``features`` for each fit that ``protocol`` makes."""
+def splits(features: Sequence[FeatureSet], protocol: str = "first-tap", k: int = 1) -> Iterator[tuple[list[int], list[int]]]:
+    """``(train, test)`` positions in ``features`` for each fit that ``protocol`` makes (``k``:
+    taps per class for ``first-tap``)."""
     if protocol not in PROTOCOLS:
         raise InputError(f"unknown protocol {protocol!r}; choose one of {', '.join(PROTOCOLS)}")
     labels = sorted({fs.label for fs in features})
     if len(labels) < 2:
         raise InputError(f"the tap protocols need at least two classes, got {labels}")
     if protocol == "first-tap":
-        train = first_taps(features)
+        train = first_taps(features, k)
         test = [i for i in range(len(features)) if i not in train]
         if not test:
             raise InputError("first-tap protocol: every class has a single tap, nothing is left to test")
@@ -111,11 +117,12 @@ def fit_histograms(features: Sequence[FeatureSet], bins: int, seed: int, labels:
 
 
 def crossval(features: Sequence[FeatureSet], bins: int = DEFAULT_BINS, seed: int = 0,
-             protocol: str = "first-tap") -> list[Prediction]:
-    """Run ``protocol`` on the taps: one Prediction per test tap, ``info`` = :func:`tap_info`."""
+             protocol: str = "first-tap", k: int = 1) -> list[Prediction]:
+    """Run ``protocol`` on the taps: one Prediction per test tap, ``info`` = :func:`tap_info`.
+    ``k``: with ``first-tap``, train each class on its first k taps."""
     check_taps(features)
     out = []
-    for train, test in splits(features, protocol):
+    for train, test in splits(features, protocol, k):
         model = fit_histograms([features[i] for i in train], bins, seed)
         for i in test:
             fs = features[i]
