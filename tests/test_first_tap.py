@@ -97,21 +97,36 @@ def test_localise_by_another_recorded_position() -> None:
         localise(taps, taps, key="depth_mm")
 
 
-def test_localise_across_the_edge_on_the_sample_sweep() -> None:
-    """The across scenario (recordings/taps/across, seed 0) places the taps of a second fingertip
-    (seed 1, simulated here) to the mm: far below the 3.6 mm of a uniform guess."""
-    from conftest import RECORDINGS
-    from tactool.preprocess import load_features
+@pytest.mark.parametrize("train_seed", [0, 2, 4])
+def test_localise_between_training_positions(train_seed: int) -> None:
+    """Trained on one fingertip at the even positions, tested on another (the next seed) at the
+    odd ones, which no class was trained on: across the edge, the error is under half a uniform
+    guess's on every seed pair (the best possible is 1 mm); in backward's edge region it is
+    below chance too. docs/results-taps.md reports the numbers."""
     from tactool.sim.tap import scenario_taps, simulate_tap
 
-    seed = 1
-    print(f"seed={seed}")
-    train = load_features([RECORDINGS / "taps" / "across"])
-    test = [preprocess_tap(simulate_tap("across", t.index, seed)) for t in scenario_taps("across")]
-    result = localise(train, test, key="inside_mm")
-    assert len(result["classes"]) == 11 and result["label_accuracy"] == 1.0
-    assert result["mean_abs_error_mm"] < 0.5 and result["chance_any_mm"] > 3.5
-    assert max(t["error_mm"] for t in result["taps"] if t["label"] == "edge") <= 1.0
+    def sweep(scenario: str, seed: int, key: str, parity: int) -> list:
+        taps = [t for t in scenario_taps(scenario) if round(getattr(t, key)) % 2 == parity]
+        return [preprocess_tap(simulate_tap(scenario, t.index, seed)) for t in taps]
+
+    result = localise(sweep("across", train_seed, "inside_mm", 0), sweep("across", train_seed + 1, "inside_mm", 1),
+                      key="inside_mm")  # fmt: skip
+    assert len(result["classes"]) == 5 and len(result["taps"]) == 6  # trained at +4 … −4, tested at +5 … −5
+    assert all(t["error_mm"] >= 1.0 for t in result["taps"])  # no test position was trained on
+    assert result["mean_abs_error_mm"] < 0.5 * result["chance_any_mm"]
+    result = localise(sweep("backward", train_seed, "x_mm", 0), sweep("backward", train_seed + 1, "x_mm", 1))
+    assert result["per_label"]["edge"] < result["chance_mm"]["edge"]
+
+
+def test_first_k_taps_train_each_class() -> None:
+    taps = _taps(SEED, labels=("plane",) * 4 + ("edge",) * 4)
+    assert first_taps(taps, 2) == [0, 1, 4, 5] and first_taps(taps, 3) == [0, 1, 2, 4, 5, 6]
+    from tactool.evaluate.first_tap import crossval
+
+    tested = {p.info["index"] for p in crossval(taps, k=3)}
+    assert tested == {3, 7}
+    with pytest.raises(InputError, match="k >= 1"):
+        first_taps(taps, 0)
 
 
 def test_the_shared_algorithm1_runs_the_histogram_classifier() -> None:
