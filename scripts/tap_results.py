@@ -264,7 +264,6 @@ def render(progress: Callable[[str], None] = log) -> str:
     wrong_edge = [sum(1 for i in w if i >= 10) for w in pf["backward"]["wrong1"]]
     cmp = df["cmp"]
     o = df["outer"]
-    seconds = time.perf_counter() - started
 
     return f"""# Results: edge and plane by tapping (the tap paper)
 
@@ -273,7 +272,7 @@ def render(progress: Callable[[str], None] = log) -> str:
 The second experiment of tactool reproduces Martinez-Hernandez et al., *Edge and plane
 classification with a biomimetic iCub fingertip sensor*, on the simulated rig of
 [docs/tap-rig.md](tap-rig.md): the paper's two scenarios, `backward` and `lateral`, and our
-`across` sweep. Every number on this page is computed by `scripts/tap_results.py` ({seconds:.0f} s),
+`across` sweep. Every number on this page is computed by `scripts/tap_results.py` (about a minute),
 from the sample recordings in `recordings/taps/` (seed 0) and from sweeps simulated with seeds
 1–4 (the same as `tactool record sim-tap --seed N`). The seeds (0–4), the bins (5, 10, 20,
 40) and the simulator's rig errors were fixed before any accuracy was looked at; none was
