@@ -30,9 +30,11 @@ quick: $(STAMP)
 recordings: $(STAMP)
 	PATH="$(CURDIR)/$(BIN):$$PATH" bash scripts/make_recordings.sh
 
-# Regenerate docs/results.md's face section: the full protocol, 10 runs (about 20 min on 2 cores).
+# Regenerate docs/results.md's face section: the full protocol, 10 runs (about 20 min on 2 cores),
+# with plain and robust lowess; then docs/results-taps.md and results.md's tap section (a minute).
 results: $(STAMP)
 	$(BIN)/python scripts/results.py --runs 10 --jobs 2 --restarts 3 --restart-runs 2
+	$(BIN)/python scripts/tap_results.py
 
 bench: $(STAMP)
 	for b in benchmarks/*.py; do $(BIN)/python $$b || exit 1; done

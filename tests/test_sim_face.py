@@ -244,3 +244,51 @@ def test_unwritable_output_exits_2(tmp_path):
     result = _run("--face", "HOAP", "--trajectories", "1", "--out", str(blocker / "sub"))
     assert result.exit_code == 2
     assert len(result.output.strip().splitlines()) == 1
+
+
+# --- the taxel model and scan-to-scan variation ------------------------------------------------
+
+
+def test_taxel_reading_uses_the_facing_term():
+    """taxels.reading, the one taxel model: straight on, a taxel reads its full compression;
+    tilted by a, cos a of it; facing away, nothing; columns (F, 3, P) give the same numbers."""
+    from tactool.sim.taxels import SkinModel, quantise, reading
+
+    skin = SkinModel()
+    face_n = np.array([0.0, 1.0, 0.0])
+    depth = np.full(4, 0.0008)
+    a = np.radians([0.0, 60.0, 90.0, 150.0])
+    site_n = np.stack([np.zeros(4), -np.cos(a), np.sin(a)], axis=-1)  # outward normals, tilted by a
+    got = reading(depth, site_n, np.tile(face_n, (4, 1)), skin)
+    expected = 255.0 * (1.0 - np.exp(-depth * np.clip(np.cos(a), 0, None) / skin.saturation_depth))
+    np.testing.assert_allclose(got, expected, atol=1e-9)
+    assert got[0] > got[1] > 0 and got[2] == pytest.approx(0.0, abs=1e-9) and got[3] == 0.0
+    assert reading(np.array([-0.001]), site_n[:1], face_n[None], skin)[0] == 0.0  # not touching
+    columns = reading(depth[None], site_n.T[None], np.tile(face_n, (4, 1)).T[None], skin, axis=1)
+    np.testing.assert_allclose(columns[0], got)
+    assert np.array_equal(quantise(np.array([254.7, -3.0, 10.2]), np.zeros(3)), [255.0, 0.0, 10.0])
+
+
+@pytest.mark.parametrize("seed", [11, 12, 13])
+def test_recorded_z_carries_the_end_effector_error_and_scans_vary(seed):
+    """The recorded hand z is the true z with the scan's offset and scale plus noise, at the
+    documented sizes; start and stop heights vary by up to ±3 mm; the features are resampled on
+    the recorded z. Holds on every seed tried."""
+    from tactool.preprocess.face import preprocess_face
+    from tactool.sim import face_scan
+
+    r = run_scan("Robota", 1, seed=seed, trajectories=3)
+    m, s = r.motion, r.session
+    residual = s.position[:, 2] - face_scan.recorded_z(m, r.true_z, np.zeros(len(r.true_z)))
+    assert 0.5 * face_scan.Z_NOISE_SD < residual.std() < 1.5 * face_scan.Z_NOISE_SD
+    assert abs(m.z_offset) < 4 * face_scan.Z_OFFSET_SD and abs(m.z_scale) < 4 * face_scan.Z_SCALE_SD
+    assert s.meta.params["z_offset_m"] == round(m.z_offset, 6) and s.meta.params["z_scale"] == round(m.z_scale, 6)
+    others = [face_scan.plan_motion(load_face("Robota"), i, 10, face_scan.trajectory_rng("Robota", i, seed))
+              for i in range(10)]  # fmt: skip
+    starts = np.array([o.z_start for o in others])
+    assert np.ptp(starts) > 0.001 and np.ptp(starts) <= 2 * face_scan.START_STOP_JITTER
+    assert len({round(o.z_offset, 6) for o in others}) == 10
+    fs = preprocess_face(s)
+    z = s.position[:, 2]
+    assert fs.coordinate.max() <= z.max() + 1e-12 and fs.coordinate.min() >= z.min() - 1e-12
+    assert abs((z[0] - z[-1]) - (r.true_z[0] - r.true_z[-1]) * (1 + m.z_scale)) < 0.002
