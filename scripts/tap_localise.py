@@ -12,8 +12,10 @@ per-tap estimates and the mean absolute position error (mm), overall and per sur
     python scripts/tap_localise.py recordings/taps/backward /tmp/taps-seed1/backward [--bins 20] [--json]
 
 The ``across`` scenario steps the pad centre across the edge (``inside_mm`` +5 .. -5 mm), so
-``--key inside_mm`` localises it; the paper's scenarios scan along the edge (``x_mm``). See
-docs/results-taps.md.
+``--key inside_mm`` localises it; backward moves the fingertip across the edge region along
+``x_mm``, lateral along the edge. Testing on the training positions measures a lookup, not a
+localisation: docs/results-taps.md (scripts/tap_results.py) trains at the even positions of
+one seed and tests at the odd positions of another.
 """
 
 from __future__ import annotations

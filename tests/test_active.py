@@ -54,8 +54,9 @@ def _taps(seed: int) -> list:
     return [preprocess_tap(s) for s in sessions]
 
 
-def test_samples_used_grows_with_the_threshold_and_easy_taps_stop_early() -> None:
-    taps = _taps(SEED)
+@pytest.mark.parametrize("seed", [SEED, 8, 9])
+def test_samples_used_grows_with_the_threshold_and_easy_taps_stop_early(seed: int) -> None:
+    taps = _taps(seed)
     model = HistogramClassifier(bins=20).fit([taps[0].values, taps[4].values], ["plane", "edge"])
     for fs in taps[1:4] + taps[5:]:
         used = [classify_until_sure(model, fs, th)[2] for th in (0.6, 0.9, 0.99, 0.999999)]
@@ -65,15 +66,16 @@ def test_samples_used_grows_with_the_threshold_and_easy_taps_stop_early() -> Non
         assert n < 20  # taxels 2 and 10 press twice as hard on the edge: a few samples suffice
 
 
-def test_threshold_sweep_is_the_speed_accuracy_trade_off() -> None:
-    rows = threshold_sweep(_taps(SEED), [0.5, 0.9, 0.99, 0.999], bins=20, seed=0)
+@pytest.mark.parametrize("seed", [SEED, 8, 9])
+def test_threshold_sweep_is_the_speed_accuracy_trade_off(seed: int) -> None:
+    rows = threshold_sweep(_taps(seed), [0.5, 0.9, 0.99, 0.999], bins=20, seed=0)
     assert [r["threshold"] for r in rows] == [0.5, 0.9, 0.99, 0.999]
     assert all(r["taps"] == 6 for r in rows)
     means = [r["mean_samples"] for r in rows]
     assert means == sorted(means) and means[0] >= 1
     assert rows[-1]["accuracy"] == 1.0
     assert rows[-1]["mean_time_s"] == pytest.approx(0.02 * rows[-1]["mean_samples"])
-    loo = threshold_sweep(_taps(SEED), [0.99], bins=20, seed=0, protocol="leave-one-out")
+    loo = threshold_sweep(_taps(seed), [0.99], bins=20, seed=0, protocol="leave-one-out")
     assert loo[0]["taps"] == 8
 
 

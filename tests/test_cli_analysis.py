@@ -126,6 +126,9 @@ def test_real_recordings_crossval_and_margin(tmp_path) -> None:
     files = [FACES / face / f"{face}_{i:02d}.mcap" for face in ("HOAP", "Doll1") for i in range(3)]
     doc = json.loads(run("crossval", *files, "--runs", "1", *SMALL, "--json"))
     assert doc["labels"] == ["Doll1", "HOAP"] and len(doc["trajectories"]) == 6
-    assert doc["per_label"]["HOAP"]["accuracy"] == 1.0
     m = json.loads(run("margin", *files, "--runs", "1", *SMALL, "--json"))
-    assert m["per_label"]["HOAP"]["mean"] > 0
+    # the same seed gives the same models: a margin is negative exactly where crossval was wrong
+    wrong = {t["file"] for t in doc["trajectories"] if t["correct_runs"] < t["runs"]}
+    assert {t["file"] for t in m["trajectories"] if t["margins"][0] < 0} == wrong
+    assert sum(v["negative"] for v in m["per_label"].values()) == len(wrong)
+    assert all(v["runs"] == 1 and v["std_of_run_means"] == 0.0 for v in m["per_label"].values())

@@ -13,11 +13,12 @@ from tactool.models.histogram import HistogramClassifier, TaxelHistograms, bin_e
 SEED = 20261213
 
 
-def test_two_known_distributions_are_told_apart() -> None:
+@pytest.mark.parametrize("seed", [SEED, 1, 2])
+def test_two_known_distributions_are_told_apart(seed: int) -> None:
     """Taxels of class "a" ~ N(0, 1), of class "b" ~ N(1, 1): 30-sample sequences are classified right,
-    and single samples about as often as the Bayes rule allows (Φ(0.5)·12 taxels ≈ 0.96)."""
-    print(f"seed={SEED}")
-    rng = np.random.default_rng(SEED)
+    and single samples about as often as the Bayes rule allows (Φ(0.5)·12 taxels ≈ 0.96). Any seed."""
+    print(f"seed={seed}")
+    rng = np.random.default_rng(seed)
     train = [rng.normal(0.0, 1.0, (2000, 12)), rng.normal(1.0, 1.0, (2000, 12))]
     clf = HistogramClassifier(bins=15).fit(train, ["a", "b"])
     tests = [("a", rng.normal(0.0, 1.0, (30, 12))) for _ in range(50)] + [("b", rng.normal(1.0, 1.0, (30, 12))) for _ in range(50)]

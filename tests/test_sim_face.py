@@ -22,11 +22,12 @@ from tactool.sim.faces import FACE_NAMES, load_face
 SEED = 11
 
 
-@pytest.fixture(scope="module")
-def doll1_scan():
-    """A central Doll1 trajectory: one finger passes over the nose."""
-    print(f"seed {SEED}")
-    return run_scan("Doll1", 4, seed=SEED)
+@pytest.fixture(scope="module", params=[SEED, SEED + 1])
+def doll1_scan(request):
+    """A central Doll1 trajectory: one finger passes over the nose (two seeds: the claims on it
+    must not depend on one)."""
+    print(f"seed {request.param}")
+    return run_scan("Doll1", 4, seed=request.param)
 
 
 # --- faces ---------------------------------------------------------------------------------

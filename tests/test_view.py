@@ -319,9 +319,12 @@ def test_simulated_scan_has_surface_and_fingertip_paths(tmp_path: Path) -> None:
     scan = face_scan.run_scan("Doll1", 3, seed=0, trajectories=10)
     session = scan.session
     # forward kinematics from what the file holds puts the pads where the simulation had them
-    # (the recorded angles carry encoder noise, hence not exactly)
+    # (the recorded angles carry encoder noise, hence not exactly), up to the recorded hand z's
+    # own error (docs/faces.md: the end effector's offset, scale and noise)
     _, pads = compute_fingertips(session)
-    assert np.abs(pads - scan.pad_position).max() < 0.0015
+    expected = scan.pad_position.copy()
+    expected[:, :, 2] += (session.position[:, 2] - scan.true_z)[:, None]
+    assert np.abs(pads - expected).max() < 0.0015
     write_session(tmp_path / "Doll1_03.mcap", session)
     temporal, static, columns, _ = view_save([str(tmp_path / "Doll1_03.mcap")], tmp_path / "sim.rrd")
     assert static["/faces/Doll1/scene/surface"] == 1
