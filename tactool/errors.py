@@ -47,3 +47,21 @@ class DeviceDisconnected(DeviceError):
     """The device went away before the session ended. Exit code 3; what arrived is kept."""
 
     exit_code = 3
+
+
+class PartialSessionError(RecordingError):
+    """A session that was not closed cleanly, or stops short of its recorded extent.
+
+    Analysis refuses it unless told otherwise (``--allow-partial``, ``allow_partial=True``):
+    features of part of a scan, resampled onto the full grid, no longer mean what a whole
+    scan's do.
+    """
+
+
+class BatchError(InputError):
+    """Several inputs of one batch are bad. ``errors`` holds one :class:`TactoolError` per bad file."""
+
+    def __init__(self, errors: list[TactoolError], total: int) -> None:
+        self.errors = list(errors)
+        self.total = total
+        super().__init__(f"{len(self.errors)} of {total} inputs are bad (--skip-invalid goes on without them)")

@@ -109,6 +109,8 @@ class Session:
     pose_t: np.ndarray = field(default_factory=lambda: _empty(0, dtype=np.int64))
     position: np.ndarray = field(default_factory=lambda: _empty(0, 3))
     orientation: np.ndarray = field(default_factory=lambda: _empty(0, 4))
+    #: Why the session is partial (read with ``allow_partial``), or None if it is whole.
+    partial: str | None = None
 
     @property
     def duration_s(self) -> float:

@@ -12,7 +12,7 @@ import pytest
 from mcap_ros2._dynamic import generate_dynamic
 
 from conftest import make_session
-from tactool.errors import OutputError, RecordingError
+from tactool.errors import OutputError, PartialSessionError, RecordingError
 from tactool.io import expand_paths, file_info, read_features, read_session, write_features, write_session
 from tactool.io import schemas
 from tactool.io.reader import scan
@@ -91,8 +91,11 @@ def test_truncated_file_keeps_complete_chunks(tmp_path: Path) -> None:
     n = info["messages"]["/hand/joint_states"]
     assert 0 < n < 3000
     out = recover(cut, tmp_path / "mended.mcap")
-    mended = read_session(out.out)
-    assert file_info(out.out)["clean"] is True
+    with pytest.raises(PartialSessionError, match="recovered by `tactool recover`"):
+        read_session(out.out)  # the file is whole again, the session is not
+    mended = read_session(out.out, allow_partial=True)
+    assert mended.partial is not None
+    assert file_info(out.out)["clean"] is True and file_info(out.out)["partial"] is True
     np.testing.assert_array_equal(mended.joint_position, session.joint_position[: len(mended.joint_t)])
     assert cut.read_bytes() == data[: len(data) * 2 // 3]  # the input is untouched
 
@@ -124,7 +127,7 @@ def test_killed_writer_leaves_readable_part(tmp_path: Path) -> None:
     assert info["clean"] is False and info["label"] == "Doll1"
     assert info["messages"]["/hand/joint_states"] >= 290
     report = recover(part, out)
-    assert read_session(report.out).joint_position.shape[0] == info["messages"]["/hand/joint_states"]
+    assert read_session(report.out, allow_partial=True).joint_position.shape[0] == info["messages"]["/hand/joint_states"]
 
 
 def test_features_round_trip(tmp_path: Path) -> None:

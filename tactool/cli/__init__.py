@@ -22,13 +22,19 @@ EXAMPLES_HEADER = "Examples:"
 
 
 class CommandError(click.ClickException):
-    """A one-line error with the exit code the failure calls for."""
+    """A one-line error with the exit code the failure calls for.
 
-    def __init__(self, message: str, exit_code: int) -> None:
+    ``details`` are more lines shown before it: one per bad file of a batch.
+    """
+
+    def __init__(self, message: str, exit_code: int, details: tuple[str, ...] = ()) -> None:
         super().__init__(message)
         self.exit_code = exit_code
+        self.details = details
 
     def show(self, file: Any = None) -> None:
+        for line in self.details:
+            click.echo(f"tactool: error: {line}", err=True)
         click.echo(f"tactool: error: {self.format_message()}", err=True)
 
 
@@ -43,7 +49,8 @@ class TactoolGroup(click.Group):
         except TactoolError as exc:
             if ctx.meta.get("tactool.debug"):
                 traceback.print_exc()
-            raise CommandError(str(exc), exc.exit_code) from exc
+            details = tuple(str(e) for e in getattr(exc, "errors", ()))
+            raise CommandError(str(exc), exc.exit_code, details) from exc
         except KeyboardInterrupt:
             raise CommandError("interrupted", 130) from None
         except Exception as exc:

@@ -108,3 +108,26 @@ def _cell(v: Any) -> str:
     if isinstance(v, float):
         return f"{v:.3g}" if abs(v) < 1e-3 and v != 0 else f"{v:.3f}".rstrip("0").rstrip(".") if abs(v) < 1000 else f"{v:.1f}"
     return str(v)
+
+
+# -- bad inputs: --allow-partial, --skip-invalid, --trust-edited (../shared/CLI.md, Additions) --------
+def allow_partial_option(fn: Any) -> Any:
+    return click.option("--allow-partial", "allow_partial", is_flag=True,
+                        help="Analyse sessions that were not closed cleanly or stop short (a warning each; "
+                             "\"partial\": true in JSON). Without it they are refused.")(fn)  # fmt: skip
+
+
+def skip_invalid_option(fn: Any) -> Any:
+    return click.option("--skip-invalid", "skip_invalid", is_flag=True,
+                        help="Go on past bad files: name each on stderr (and under \"skipped\" in JSON).")(fn)  # fmt: skip
+
+
+def trust_edited_option(fn: Any) -> Any:
+    return click.option("--trust-edited", "trust_edited", is_flag=True,
+                        help="Accept a model file whose checksum does not match (a deliberate edit).")(fn)  # fmt: skip
+
+
+def batch_policy(allow_partial: bool = False, skip_invalid: bool = False) -> Any:
+    from tactool.io.batch import BatchPolicy
+
+    return BatchPolicy(allow_partial=allow_partial, skip_invalid=skip_invalid)

@@ -16,6 +16,8 @@ import click
 
 from tactool.cli import cli, common_options
 from tactool.cli._shared import (
+    allow_partial_option,
+    batch_policy,
     check_outputs,
     emit_json,
     force_option,
@@ -26,6 +28,8 @@ from tactool.cli._shared import (
     progress,
     save_json_option,
     seed_option,
+    skip_invalid_option,
+    trust_edited_option,
     write_json,
 )
 from tactool.errors import TactoolError
@@ -76,13 +80,14 @@ def _parallel_options(fn: Any) -> Any:
     return fn
 
 
-def _load(ctx: click.Context, paths: tuple[Path, ...], **params: Any) -> list[Any]:
+def _load(ctx: click.Context, paths: tuple[Path, ...], policy: Any = None, **params: Any) -> tuple[list[Any], Any]:
+    """Features of every file, and the batch report (skipped and partial files)."""
     from tactool.io import expand_paths
-    from tactool.preprocess import load_features
+    from tactool.preprocess import load_features_batch
 
     files = expand_paths(paths)
     with progress(ctx, len(files), "reading") as advance:
-        return load_features(files, advance=advance, **params)
+        return load_features_batch(files, advance=advance, policy=policy, **params)
 
 
 def _single(value: str, name: str) -> int:
@@ -99,11 +104,13 @@ def _single(value: str, name: str) -> int:
 @paths_argument
 @click.option("--out", "out", required=True, type=click.Path(path_type=Path), help="Folder for the feature files.")
 @_grid_frac_options
+@allow_partial_option
+@skip_invalid_option
 @force_option
 @common_options
 @click.pass_context
 def preprocess(ctx: click.Context, paths: tuple[Path, ...], out: Path, grid: int | None, frac: float | None,
-               force: bool) -> None:  # fmt: skip
+               allow_partial: bool, skip_invalid: bool, force: bool) -> None:  # fmt: skip
     """Turn raw recordings into feature files, one per session (OUT/<label>/<name>.mcap).
 
     Face scans: x = sin(θ) of each finger's proximal joint (Eq. 2 of the face paper), resampled
@@ -117,12 +124,15 @@ def preprocess(ctx: click.Context, paths: tuple[Path, ...], out: Path, grid: int
       tactool preprocess recordings/faces/Doll1 --out features --grid 100 --frac 0.1 --force
     """
     from tactool.io import expand_paths
-    from tactool.preprocess import preprocess_files
+    from tactool.preprocess import preprocess_batch
 
     files = expand_paths(paths)
     with progress(ctx, len(files), "preprocessing") as advance:
-        written = preprocess_files(files, out, force=force, advance=advance, grid=grid, frac=frac)
-    click.echo(f"{len(written)} feature files written to {out}")
+        written, report = preprocess_batch(files, out, force=force, advance=advance, grid=grid, frac=frac,
+                                           policy=batch_policy(allow_partial, skip_invalid))  # fmt: skip
+    skipped = f", {len(report.skipped)} bad files skipped" if report.skipped else ""
+    partial = f", {len(report.partial)} of them partial" if report.partial else ""
+    click.echo(f"{len(written)} feature files written to {out}{partial}{skipped}")
 
 
 @cli.command()
@@ -130,11 +140,13 @@ def preprocess(ctx: click.Context, paths: tuple[Path, ...], out: Path, grid: int
 @click.option("--format", "fmt", type=click.Choice(["csv"]), default="csv", show_default=True, help="Output format.")
 @click.option("--out", "out", type=click.Path(path_type=Path), default=None, help="Output file (default: stdout).")
 @_grid_frac_options
+@allow_partial_option
+@skip_invalid_option
 @force_option
 @common_options
 @click.pass_context
 def export(ctx: click.Context, paths: tuple[Path, ...], fmt: str, out: Path | None, grid: int | None,
-           frac: float | None, force: bool) -> None:  # fmt: skip
+           frac: float | None, allow_partial: bool, skip_invalid: bool, force: bool) -> None:  # fmt: skip
     """Write features as a table: file,label,finger,g,z,value (one row per value).
 
     For taps the `finger` column holds the channel (taxel) name and `z` the time in seconds.
@@ -146,7 +158,7 @@ def export(ctx: click.Context, paths: tuple[Path, ...], fmt: str, out: Path | No
       tactool export features/faces/Doll1 | head
     """
     check_outputs(out, force=force)
-    features = _load(ctx, paths, grid=grid, frac=frac)
+    features, _report = _load(ctx, paths, batch_policy(allow_partial, skip_invalid), grid=grid, frac=frac)
     from tactool.evaluate.algorithm1 import sequence_name
 
     buf = io.StringIO()
@@ -174,12 +186,15 @@ def export(ctx: click.Context, paths: tuple[Path, ...], fmt: str, out: Path | No
 @_hmm_options(grid=False)
 @_bins_option
 @seed_option
+@allow_partial_option
+@skip_invalid_option
 @force_option
 @json_option
 @common_options
 @click.pass_context
 def train(ctx: click.Context, paths: tuple[Path, ...], out: Path, classifier: str | None, states: str, mix: str,
-          engine: str, restarts: int, bins: int | None, seed: int, force: bool, as_json: bool) -> None:  # fmt: skip
+          engine: str, restarts: int, bins: int | None, seed: int, allow_partial: bool, skip_invalid: bool,
+          force: bool, as_json: bool) -> None:  # fmt: skip
     """Fit one model per label on every session and save it as a safe JSON model file.
 
     hmm: one GMM-HMM per face (7 states, 2 Gaussians, full covariance, K-means init).
@@ -201,12 +216,12 @@ def train(ctx: click.Context, paths: tuple[Path, ...], out: Path, classifier: st
 
         get_engine(engine)
     check_outputs(out, force=force)
-    features = _load(ctx, paths)
+    features, report = _load(ctx, paths, batch_policy(allow_partial, skip_invalid))
     clf, finfo, training = do_train(features, classifier=classifier, n_states=n_states, n_mix=n_mix, engine=engine,
                                     restarts=restarts, bins=bins, seed=seed)  # fmt: skip
     save_model(out, clf, features=finfo, training=training, force=force)
     if as_json:
-        emit_json({"model": str(out), "kind": clf.kind, "params": clf.get_params(), **training})
+        emit_json({"model": str(out), "kind": clf.kind, "params": clf.get_params(), **training, **report.to_dict()})
         return
     rows = [[label, n] for label, n in training["sequences"].items()]
     click.echo(format_table(["label", "sessions"], rows, title=f"{clf.kind} model written to {out}"))
@@ -222,11 +237,15 @@ def train(ctx: click.Context, paths: tuple[Path, ...], out: Path, classifier: st
               help="Score only part of each scan: fractions of it (0:0.5 = first half) or z in metres (0.20m:0.25m).")  # fmt: skip
 @click.option("--threshold", type=float, default=None, metavar="P",
               help="Decide as soon as the top posterior reaches P (histogram models); adds samples_used.")  # fmt: skip
+@trust_edited_option
+@allow_partial_option
+@skip_invalid_option
 @json_option
 @common_options
 @click.pass_context
 def classify(ctx: click.Context, model_path: Path, paths: tuple[Path, ...], window: str | None,
-             threshold: float | None, as_json: bool) -> None:  # fmt: skip
+             threshold: float | None, trust_edited: bool, allow_partial: bool, skip_invalid: bool,
+             as_json: bool) -> None:  # fmt: skip
     """Classify sessions by maximum likelihood: predicted label, log-likelihood per label, margin.
 
     The margin is the true label's log-likelihood minus the best other (face paper, footnote
@@ -242,13 +261,16 @@ def classify(ctx: click.Context, model_path: Path, paths: tuple[Path, ...], wind
     from tactool.evaluate.classify import ScoreWindow, classify as do_classify
     from tactool.models.persist import load_model
 
-    clf, doc = load_model(model_path)
+    clf, doc = load_model(model_path, trust_edited=trust_edited)
     win = ScoreWindow.parse(window) if window else None
     pre = (doc.get("features") or {}).get("preprocess") or {}
-    features = _load(ctx, paths, **{k: v for k, v in pre.items() if k in ("grid", "frac")})
+    features, report = _load(ctx, paths, batch_policy(allow_partial, skip_invalid),
+                             **{k: v for k, v in pre.items() if k in ("grid", "frac")})  # fmt: skip
     results = do_classify(clf, doc, features, window=win, threshold=threshold)
     if as_json:
-        emit_json(results)
+        from tactool.io.batch import annotate
+
+        emit_json(annotate(results, report, skipped_as_items=True))
         return
     labels = list(clf.labels_)
     headers = ["file", "label", "predicted", *(f"loglik {lab}" for lab in labels), "margin"]
@@ -354,6 +376,8 @@ def _thresholds(text: str | None) -> list[float] | None:
               help="Histogram: also sweep decide-when-sure thresholds (accuracy vs samples used).")  # fmt: skip
 @_parallel_options
 @seed_option
+@allow_partial_option
+@skip_invalid_option
 @json_option
 @save_json_option
 @force_option
@@ -361,8 +385,8 @@ def _thresholds(text: str | None) -> list[float] | None:
 @click.pass_context
 def crossval(ctx: click.Context, paths: tuple[Path, ...], runs: int | None, classifier: str | None,
              protocol: str | None, states: str, mix: str, engine: str, restarts: int, bins: int | None,
-             threshold: str | None, jobs: int, scheduler: str | None, seed: int, as_json: bool,
-             save_json: Path | None, force: bool) -> None:  # fmt: skip
+             threshold: str | None, jobs: int, scheduler: str | None, seed: int, allow_partial: bool,
+             skip_invalid: bool, as_json: bool, save_json: Path | None, force: bool) -> None:  # fmt: skip
     """Cross-validate: Algorithm 1 of the face paper (hmm) or the tap paper's first-tap protocol.
 
     Algorithm 1: in each run, fit every label's model on all its sessions, and score each
@@ -384,9 +408,11 @@ def crossval(ctx: click.Context, paths: tuple[Path, ...], runs: int | None, clas
     spec = crossval_spec(classifier=classifier, protocol=protocol, runs=runs, states=states, mix=mix, engine=engine,
                  restarts=restarts, bins=bins, seed=seed, jobs=jobs, scheduler=scheduler)  # fmt: skip
     check_outputs(save_json, force=force)
-    features = _load(ctx, paths)
+    features, report = _load(ctx, paths, batch_policy(allow_partial, skip_invalid))
     result = run_crossval(ctx, features, spec)
-    summary = result.summary
+    from tactool.io.batch import annotate
+
+    summary = annotate(result.summary, report)
     sweep = None
     levels = _thresholds(threshold)
     if levels is not None:
@@ -432,6 +458,8 @@ def format_margins(doc: dict[str, Any], runs: int) -> str:
 @_bins_option
 @_parallel_options
 @seed_option
+@allow_partial_option
+@skip_invalid_option
 @json_option
 @save_json_option
 @force_option
@@ -439,7 +467,7 @@ def format_margins(doc: dict[str, Any], runs: int) -> str:
 @click.pass_context
 def margin(ctx: click.Context, paths: tuple[Path, ...], runs: int | None, classifier: str | None, states: str,
            mix: str, engine: str, restarts: int, bins: int | None, jobs: int, scheduler: str | None, seed: int,
-           as_json: bool, save_json: Path | None, force: bool) -> None:  # fmt: skip
+           allow_partial: bool, skip_invalid: bool, as_json: bool, save_json: Path | None, force: bool) -> None:  # fmt: skip
     """Margins of log-likelihood per label, as the face paper's Table I (mean ± std).
 
     Runs the same cross-validation as `crossval` and, for each session and run, takes its true
@@ -455,9 +483,11 @@ def margin(ctx: click.Context, paths: tuple[Path, ...], runs: int | None, classi
     spec = crossval_spec(classifier=classifier, runs=runs, states=states, mix=mix, engine=engine, restarts=restarts,
                  bins=bins, seed=seed, jobs=jobs, scheduler=scheduler)  # fmt: skip
     check_outputs(save_json, force=force)
-    features = _load(ctx, paths)
+    features, report = _load(ctx, paths, batch_policy(allow_partial, skip_invalid))
     result = run_crossval(ctx, features, spec)
-    doc = margins(result.predictions)
+    from tactool.io.batch import annotate
+
+    doc = annotate(margins(result.predictions), report)
     write_json(save_json, doc, force)
     if as_json:
         emit_json(doc)

@@ -7,38 +7,55 @@ from pathlib import Path
 import click
 
 from tactool.cli import cli, common_options
-from tactool.cli._shared import emit_json, force_option, format_table, json_option, paths_argument
+from tactool.cli._shared import (
+    batch_policy,
+    emit_json,
+    force_option,
+    format_table,
+    json_option,
+    paths_argument,
+    skip_invalid_option,
+)
 
 
 @cli.command()
 @paths_argument
+@skip_invalid_option
 @json_option
 @common_options
-def info(paths: tuple[Path, ...], as_json: bool) -> None:
+def info(paths: tuple[Path, ...], skip_invalid: bool, as_json: bool) -> None:
     """Show label, experiment, source, duration and message counts of recordings.
 
     PATH is an .mcap file or a folder, searched recursively. A file not closed cleanly
-    (its writer was killed) shows clean = no; `tactool recover` mends it.
+    (its writer was killed) shows clean = no; `tactool recover` mends it. A partial session
+    (not closed cleanly, recovered, or short of its recorded extent) shows partial = yes and
+    why; the analysis commands refuse it without --allow-partial. Files that cannot be read
+    are each named (exit 2); with --skip-invalid the others are shown.
 
     \b
     Examples:
       tactool info recordings/faces
       tactool info recordings/taps/backward/tap00.mcap --json
     """
-    from tactool.io import expand_paths, file_info
+    from tactool.io import expand_paths
+    from tactool.io.batch import describe_batch
 
-    rows = [file_info(p) for p in expand_paths(paths)]
+    rows, report = describe_batch(expand_paths(paths), batch_policy(skip_invalid=skip_invalid))
     if as_json:
-        emit_json(rows)
+        emit_json(rows + [{"file": s["file"], "skipped": True, "problem": s["problem"]} for s in report.skipped])
         return
     topics = sorted({t for r in rows for t in r["messages"]})
-    headers = ["file", "label", "experiment", "source", "duration_s", *topics, "clean"]
+    headers = ["file", "label", "experiment", "source", "duration_s", *topics, "clean", "partial"]
     table = [
         [r["file"], r["label"], r["experiment"], r["source"], r["duration_s"],
-         *(r["messages"].get(t, 0) for t in topics), "yes" if r["clean"] else "no"]
+         *(r["messages"].get(t, 0) for t in topics), "yes" if r["clean"] else "no",
+         "yes" if r["partial"] else "no"]
         for r in rows
     ]  # fmt: skip
     click.echo(format_table(headers, table))
+    for r in rows:
+        if r["partial"]:
+            click.echo(f"{r['file']}: partial: {r['partial_reason']}")
 
 
 @cli.command()

@@ -7,20 +7,28 @@ complete chunk before the damage. :func:`scan` reports whether the file was clos
 
 from __future__ import annotations
 
+import io
 import json
 import logging
+import os
+import struct
+import zlib
 from collections import defaultdict
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
-from mcap.records import Channel, DataEnd, Footer, Header, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
+import zstandard
+from mcap.data_stream import ReadDataStream
+from mcap.exceptions import EndOfFile, RecordLengthLimitExceeded
+from mcap.opcode import Opcode
+from mcap.records import Channel, Chunk, DataEnd, Footer, Header, Message, Metadata, Schema
+from mcap.stream_reader import CRCValidationError, StreamReader
 from mcap_ros2.decoder import DecoderFactory
 
-from tactool.errors import InputError, RecordingError
+from tactool.errors import InputError, PartialSessionError, RecordingError
 from tactool.io.cdr import fast_decoder
 from tactool.io.writer import (
     PROVENANCE_METADATA,
@@ -54,28 +62,134 @@ class ScannedFile:
         return {topic: len(msgs) for topic, msgs in sorted(self.messages.items())}
 
     def decoded(self, topic: str) -> list[tuple[int, Any]]:
-        """Decode the messages of ``topic`` into ROS 2 message objects, in log-time order."""
+        """Decode the messages of ``topic`` into ROS 2 message objects, in log-time order.
+
+        Raises :class:`RecordingError` for a message that cannot be decoded, or log times that
+        go backwards in file order (a broken clock; sorting would silently reorder the session).
+        """
         factory = DecoderFactory()
         decoders: dict[int, Any] = {}
+        msgs = self.messages.get(topic, [])
+        for i in range(1, len(msgs)):
+            if msgs[i].log_time < msgs[i - 1].log_time:
+                raise RecordingError(f"timestamps go backwards on {topic} at message {i + 1} "
+                                     f"({(msgs[i - 1].log_time - msgs[i].log_time) / 1e9:.6g} s back)", self.path)  # fmt: skip
         out = []
-        for msg in sorted(self.messages.get(topic, []), key=lambda m: (m.log_time, m.sequence)):
+        for i, msg in enumerate(msgs):
             decoder = decoders.get(msg.channel_id)
             if decoder is None:
                 channel = self.channels[msg.channel_id]
                 schema = self.schemas.get(channel.schema_id)
                 decoder = None
-                if schema is not None and channel.message_encoding == "cdr":
-                    decoder = fast_decoder(schema.name, schema.data)
-                decoder = decoder or factory.decoder_for(channel.message_encoding, schema)
+                try:
+                    if schema is not None and channel.message_encoding == "cdr":
+                        decoder = fast_decoder(schema.name, schema.data)
+                    decoder = decoder or factory.decoder_for(channel.message_encoding, schema)
+                except Exception as exc:  # the generic decoder parses the schema text: any failure is a bad file
+                    raise RecordingError(f"the schema of {topic} cannot be used: {_describe(exc)}", self.path) from None
                 decoders[msg.channel_id] = decoder
             if decoder is None:
                 raise RecordingError(f"topic {topic} is not CDR with a ros2msg schema", self.path)
-            out.append((msg.log_time, decoder(msg.data)))
+            try:
+                out.append((msg.log_time, decoder(msg.data)))
+            except MemoryError:
+                raise
+            except Exception as exc:  # bytes from a file: whatever the decoder trips on, the file is bad
+                raise RecordingError(f"message {i + 1} on {topic} cannot be decoded ({_describe(exc)})", self.path) from None
         return out
 
 
+#: Most a chunk may grow when decompressed, as a multiple of its compressed size. zstd gives
+#: about 10 on tactool's messages; a declared size far beyond this is a corrupt length field,
+#: and believing it would allocate memory the file does not justify.
+MAX_CHUNK_EXPANSION = 1000
+
+
+class _Bounded:
+    """A file whose reads never ask for more bytes than are left in it.
+
+    mcap's reader reads ``length`` bytes for a record of that length; a corrupt length of 2**63
+    would make it try to allocate that much. Here a read returns at most what the file holds,
+    so a lying length ends in a short read (mcap's EndOfFile), not in a huge allocation.
+    """
+
+    def __init__(self, stream: BinaryIO, size: int) -> None:
+        self._stream = stream
+        self._left = size
+
+    def read(self, n: int = -1) -> bytes:
+        if n is None or n < 0 or n > self._left:
+            n = self._left
+        data = self._stream.read(n)
+        self._left -= len(data)
+        return data
+
+
+def _chunk_records(chunk: Chunk, number: int) -> list[Any]:
+    """The records inside a chunk, after checking its sizes and CRC (mcap's breakup_chunk, guarded)."""
+    where = f"chunk {number}"
+    if chunk.compression == "zstd":
+        limit = int(chunk.uncompressed_size)
+        if limit > MAX_CHUNK_EXPANSION * max(len(chunk.data), 1):
+            raise ValueError(f"{where} declares {limit} bytes uncompressed from {len(chunk.data)}: not believed")
+        declared = zstandard.frame_content_size(chunk.data)
+        if declared > limit:
+            raise ValueError(f"{where} holds {declared} bytes, more than the {limit} it declares")
+        data = zstandard.ZstdDecompressor().decompress(chunk.data, max_output_size=limit)
+    elif chunk.compression == "":
+        data = chunk.data
+    else:
+        raise ValueError(f"{where} uses compression {chunk.compression!r}, which tactool does not read")
+    if len(data) != chunk.uncompressed_size:
+        raise ValueError(f"{where} decompresses to {len(data)} bytes, not the {chunk.uncompressed_size} it declares")
+    if chunk.uncompressed_crc and zlib.crc32(data) != chunk.uncompressed_crc:
+        raise ValueError(f"{where} fails its CRC check (the file is corrupted)")
+    try:
+        return _split_chunk(data, where)
+    except (EndOfFile, struct.error, UnicodeDecodeError) as exc:
+        raise ValueError(f"{where} is corrupt ({type(exc).__name__})") from None
+
+
+def _split_chunk(data: bytes, where: str) -> list[Any]:
+    stream = ReadDataStream(io.BytesIO(data))
+    records: list[Any] = []
+    while stream.count < len(data):
+        opcode = stream.read1()
+        length = stream.read8()
+        start = stream.count
+        if length > len(data) - start:
+            raise ValueError(f"a record in {where} claims {length} bytes, more than the chunk holds")
+        if opcode == Opcode.CHANNEL:
+            records.append(Channel.read(stream))
+        elif opcode == Opcode.MESSAGE:
+            records.append(Message.read(stream, length))
+        elif opcode == Opcode.SCHEMA:
+            records.append(Schema.read(stream))
+        else:
+            stream.read(length)
+        if stream.count != start + length:
+            raise ValueError(f"a record in {where} is {stream.count - start} bytes long, not the {length} it declares")
+    return records
+
+
+def _summary_crc_ok(stream: BinaryIO, size: int, footer: Footer) -> bool:
+    """The footer's CRC over the summary section (mcap's reader does not check it)."""
+    if not footer.summary_crc or not footer.summary_start:
+        return True
+    end = size - len(MAGIC) - 4  # the CRC covers the summary and the footer up to the CRC field
+    if not 0 < footer.summary_start < end:
+        return False
+    stream.seek(footer.summary_start)
+    return zlib.crc32(stream.read(end - footer.summary_start)) == footer.summary_crc
+
+
 def scan(path: str | Path) -> ScannedFile:
-    """Read every record that can be read. Raises :class:`RecordingError` if not MCAP at all."""
+    """Read every record that can be read. Raises :class:`RecordingError` if not MCAP at all.
+
+    Reading stops at the first damage (a torn record, a chunk that fails its CRC, a length that
+    cannot be true); everything before it is kept and ``damage`` says what happened. Nothing is
+    allocated beyond what the file's size justifies (see :class:`_Bounded`).
+    """
     path = Path(path)
     result = ScannedFile(path)
     try:
@@ -85,38 +199,74 @@ def scan(path: str | Path) -> ScannedFile:
     except OSError as exc:
         raise InputError(f"cannot be read: {exc.strerror}", path) from None
     with stream:
-        if stream.read(len(MAGIC)) != MAGIC:
+        size = os.fstat(stream.fileno()).st_size
+        if size == 0:
+            raise RecordingError("is empty (0 bytes)", path)
+        start = stream.read(len(MAGIC))
+        if start != MAGIC:
+            if len(start) < len(MAGIC) and MAGIC.startswith(start):
+                raise RecordingError(f"truncated: {size} bytes, inside the MCAP magic", path)
             raise RecordingError("not an MCAP file (no MCAP magic at the start)", path)
         stream.seek(0)
         seen_data_end = False
+        footer: Footer | None = None
+        chunks = 0
         try:
-            for record in StreamReader(stream, validate_crcs=False).records:
-                if isinstance(record, Header):
-                    result.profile = record.profile
-                elif isinstance(record, Schema):
-                    result.schemas[record.id] = record
-                elif isinstance(record, Channel):
-                    result.channels[record.id] = record
-                elif isinstance(record, Message):
-                    channel = result.channels.get(record.channel_id)
-                    if channel is not None:
-                        result.messages[channel.topic].append(record)
-                elif isinstance(record, Metadata):
-                    result.metadata.setdefault(record.name, dict(record.metadata))
-                elif isinstance(record, DataEnd):
-                    seen_data_end = True
-                elif isinstance(record, Footer):
-                    result.clean = seen_data_end
-        except Exception as exc:  # a torn record: keep what came before it
-            result.damage = f"{type(exc).__name__}: {exc}".strip(": ")
+            reader = StreamReader(_Bounded(stream, size), emit_chunks=True, validate_crcs=True,  # type: ignore[arg-type]
+                                  record_size_limit=size)  # fmt: skip
+            for outer in reader.records:
+                if isinstance(outer, Chunk):
+                    chunks += 1
+                    inner = _chunk_records(outer, chunks)
+                else:
+                    inner = [outer]
+                for record in inner:
+                    if isinstance(record, Header):
+                        result.profile = record.profile
+                    elif isinstance(record, Schema):
+                        result.schemas[record.id] = record
+                    elif isinstance(record, Channel):
+                        result.channels[record.id] = record
+                    elif isinstance(record, Message):
+                        channel = result.channels.get(record.channel_id)
+                        if channel is not None:
+                            result.messages[channel.topic].append(record)
+                    elif isinstance(record, Metadata):
+                        result.metadata.setdefault(record.name, dict(record.metadata))
+                    elif isinstance(record, DataEnd):
+                        seen_data_end = True
+                    elif isinstance(record, Footer):
+                        footer = record
+            if footer is not None and not _summary_crc_ok(stream, size, footer):
+                raise ValueError("the summary section fails its CRC check (the file is corrupted)")
+            result.clean = seen_data_end and footer is not None
+        except MemoryError:
+            raise  # never taken for damage: it would hide a length that should not have been believed
+        except Exception as exc:  # a torn or corrupt record: keep what came before it
+            result.clean = False
+            result.damage = _describe(exc)
             log.debug("%s: stopped reading at damage: %s", path, result.damage)
     if not result.clean and result.damage is None:
         result.damage = "no footer (the writer did not finish)"
     return result
 
 
-def meta_from_record(path: Path, record: dict[str, str] | None) -> SessionMeta:
+def _describe(exc: Exception) -> str:
+    if isinstance(exc, EndOfFile | struct.error):
+        return "it ends inside a record (truncated)"
+    if isinstance(exc, RecordLengthLimitExceeded):
+        return f"a record claims {exc.length} bytes, more than the file holds (truncated or corrupt)"
+    if isinstance(exc, CRCValidationError):
+        return "a CRC check fails (the file is corrupted)"
+    if isinstance(exc, ValueError) and type(exc) is ValueError:
+        return str(exc)
+    return f"{type(exc).__name__}: {exc}".strip(": ")
+
+
+def meta_from_record(path: Path, record: dict[str, str] | None, damage: str | None = None) -> SessionMeta:
     if record is None:
+        if damage is not None:
+            raise RecordingError(f"damaged before its {SESSION_METADATA} metadata: {damage}", path)
         raise RecordingError(f"no {SESSION_METADATA} metadata: not a tactool recording", path)
     try:
         return SessionMeta(
@@ -136,28 +286,53 @@ def _time_array(stamps: list[int]) -> np.ndarray:
     return np.asarray(stamps, dtype=np.int64)
 
 
+def _rows(path: Path, topic: str, rows: list[Any], width: int, what: str) -> np.ndarray:
+    """Stack per-message vectors (each ``width`` long) into (N, width); RecordingError if one differs."""
+    for i, row in enumerate(rows):
+        if len(row) != width:
+            raise RecordingError(f"message {i + 1} on {topic} has {len(row)} {what}, expected {width}", path)
+    return np.array(rows, dtype=np.float64).reshape(len(rows), width)
+
+
 def session_from_scan(scanned: ScannedFile) -> Session:
+    """The :class:`Session` of a raw recording; RecordingError for messages whose shapes disagree."""
     path = scanned.path
-    meta = meta_from_record(path, scanned.metadata.get(SESSION_METADATA))
+    meta = meta_from_record(path, scanned.metadata.get(SESSION_METADATA), scanned.damage)
     session = Session(meta=meta)
     joints = scanned.decoded(TOPIC_JOINTS)
     if joints:
         session.joint_names = tuple(joints[0][1].name)
+        for i, (_, m) in enumerate(joints):
+            if tuple(m.name) not in ((), session.joint_names):
+                raise RecordingError(f"message {i + 1} on {TOPIC_JOINTS} names other joints than the first", path)
         session.joint_t = _time_array([t for t, _ in joints])
-        session.joint_position = np.array([m.position for _, m in joints], dtype=np.float64)
+        session.joint_position = _rows(path, TOPIC_JOINTS, [m.position for _, m in joints], len(session.joint_names),
+                                       "joint positions")  # fmt: skip
     taxels = scanned.decoded(TOPIC_TAXELS)
     if taxels:
         first = taxels[0][1]
         per_finger = int(first.taxels_per_finger)
         session.finger_names = tuple(first.finger_names)
-        session.taxel_encoding = TaxelEncoding(first.encoding)
+        if per_finger <= 0 or not session.finger_names:
+            raise RecordingError(f"{TOPIC_TAXELS}: {len(session.finger_names)} fingers of {per_finger} taxels", path)
+        try:
+            session.taxel_encoding = TaxelEncoding(first.encoding)
+        except ValueError:
+            raise RecordingError(f"{TOPIC_TAXELS}: unknown taxel encoding {first.encoding!r}", path) from None
+        for i, (_, m) in enumerate(taxels):
+            if int(m.taxels_per_finger) != per_finger or tuple(m.finger_names) != session.finger_names:
+                raise RecordingError(f"message {i + 1} on {TOPIC_TAXELS} changes the fingers or taxel count", path)
         session.taxel_t = _time_array([t for t, _ in taxels])
-        values = np.array([m.values for _, m in taxels], dtype=np.float32)
+        width = len(session.finger_names) * per_finger
+        values = _rows(path, TOPIC_TAXELS, [m.values for _, m in taxels], width,
+                       f"taxel values ({len(session.finger_names)} fingers x {per_finger})").astype(np.float32)  # fmt: skip
         session.taxels = values.reshape(len(taxels), -1, per_finger)
-        if len(first.layout):
-            session.taxel_layout = np.asarray(first.layout, dtype=np.float64).reshape(per_finger, 3)
-        if len(first.normals):
-            session.taxel_normals = np.asarray(first.normals, dtype=np.float64).reshape(per_finger, 3)
+        for name in ("layout", "normals"):
+            arr = np.asarray(getattr(first, name), dtype=np.float64)
+            if len(arr) and len(arr) != per_finger * 3:
+                raise RecordingError(f"{TOPIC_TAXELS}: taxel {name} has {len(arr)} values, expected {per_finger * 3}", path)
+            if len(arr):
+                setattr(session, f"taxel_{name}", arr.reshape(per_finger, 3))
     poses = scanned.decoded(TOPIC_POSE)
     if poses:
         session.pose_t = _time_array([t for t, _ in poses])
@@ -165,15 +340,19 @@ def session_from_scan(scanned: ScannedFile) -> Session:
         session.orientation = np.array(
             [(m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w) for _, m in poses]
         )
+    if not (joints or taxels or poses):
+        raise RecordingError(f"no tactool messages ({', '.join((TOPIC_JOINTS, TOPIC_TAXELS, TOPIC_POSE))})"
+                             + (f"; damage: {scanned.damage}" if scanned.damage else ""), path)  # fmt: skip
     return session
 
 
 def features_from_scan(scanned: ScannedFile) -> FeatureSet:
     path = scanned.path
-    meta = meta_from_record(path, scanned.metadata.get(SESSION_METADATA))
+    meta = meta_from_record(path, scanned.metadata.get(SESSION_METADATA), scanned.damage)
     rows = scanned.decoded(TOPIC_FEATURES)
     if not rows:
-        raise RecordingError(f"no {TOPIC_FEATURES} messages", path)
+        raise RecordingError(f"no {TOPIC_FEATURES} messages"
+                             + (f"; damage: {scanned.damage}" if scanned.damage else ""), path)  # fmt: skip
     first = rows[0][1]
     provenance: dict[str, Any] = {}
     for key, value in scanned.metadata.get(PROVENANCE_METADATA, {}).items():
@@ -181,12 +360,13 @@ def features_from_scan(scanned: ScannedFile) -> FeatureSet:
             provenance[key] = json.loads(value)
         except ValueError:
             provenance[key] = value
+    channels = tuple(first.channel_names)
     return FeatureSet(
         meta=meta,
         coordinate_name=first.coordinate_name,
         coordinate=np.array([m.coordinate for _, m in rows], dtype=np.float64),
-        channel_names=tuple(first.channel_names),
-        values=np.array([m.values for _, m in rows], dtype=np.float64).reshape(len(rows), -1),
+        channel_names=channels,
+        values=_rows(path, TOPIC_FEATURES, [m.values for _, m in rows], len(channels), "values"),
         provenance=provenance,
     )
 
@@ -195,26 +375,49 @@ def is_features(scanned: ScannedFile) -> bool:
     return TOPIC_FEATURES in scanned.messages or PROVENANCE_METADATA in scanned.metadata
 
 
-def read_session(path: str | Path) -> Session:
-    """Read a raw recording. Raises :class:`RecordingError` for a feature file or a non-tactool file."""
+def _refuse_or_flag(scanned: ScannedFile, item: Session | FeatureSet, allow_partial: bool) -> None:
+    from tactool.io.complete import mark_partial, partial_reason
+
+    reason = partial_reason(scanned, item)
+    if reason is None:
+        return
+    if not allow_partial:
+        raise PartialSessionError(f"partial session: {reason} (--allow-partial analyses it anyway)", scanned.path)
+    log.warning("%s: partial session, analysed anyway: %s", scanned.path, reason)
+    mark_partial(item, reason)
+
+
+def read_session(path: str | Path, *, allow_partial: bool = False) -> Session:
+    """Read a raw recording. Raises :class:`RecordingError` for a feature file or a non-tactool file.
+
+    A partial session (not closed cleanly, recovered, or short of its recorded extent; see
+    :mod:`tactool.io.complete`) raises :class:`PartialSessionError`, unless ``allow_partial``:
+    then it is read with a warning, and ``session.partial`` says what is missing.
+    """
     scanned = scan(path)
     if is_features(scanned):
         raise RecordingError("is a feature file from `tactool preprocess`, expected a raw recording", path)
-    return session_from_scan(scanned)
+    session = session_from_scan(scanned)
+    _refuse_or_flag(scanned, session, allow_partial)
+    return session
 
 
-def read_features(path: str | Path) -> FeatureSet:
-    """Read a feature file written by :func:`tactool.io.write_features`."""
+def read_features(path: str | Path, *, allow_partial: bool = False) -> FeatureSet:
+    """Read a feature file written by :func:`tactool.io.write_features` (``allow_partial``: as above)."""
     scanned = scan(path)
     if not is_features(scanned):
         raise RecordingError("is a raw recording, expected a feature file from `tactool preprocess`", path)
-    return features_from_scan(scanned)
+    features = features_from_scan(scanned)
+    _refuse_or_flag(scanned, features, allow_partial)
+    return features
 
 
-def read_any(path: str | Path) -> Session | FeatureSet:
-    """Read either kind of tactool file."""
+def read_any(path: str | Path, *, allow_partial: bool = False) -> Session | FeatureSet:
+    """Read either kind of tactool file (``allow_partial``: as for :func:`read_session`)."""
     scanned = scan(path)
-    return features_from_scan(scanned) if is_features(scanned) else session_from_scan(scanned)
+    item = features_from_scan(scanned) if is_features(scanned) else session_from_scan(scanned)
+    _refuse_or_flag(scanned, item, allow_partial)
+    return item
 
 
 def expand_paths(paths: Iterable[str | Path]) -> list[Path]:
@@ -242,11 +445,25 @@ def expand_paths(paths: Iterable[str | Path]) -> list[Path]:
 
 
 def file_info(path: str | Path) -> dict[str, Any]:
-    """The `info --json` object of one file (../shared/CLI.md)."""
+    """The `info --json` object of one file (../shared/CLI.md); see :func:`describe_file`."""
+    return describe_file(path)[0]
+
+
+def describe_file(path: str | Path) -> tuple[dict[str, Any], Session | FeatureSet]:
+    """The `info --json` object of one file, and the file read (partial or not).
+
+    The messages are decoded and checked as analysis would, so a file ``info`` accepts is one
+    the other commands can read; a partial session is described (``partial``, ``partial_reason``),
+    not refused: ``info`` is where to look at it.
+    """
+    from tactool.io.complete import mark_partial, partial_reason
+
     scanned = scan(path)
-    meta = meta_from_record(scanned.path, scanned.metadata.get(SESSION_METADATA))
+    meta = meta_from_record(scanned.path, scanned.metadata.get(SESSION_METADATA), scanned.damage)
+    item = features_from_scan(scanned) if is_features(scanned) else session_from_scan(scanned)
     stamps = [m.log_time for msgs in scanned.messages.values() for m in msgs]
     duration = (max(stamps) - min(stamps)) / 1e9 if stamps else 0.0
+    reason = partial_reason(scanned, item)
     info: dict[str, Any] = {
         "file": str(path),
         "label": meta.label,
@@ -257,7 +474,11 @@ def file_info(path: str | Path) -> dict[str, Any]:
         "duration_s": round(duration, 3),
         "messages": scanned.counts(),
         "clean": scanned.clean,
+        "partial": reason is not None,
     }
     if not scanned.clean:
         info["damage"] = scanned.damage
-    return info
+    if reason is not None:
+        info["partial_reason"] = reason
+        mark_partial(item, reason)
+    return info, item

@@ -10,6 +10,7 @@ from mcap.writer import CompressionType, Writer
 
 from tactool.errors import RecordingError
 from tactool.io._files import atomic_write
+from tactool.io.complete import RECOVERED_METADATA
 from tactool.io.reader import scan
 from tactool.io.writer import CHUNK_SIZE
 
@@ -29,7 +30,9 @@ def recover(source: str | Path, out: str | Path, force: bool = False) -> Recover
     """Write every complete message of ``source`` into a new, cleanly closed ``out``.
 
     The input is never modified. Chunks torn by the crash are lost; everything before them
-    is kept, with the session metadata, schemas and channels as they were.
+    is kept, with the session metadata, schemas and channels as they were. The output records
+    that it was recovered (``tactool.recovered`` metadata), so its session stays flagged
+    partial (:mod:`tactool.io.complete`).
     """
     source, out = Path(source), Path(out)
     if source.resolve() == out.resolve():
@@ -42,6 +45,8 @@ def recover(source: str | Path, out: str | Path, force: bool = False) -> Recover
         writer.start(profile=scanned.profile, library="tactool recover")
         for name, data in scanned.metadata.items():
             writer.add_metadata(name, data)
+        if not scanned.clean:  # the file is whole again, the session is not: say so in the file
+            writer.add_metadata(RECOVERED_METADATA, {"source": source.name, "damage": str(scanned.damage)})
         schema_ids = {
             sid: writer.register_schema(s.name, s.encoding, s.data) for sid, s in sorted(scanned.schemas.items())
         }

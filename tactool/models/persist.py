@@ -6,7 +6,13 @@ Layout (format_version 1)::
      "params": {...constructor parameters...}, "labels": ["Doll1", ...],
      "models": {"Doll1": {...ClassModel.to_state()...}, ...},
      "features": {...how the training features were made: coordinate, channels, preprocessing...},
-     "training": {"files": [...], "sequences": {"Doll1": 10, ...}}}
+     "training": {"files": [...], "sequences": {"Doll1": 10, ...}},
+     "checksum": {"algorithm": "sha256", "value": "<64 hex digits>"}}
+
+``checksum`` is a SHA-256 over the canonical serialisation (:func:`canonical_bytes`) of every
+other field, whatever the kind. A file edited by hand, in a way that still validates (a changed
+mean, say), no longer matches it: loading refuses it as "edited or corrupted" unless
+``trust_edited`` (the CLI's ``--trust-edited``). A file without a checksum is refused the same way.
 
 Both classifiers use it. ``kind`` picks the class from :data:`REGISTRY` (import paths, imported
 lazily, so that a kind whose module does not exist yet costs nothing until a file needs it).
@@ -17,8 +23,10 @@ validates shapes, finiteness, probabilities and covariances; any problem is a
 
 from __future__ import annotations
 
+import hashlib
 import importlib
 import json
+import logging
 import math
 from pathlib import Path
 from typing import Any
@@ -28,8 +36,11 @@ from tactool.errors import ModelError
 from tactool.io._files import atomic_write_text
 from tactool.models.base import PerClassClassifier
 
+log = logging.getLogger(__name__)
+
 FORMAT = "tactool-model"
 FORMAT_VERSION = 1
+CHECKSUM_ALGORITHM = "sha256"
 
 #: kind → "module:Class". The histogram classifier is the tap side's (tactool/models/histogram.py).
 REGISTRY: dict[str, str] = {
@@ -75,11 +86,44 @@ def _finite_json(obj: Any) -> Any:
     return obj
 
 
+def canonical_bytes(doc: dict[str, Any]) -> bytes:
+    """The canonical serialisation of a model document, without its ``checksum``.
+
+    JSON with sorted keys, no whitespace, floats as Python's shortest round-trip repr: the same
+    parameters give the same bytes after any number of loads and saves, and any change to a
+    number, a label or a parameter changes them.
+    """
+    body = {k: v for k, v in doc.items() if k != "checksum"}
+    return json.dumps(body, sort_keys=True, separators=(",", ":"), ensure_ascii=True, allow_nan=False).encode()
+
+
+def checksum(doc: dict[str, Any]) -> str:
+    """SHA-256 (hex) of :func:`canonical_bytes`."""
+    return hashlib.sha256(canonical_bytes(doc)).hexdigest()
+
+
+def verify_checksum(doc: dict[str, Any], trust_edited: bool = False) -> None:
+    """ModelError if the document's checksum is missing or does not match, unless ``trust_edited``."""
+    stored = doc.get("checksum")
+    value = stored.get("value") if isinstance(stored, dict) else None
+    if isinstance(stored, dict) and stored.get("algorithm") != CHECKSUM_ALGORITHM:
+        problem = f"checksum algorithm {stored.get('algorithm')!r} is not {CHECKSUM_ALGORITHM}"
+    elif not isinstance(value, str):
+        problem = "has no checksum, so an edit cannot be told from the original"
+    elif value != checksum(doc):
+        problem = "does not match its checksum: edited or corrupted"
+    else:
+        return
+    if not trust_edited:
+        raise ModelError(f"{problem} (--trust-edited loads it anyway)")
+    log.warning("model file %s; loaded anyway (--trust-edited)", problem)
+
+
 def to_document(clf: PerClassClassifier, features: dict[str, Any] | None = None,
                 training: dict[str, Any] | None = None) -> dict[str, Any]:  # fmt: skip
     """The JSON-serialisable document of a fitted classifier."""
     clf._check_fitted()
-    return _finite_json({
+    doc = _finite_json({
         "format": FORMAT,
         "format_version": FORMAT_VERSION,
         "kind": clf.kind,
@@ -90,10 +134,19 @@ def to_document(clf: PerClassClassifier, features: dict[str, Any] | None = None,
         "features": features or {},
         "training": training or {},
     })  # fmt: skip
+    # the checksum of what will be read back: JSON turns tuples into lists, etc.
+    doc = json.loads(json.dumps(doc, allow_nan=False))
+    doc["checksum"] = {"algorithm": CHECKSUM_ALGORITHM, "value": checksum(doc)}
+    return doc
 
 
-def from_document(doc: Any, path: str | Path | None = None) -> tuple[PerClassClassifier, dict[str, Any]]:
-    """Rebuild and validate a classifier. Returns it and the whole document (for ``features``)."""
+def from_document(doc: Any, path: str | Path | None = None, *,
+                  trust_edited: bool = False) -> tuple[PerClassClassifier, dict[str, Any]]:  # fmt: skip
+    """Rebuild and validate a classifier. Returns it and the whole document (for ``features``).
+
+    The parameters are validated first (an invalid edit is named as such), then the checksum
+    (an edit that stays valid is "edited or corrupted"; see :func:`verify_checksum`).
+    """
     try:
         if not isinstance(doc, dict) or doc.get("format") != FORMAT:
             raise ModelError("not a tactool model file (no \"format\": \"tactool-model\")")
@@ -117,6 +170,7 @@ def from_document(doc: Any, path: str | Path | None = None) -> tuple[PerClassCla
             except ModelError as exc:
                 raise ModelError(f"model of label {label!r}: {exc.problem}") from None
         clf.models_ = rebuilt
+        verify_checksum(doc, trust_edited)
         return clf, doc
     except ModelError as exc:
         raise ModelError(exc.problem, path) from None
@@ -130,8 +184,8 @@ def save_model(path: str | Path, clf: PerClassClassifier, *, features: dict[str,
     return Path(path)
 
 
-def load_model(path: str | Path) -> tuple[PerClassClassifier, dict[str, Any]]:
-    """Read and validate a model file. ModelError names the file and the problem."""
+def load_model(path: str | Path, *, trust_edited: bool = False) -> tuple[PerClassClassifier, dict[str, Any]]:
+    """Read and validate a model file, and check its checksum. ModelError names the file and the problem."""
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -145,4 +199,6 @@ def load_model(path: str | Path) -> tuple[PerClassClassifier, dict[str, Any]]:
         doc = json.loads(text, parse_constant=lambda c: (_ for _ in ()).throw(ValueError(f"{c} is not allowed")))
     except ValueError as exc:
         raise ModelError(f"not valid JSON: {exc}", path) from None
-    return from_document(doc, path)
+    except RecursionError:
+        raise ModelError("not a model file: JSON nested too deeply", path) from None
+    return from_document(doc, path, trust_edited=trust_edited)

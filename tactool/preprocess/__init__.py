@@ -13,10 +13,13 @@ import hashlib
 import logging
 from collections.abc import Callable, Iterable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from tactool.errors import FeatureError, TactoolError
 from tactool.session import Experiment, FeatureSet, Session
+
+if TYPE_CHECKING:
+    from tactool.io.batch import BatchPolicy, BatchReport
 
 log = logging.getLogger(__name__)
 
@@ -65,19 +68,39 @@ def file_sha256(path: str | Path) -> str:
     return h.hexdigest()
 
 
-def load_one(path: str | Path, **params: Any) -> FeatureSet:
-    """One file as features: a feature file as it is, a raw recording preprocessed."""
+def load_one(path: str | Path, *, allow_partial: bool = False, **params: Any) -> FeatureSet:
+    """One file as features: a feature file as it is, a raw recording preprocessed.
+
+    A partial session raises PartialSessionError unless ``allow_partial``; then its features
+    carry ``provenance["partial"]`` (see :mod:`tactool.io.complete`).
+    """
     from tactool.io import read_any
 
-    item = read_any(path)
+    item = read_any(path, allow_partial=allow_partial)
     if isinstance(item, FeatureSet):
         features = item
     else:
         features = preprocess_session(item, path=path, **params)
         features.provenance["source_sha256"] = file_sha256(path)
+        if item.partial:
+            features.provenance["partial"] = item.partial
     # the name reports use for this sequence: the file as the user gave it (not written out)
     features.provenance["file"] = str(path)
     return features
+
+
+def load_features_batch(paths: Iterable[str | Path], advance: Callable[[int], None] | None = None,
+                        policy: BatchPolicy | None = None, **params: Any) -> tuple[list[FeatureSet], BatchReport]:  # fmt: skip
+    """:func:`load_features` with a :class:`~tactool.io.batch.BatchPolicy`, and its report.
+
+    Every bad file is reported, not only the first (:func:`tactool.io.batch.load_batch`).
+    """
+    from tactool.io import expand_paths
+    from tactool.io.batch import BatchPolicy, load_batch
+
+    policy = policy or BatchPolicy()
+    return load_batch(expand_paths(paths), lambda p: load_one(p, allow_partial=policy.allow_partial, **params),
+                      policy, advance)  # fmt: skip
 
 
 def load_features(paths: Iterable[str | Path], advance: Callable[[int], None] | None = None,
@@ -86,40 +109,64 @@ def load_features(paths: Iterable[str | Path], advance: Callable[[int], None] | 
 
     Raw recordings are preprocessed with ``params`` (None or absent: the defaults); feature
     files are read as they are. ``advance(1)`` is called after each file (a progress bar).
+    Partial sessions and bad files are refused (all of them named); see :func:`load_features_batch`.
     """
-    from tactool.io import expand_paths
-
-    out = []
-    for p in expand_paths(paths):
-        out.append(load_one(p, **params))
-        if advance:
-            advance(1)
-    return out
+    return load_features_batch(paths, advance, None, **params)[0]
 
 
-def preprocess_files(paths: Iterable[str | Path], out_dir: str | Path, *, force: bool = False,
-                     advance: Callable[[int], None] | None = None, **params: Any) -> list[Path]:  # fmt: skip
+def preprocess_batch(paths: Iterable[str | Path], out_dir: str | Path, *, force: bool = False,
+                     advance: Callable[[int], None] | None = None, policy: BatchPolicy | None = None,
+                     **params: Any) -> tuple[list[Path], BatchReport]:  # fmt: skip
     """``tactool preprocess``: one feature MCAP per raw recording, written under ``out_dir``.
 
     Output names mirror the inputs: ``<out_dir>/<label>/<stem>.mcap``. The provenance records the
     input file, its SHA-256 and the parameters. Inputs that are feature files already are refused.
+    Every input is read and preprocessed before anything is written, so a bad input (all of
+    them are named) leaves no output; each output is written atomically.
     """
     from tactool.errors import InputError
     from tactool.io import expand_paths, read_session, write_features
+    from tactool.io.batch import BatchPolicy, load_batch, raise_for
 
+    policy = policy or BatchPolicy()
     out_dir = Path(out_dir)
-    written = []
-    files = expand_paths(paths)
+    sessions, report = load_batch(expand_paths(paths), lambda p: read_session(p, allow_partial=policy.allow_partial),
+                                  policy)  # fmt: skip
+    files = list(report.files)
     targets: dict[Path, Path] = {}
-    for p in files:
-        session = read_session(p)
+    jobs: list[tuple[Path, FeatureSet]] = []
+    errors: list[TactoolError] = []
+    for p, session in zip(files, sessions, strict=True):
         target = out_dir / session.meta.label / p.name
-        if target in targets.values():
-            raise InputError(f"two inputs would both be written to {target}", p)
-        targets[p] = target
-        features = preprocess_session(session, path=p, **params)
+        try:
+            if target in targets.values():
+                raise InputError(f"two inputs would both be written to {target}", p)
+            targets[p] = target
+            features = preprocess_session(session, path=p, **params)
+        except TactoolError as exc:
+            errors.append(exc)
+            continue
         features.provenance["source_sha256"] = file_sha256(p)
-        written.append(write_features(target, features, force=force))
+        if session.partial:
+            features.provenance["partial"] = session.partial
+        jobs.append((target, features))
         if advance:
             advance(1)
-    return written
+    if errors and not policy.skip_invalid:
+        raise_for(errors, len(files) + len(report.skipped))
+    for exc in errors:
+        log.warning("skipped %s: %s", exc.path, exc.problem)
+        report.skipped.append({"file": str(exc.path), "problem": exc.problem})
+    if not jobs:
+        raise InputError(f"no usable input: all {report.total} files are bad")
+    for target, _ in jobs:  # refuse an existing output before writing any
+        from tactool.io._files import check_output
+
+        check_output(target, force)
+    return [write_features(target, features, force=force) for target, features in jobs], report
+
+
+def preprocess_files(paths: Iterable[str | Path], out_dir: str | Path, *, force: bool = False,
+                     advance: Callable[[int], None] | None = None, **params: Any) -> list[Path]:  # fmt: skip
+    """:func:`preprocess_batch` with the default policy: the written files."""
+    return preprocess_batch(paths, out_dir, force=force, advance=advance, **params)[0]
