@@ -25,10 +25,14 @@ from tactool.cli import cli
 from tactool.device import (
     CsvParser,
     DeviceEmulator,
+    Ending,
     LineFormat,
     MalformedLine,
+    SessionEnd,
     StreamNames,
+    format_end_line,
     make_parser,
+    parse_end_line,
     parse_jsonl_line,
     record_device,
     session_lines,
@@ -205,9 +209,8 @@ def test_csv_header_rows_empty_streams_and_repeated_header() -> None:
 )
 def test_round_trip_recording_emulator_recorder(emulator: DeviceEmulator, original: Path, tmp_path: Path) -> None:
     out = tmp_path / "copy.mcap"
-    with pytest.raises(DeviceDisconnected, match="frames kept in") as caught:
-        record_device(emulator.url, out, "Doll1", emulator.fmt)  # the session's end is a disconnect
-    assert caught.value.exit_code == 3
+    report = record_device(emulator.url, out, "Doll1", emulator.fmt)  # the end-of-session line ends it
+    assert report.ending is Ending.END and report.announced == report.frames
     got, want = read_session(out), read_session(original)
     assert_same_streams(got, want)
     assert got.meta.source is Source.DEVICE and got.meta.label == "Doll1"
@@ -224,15 +227,25 @@ def test_round_trip_of_a_simulated_face_recording(tmp_path: Path) -> None:
     want = read_session(recordings[0])
     with DeviceEmulator(want, speed=0, fmt=LineFormat.JSONL) as emu:
         threading.Thread(target=emu.serve, kwargs={"clients": 1}, daemon=True).start()
-        with pytest.raises(DeviceDisconnected):
-            record_device(emu.url, tmp_path / "face.mcap", want.meta.label, encoding=want.taxel_encoding)
+        record_device(emu.url, tmp_path / "face.mcap", want.meta.label, encoding=want.taxel_encoding)
     got = read_session(tmp_path / "face.mcap")
     assert_same_streams(got, want)
     assert got.taxel_encoding is want.taxel_encoding
 
 
-def test_cli_round_trip_csv_exits_3_with_one_line(original: Path, tmp_path: Path) -> None:
+def test_cli_round_trip_csv_ends_with_the_end_line_and_exit_0(original: Path, tmp_path: Path) -> None:
     with DeviceEmulator(read_session(original), speed=0, fmt="csv") as emu:
+        threading.Thread(target=emu.serve, kwargs={"clients": 1}, daemon=True).start()
+        out = tmp_path / "cli.mcap"
+        result = CliRunner().invoke(cli, ["record", "device", "--port", emu.url, "--label", "Doll1",
+                                          "--format", "csv", "--index", "3", "--out", str(out)])  # fmt: skip
+    assert result.exit_code == 0, result.output
+    assert "ended by end of session" in result.stdout and not result.stderr
+    assert_same_streams(read_session(out), read_session(original))
+
+
+def test_cli_round_trip_csv_drop_end_exits_3_with_one_line(original: Path, tmp_path: Path) -> None:
+    with DeviceEmulator(read_session(original), speed=0, fmt="csv", drop_end=True) as emu:
         threading.Thread(target=emu.serve, kwargs={"clients": 1}, daemon=True).start()
         out = tmp_path / "cli.mcap"
         result = CliRunner().invoke(cli, ["record", "device", "--port", emu.url, "--label", "Doll1",
@@ -430,8 +443,7 @@ def test_emulate_device_cli_serves_one_client_then_exits(original: Path, tmp_pat
     try:
         url = proc.stdout.readline().split()[-1]
         assert url.startswith("socket://127.0.0.1:")
-        with pytest.raises(DeviceDisconnected):
-            record_device(url, tmp_path / "e.mcap", "Doll1", "csv")
+        assert record_device(url, tmp_path / "e.mcap", "Doll1", "csv").ending is Ending.END
         assert proc.wait(15) == 0
     finally:
         if proc.poll() is None:
@@ -440,13 +452,39 @@ def test_emulate_device_cli_serves_one_client_then_exits(original: Path, tmp_pat
     assert_same_streams(read_session(tmp_path / "e.mcap"), read_session(original))
 
 
+def test_emulate_device_cli_drop_end_makes_the_recorder_exit_3(original: Path, tmp_path: Path) -> None:
+    proc = subprocess.Popen([TACTOOL, "emulate-device", str(original), "--listen", "127.0.0.1:0", "--speed", "inf",
+                             "--clients", "1", "--drop-end"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)  # fmt: skip
+    try:
+        url = proc.stdout.readline().split()[-1]
+        out = tmp_path / "d.mcap"
+        rec = subprocess.run([TACTOOL, "record", "device", "--port", url, "--label", "Doll1", "--out", str(out)],
+                             capture_output=True, text=True, timeout=60)  # fmt: skip
+        assert proc.wait(15) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert rec.returncode == 3, rec.stderr
+    assert rec.stderr.count("\n") == 1 and "device disconnected" in rec.stderr
+    assert_same_streams(read_session(out), read_session(original))  # every frame kept all the same
+
+
+@pytest.mark.parametrize("fmt", FORMATS)
+def test_end_line_round_trip_and_is_not_a_frame(fmt: LineFormat) -> None:
+    for frames in (None, 0, 382):
+        line = format_end_line(fmt, frames)
+        assert line.endswith("\n") and parse_end_line(line, fmt) == SessionEnd(frames)
+    frame = [line for _, line in session_lines(read_session(ROOT / 'recordings' / 'taps' / 'backward' / 'tap_00.mcap'), fmt)][-1]
+    assert parse_end_line(frame, fmt) is None
+
+
 def test_emulator_paces_frames_at_the_recorded_rate_times_speed(original: Path, tmp_path: Path) -> None:
     session = read_session(original)  # 150 frames 20 ms apart: 2.98 s, at speed 4: 0.75 s
     with DeviceEmulator(session, speed=4.0) as emu:
         threading.Thread(target=emu.serve, kwargs={"clients": 1}, daemon=True).start()
         start = time.monotonic()
-        with pytest.raises(DeviceDisconnected):
-            record_device(emu.url, tmp_path / "p.mcap", "Doll1")
+        record_device(emu.url, tmp_path / "p.mcap", "Doll1")
         elapsed = time.monotonic() - start
     assert 0.7 <= elapsed <= 3.0, elapsed
 

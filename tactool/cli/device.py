@@ -9,6 +9,7 @@ from pathlib import Path
 import click
 
 from tactool.cli import cli, common_options
+from tactool.cli._shared import allow_partial_option
 
 
 def _listen(_ctx: click.Context, param: click.Parameter, value: str) -> tuple[str, int]:
@@ -35,25 +36,30 @@ def _speed(_ctx: click.Context, param: click.Parameter, value: float) -> float:
 @click.option("--loop", is_flag=True, help="Repeat the session until the client leaves, its clock running on.")
 @click.option("--clients", type=click.IntRange(min=1), default=None,
               help="Exit after serving this many clients. Default: serve until Ctrl-C or SIGTERM.")
+@click.option("--drop-end", "drop_end", is_flag=True,
+              help="Close the connection without the end-of-session line: simulates a disconnect (exit 3).")
+@allow_partial_option
 @common_options
 def emulate_device(session_path: Path, listen: tuple[str, int], speed: float, fmt: str, loop: bool,
-                   clients: int | None) -> None:  # fmt: skip
+                   clients: int | None, drop_end: bool, allow_partial: bool) -> None:  # fmt: skip
     """Serve a recording over TCP in the device line format, like a real device would stream it.
 
-    One client at a time receives the session's frames at the recorded rate times --speed;
-    the connection is closed at the end of the session, so `tactool record device` sees
-    the device disconnect (exit 3, data kept).
+    One client at a time receives the session's frames at the recorded rate times --speed,
+    then the end-of-session line, so `tactool record device` ends the recording normally
+    (exit 0). --drop-end leaves the end line out: the recorder sees the device disconnect
+    (exit 3, data kept).
 
     \b
     Examples:
       tactool emulate-device recordings/faces/Doll1/Doll1_00.mcap --listen 127.0.0.1:7000
       tactool record device --port socket://127.0.0.1:7000 --label Doll1 --out copy.mcap
       tactool emulate-device s.mcap --listen 127.0.0.1:0 --speed inf --format csv --clients 1
+      tactool emulate-device s.mcap --listen 127.0.0.1:7000 --drop-end
     """
     from tactool.device import serve_session, stop_on_signals
     from tactool.io import read_session
 
-    session = read_session(session_path)
+    session = read_session(session_path, allow_partial=allow_partial)
 
     def listening(url: str) -> None:
         click.echo(f"listening on {url}")
@@ -61,5 +67,5 @@ def emulate_device(session_path: Path, listen: tuple[str, int], speed: float, fm
 
     with stop_on_signals() as stop:
         report = serve_session(session, *listen, speed, fmt, loop=loop, clients=clients, stop=stop,
-                               on_listening=listening, name=str(session_path))  # fmt: skip
+                               on_listening=listening, name=str(session_path), drop_end=drop_end)  # fmt: skip
     click.echo(f"served {report.frames_sent} frames to {report.clients} clients", err=True)

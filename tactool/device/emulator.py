@@ -1,9 +1,11 @@
 """A device emulator: serve a recorded session over TCP in the device line format.
 
 One client at a time gets the session's frames at the recorded rate times ``speed``
-(``speed`` 0 or infinity: as fast as the socket takes them); at the end of the session the
-connection is closed, which a recorder sees as the device disconnecting. With ``loop`` the
-session repeats, its clock running on, until the client leaves or the server stops.
+(``speed`` 0 or infinity: as fast as the socket takes them). A complete replay ends with the
+end-of-session line (docs/device.md), so the recorder ends the recording normally (exit 0);
+``drop_end`` leaves it out and only closes the connection, which a recorder sees as the device
+disconnecting (exit 3). With ``loop`` the session repeats, its clock running on, until the
+client leaves or the server stops (a session that never completes has no end line).
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from tactool.device.lines import LineFormat, session_lines
+from tactool.device.lines import LineFormat, format_end_line, session_lines
 from tactool.errors import DeviceError
 from tactool.session import Session
 
@@ -49,13 +51,16 @@ class DeviceEmulator:
         fmt: LineFormat | str = LineFormat.JSONL,
         loop: bool = False,
         name: str | None = None,
+        drop_end: bool = False,
     ) -> None:
-        """``name`` (the recording's file) is what errors about the session name."""
+        """``name`` (the recording's file) is what errors about the session name. ``drop_end``:
+        close the connection without the end-of-session line (a simulated disconnect)."""
         if not speed >= 0:
             raise DeviceError(f"speed must be 0 or more, got {speed}")
         self.speed = math.inf if speed == 0 else float(speed)
         self.fmt = LineFormat(fmt)
         self.loop = loop
+        self.drop_end = drop_end
         self.lines = list(session_lines(session, self.fmt))
         if not self.lines:
             raise DeviceError("the session has no frames to serve", name)
@@ -125,6 +130,8 @@ class DeviceEmulator:
                 if not (i == 0 and self.fmt is LineFormat.CSV):
                     self.frames_sent += 1
             if not self.loop:
+                if not self.drop_end:
+                    conn.sendall(format_end_line(self.fmt, frames).encode())
                 return
             repeat += 1
 
@@ -160,12 +167,13 @@ def serve_session(
     stop: threading.Event | None = None,
     on_listening: Callable[[str], None] | None = None,
     name: str | None = None,
+    drop_end: bool = False,
 ) -> EmulatorReport:
     """Serve ``session`` on ``host:port`` until ``stop`` is set or ``clients`` were served.
 
     ``on_listening`` receives the ``socket://HOST:PORT`` URL once the server is bound.
     """
-    with DeviceEmulator(session, host, port, speed, fmt, loop, name) as emulator:
+    with DeviceEmulator(session, host, port, speed, fmt, loop, name, drop_end) as emulator:
         if on_listening is not None:
             on_listening(emulator.url)
         return emulator.serve(stop, clients)

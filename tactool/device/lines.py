@@ -33,6 +33,45 @@ class MalformedLine(ValueError):
     """A line that is not a frame; the message says why. The recorder counts and skips it."""
 
 
+@dataclass(frozen=True)
+class SessionEnd:
+    """The end-of-session line: the device says the session is complete.
+
+    JSON lines: ``{"end": true, "frames": N}``; CSV: ``end,N``. ``frames`` (optional) is how many
+    frame lines the device sent, so the recorder can tell whether any were lost on the way.
+    """
+
+    frames: int | None = None
+
+
+def format_end_line(fmt: LineFormat, frames: int | None) -> str:
+    """The end-of-session line, newline included; the inverse of :func:`parse_end_line`."""
+    if LineFormat(fmt) is LineFormat.CSV:
+        return "end\n" if frames is None else f"end,{frames}\n"
+    doc: dict[str, Any] = {"end": True} if frames is None else {"end": True, "frames": frames}
+    return json.dumps(doc, separators=(",", ":")) + "\n"
+
+
+def parse_end_line(line: str, fmt: LineFormat) -> SessionEnd | None:
+    """A :class:`SessionEnd` if ``line`` is the end-of-session line, else None."""
+    text = line.strip()
+    if LineFormat(fmt) is LineFormat.CSV:
+        cells = [c.strip() for c in text.split(",")]
+        if cells[0] != "end" or len(cells) > 2:
+            return None
+        return SessionEnd(int(cells[1]) if len(cells) == 2 and cells[1].isdigit() else None)
+    if not text.startswith("{") or '"end"' not in text:
+        return None
+    try:
+        doc = json.loads(text)
+    except ValueError:
+        return None
+    if not isinstance(doc, dict) or doc.get("end") is not True:
+        return None
+    frames = doc.get("frames")
+    return SessionEnd(frames if isinstance(frames, int) and not isinstance(frames, bool) and frames >= 0 else None)
+
+
 @dataclass
 class StreamNames:
     """What a session's lines have said once and must keep saying.

@@ -35,6 +35,7 @@ from tactool.device.lines import (
     MalformedLine,
     StreamNames,
     make_parser,
+    parse_end_line,
 )
 from tactool.errors import DeviceDisconnected, DeviceError, OutputError
 from tactool.io import SessionWriter
@@ -57,6 +58,7 @@ class Ending(str, Enum):
     DURATION = "duration"
     SIGNAL = "signal"
     DISCONNECT = "disconnect"
+    END = "end of session"  # the device sent the end-of-session line
 
 
 @dataclass
@@ -71,6 +73,8 @@ class RecordReport:
     malformed: int = 0
     seconds: float = 0.0
     ending: Ending = Ending.DISCONNECT
+    #: Frames the device said it sent, in its end-of-session line (None: not said).
+    announced: int | None = None
 
     @property
     def rate_hz(self) -> float:
@@ -266,6 +270,11 @@ def record_device(
         for received_ns, line in _lines(port, url, stop):
             now = time.monotonic()
             if line is not None and line.strip():
+                end = parse_end_line(line, fmt)
+                if end is not None:
+                    report.ending = Ending.END
+                    report.announced = end.frames
+                    break
                 report.lines += 1
                 sample = _parse(parser, line, url, report)
                 if sample is not None:
@@ -299,6 +308,9 @@ def record_device(
         log.warning("%s: %d of %d lines were malformed and skipped", url, report.malformed, report.lines)
     if clock.resets:
         log.warning("%s: the device clock went back %d times", url, clock.resets)
+    if report.announced is not None and report.announced != report.frames:
+        log.warning("%s: the device sent %d frames, %d were recorded (%d malformed lines skipped)",
+                    url, report.announced, report.frames, report.malformed)  # fmt: skip
     if report.frames == 0:
         seen = f"{report.lines} lines, all malformed" if report.lines else "no data"
         raise DeviceError(f"no valid {fmt.value} frame arrived ({seen}; check --format, see docs/device.md)", url)
