@@ -80,14 +80,20 @@ def _parallel_options(fn: Any) -> Any:
     return fn
 
 
-def _load(ctx: click.Context, paths: tuple[Path, ...], policy: Any = None, **params: Any) -> tuple[list[Any], Any]:
-    """Features of every file, and the batch report (skipped and partial files)."""
+def _load(ctx: click.Context, paths: tuple[Path, ...], policy: Any = None, analyse: bool = True,
+          **params: Any) -> tuple[list[Any], Any]:  # fmt: skip
+    """Features of every file, and the batch report (skipped and partial files).
+
+    ``analyse``: refuse a constant signal too (tactool.evaluate.checks), as a bad file.
+    """
+    from tactool.evaluate.checks import check_signal
     from tactool.io import expand_paths
     from tactool.preprocess import load_features_batch
 
     files = expand_paths(paths)
     with progress(ctx, len(files), "reading") as advance:
-        return load_features_batch(files, advance=advance, policy=policy, **params)
+        return load_features_batch(files, advance=advance, policy=policy, validate=check_signal if analyse else None,
+                                   **params)  # fmt: skip
 
 
 def _single(value: str, name: str) -> int:
@@ -158,7 +164,7 @@ def export(ctx: click.Context, paths: tuple[Path, ...], fmt: str, out: Path | No
       tactool export features/faces/Doll1 | head
     """
     check_outputs(out, force=force)
-    features, _report = _load(ctx, paths, batch_policy(allow_partial, skip_invalid), grid=grid, frac=frac)
+    features, _report = _load(ctx, paths, batch_policy(allow_partial, skip_invalid), analyse=False, grid=grid, frac=frac)
     from tactool.evaluate.algorithm1 import sequence_name
 
     buf = io.StringIO()
@@ -208,6 +214,7 @@ def train(ctx: click.Context, paths: tuple[Path, ...], out: Path, classifier: st
       tactool train recordings/taps/backward --out taps.model.json --bins 20
     """
     from tactool.evaluate.classify import train as do_train
+    from tactool.evaluate.crossval import infer_classifier
     from tactool.models.persist import save_model
 
     n_states, n_mix = _single(states, "--states"), _single(mix, "--mix")
@@ -217,6 +224,11 @@ def train(ctx: click.Context, paths: tuple[Path, ...], out: Path, classifier: st
         get_engine(engine)
     check_outputs(out, force=force)
     features, report = _load(ctx, paths, batch_policy(allow_partial, skip_invalid))
+    from tactool.evaluate.checks import check_labels, check_samples
+
+    check_labels(features)
+    if infer_classifier(features, classifier) == "hmm":
+        check_samples(features, n_states, n_mix)
     clf, finfo, training = do_train(features, classifier=classifier, n_states=n_states, n_mix=n_mix, engine=engine,
                                     restarts=restarts, bins=bins, seed=seed)  # fmt: skip
     save_model(out, clf, features=finfo, training=training, force=force)
@@ -308,8 +320,12 @@ def crossval_spec(**kw: Any) -> Any:
 
 
 def run_crossval(ctx: click.Context, features: list[Any], spec: Any) -> Any:
+    from tactool.evaluate.checks import check_samples
     from tactool.evaluate.crossval import crossval as do_crossval
-    from tactool.evaluate.crossval import total_fits
+    from tactool.evaluate.crossval import infer_classifier, total_fits
+
+    if infer_classifier(features, spec.classifier) == "hmm":
+        check_samples(features, max(spec.states), max(spec.mixes), leave_one_out=True)
 
     with progress(ctx, total_fits(features, spec), "fitting models") as advance:
         return do_crossval(features, spec, advance=advance)

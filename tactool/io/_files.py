@@ -57,3 +57,18 @@ def atomic_write(path: str | Path, force: bool = False, mode: str = "wb") -> Ite
 def atomic_write_text(path: str | Path, text: str, force: bool = False) -> None:
     with atomic_write(path, force=force, mode="w") as fh:
         fh.write(text)
+
+
+@contextlib.contextmanager
+def all_or_nothing() -> Iterator[list[Path]]:
+    """Outputs of one batch: append each path once it is written; if the batch is cut short
+    (an error, Ctrl-C), every output written so far is removed, so the batch leaves all its
+    files or none. Each file is atomic on its own already (:func:`atomic_write`)."""
+    written: list[Path] = []
+    try:
+        yield written
+    except BaseException:
+        for path in written:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(path)
+        raise

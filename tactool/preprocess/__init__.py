@@ -90,17 +90,25 @@ def load_one(path: str | Path, *, allow_partial: bool = False, **params: Any) ->
 
 
 def load_features_batch(paths: Iterable[str | Path], advance: Callable[[int], None] | None = None,
-                        policy: BatchPolicy | None = None, **params: Any) -> tuple[list[FeatureSet], BatchReport]:  # fmt: skip
+                        policy: BatchPolicy | None = None, validate: Callable[[FeatureSet], Any] | None = None,
+                        **params: Any) -> tuple[list[FeatureSet], BatchReport]:  # fmt: skip
     """:func:`load_features` with a :class:`~tactool.io.batch.BatchPolicy`, and its report.
 
     Every bad file is reported, not only the first (:func:`tactool.io.batch.load_batch`).
+    ``validate(features)`` may refuse a file's features with a TactoolError (a bad file, too).
     """
     from tactool.io import expand_paths
     from tactool.io.batch import BatchPolicy, load_batch
 
     policy = policy or BatchPolicy()
-    return load_batch(expand_paths(paths), lambda p: load_one(p, allow_partial=policy.allow_partial, **params),
-                      policy, advance)  # fmt: skip
+
+    def load(p: Path) -> FeatureSet:
+        features = load_one(p, allow_partial=policy.allow_partial, **params)
+        if validate is not None:
+            validate(features)
+        return features
+
+    return load_batch(expand_paths(paths), load, policy, advance)
 
 
 def load_features(paths: Iterable[str | Path], advance: Callable[[int], None] | None = None,
@@ -122,7 +130,8 @@ def preprocess_batch(paths: Iterable[str | Path], out_dir: str | Path, *, force:
     Output names mirror the inputs: ``<out_dir>/<label>/<stem>.mcap``. The provenance records the
     input file, its SHA-256 and the parameters. Inputs that are feature files already are refused.
     Every input is read and preprocessed before anything is written, so a bad input (all of
-    them are named) leaves no output; each output is written atomically.
+    them are named) leaves no output; each output is written atomically, and an interrupted
+    batch (Ctrl-C) removes the outputs it had written: all of them or none.
     """
     from tactool.errors import InputError
     from tactool.io import expand_paths, read_session, write_features
@@ -159,11 +168,15 @@ def preprocess_batch(paths: Iterable[str | Path], out_dir: str | Path, *, force:
         report.skipped.append({"file": str(exc.path), "problem": exc.problem})
     if not jobs:
         raise InputError(f"no usable input: all {report.total} files are bad")
-    for target, _ in jobs:  # refuse an existing output before writing any
-        from tactool.io._files import check_output
+    from tactool.io._files import all_or_nothing, check_output
 
+    for target, _ in jobs:  # refuse an existing output before writing any
         check_output(target, force)
-    return [write_features(target, features, force=force) for target, features in jobs], report
+    with all_or_nothing() as written:  # Ctrl-C while writing: no output of this batch is left
+        for target, features in jobs:
+            written.append(write_features(target, features, force=force))
+    report.files = [p for p in files if p in targets and targets[p] in written]
+    return written, report
 
 
 def preprocess_files(paths: Iterable[str | Path], out_dir: str | Path, *, force: bool = False,
