@@ -99,7 +99,10 @@ def extent_reason(item: Session | FeatureSet) -> str | None:
 def partial_reason(scanned: ScannedFile, item: Session | FeatureSet) -> str | None:
     """Why the session of ``scanned`` (read as ``item``) is partial, or None if it is whole."""
     if not scanned.clean:
-        return f"not closed cleanly: {scanned.damage}"
+        damage = str(scanned.damage)
+        if "truncated" in damage or "no footer" in damage:
+            return f"not closed cleanly: {damage}"
+        return f"the file is damaged, read up to the damage: {damage}"
     recovered = scanned.metadata.get(RECOVERED_METADATA)
     if recovered is not None:
         return f"recovered by `tactool recover` from a damaged file: {recovered.get('damage', 'damage unknown')}"

@@ -135,7 +135,10 @@ def _chunk_records(chunk: Chunk, number: int) -> list[Any]:
         declared = zstandard.frame_content_size(chunk.data)
         if declared > limit:
             raise ValueError(f"{where} holds {declared} bytes, more than the {limit} it declares")
-        data = zstandard.ZstdDecompressor().decompress(chunk.data, max_output_size=limit)
+        try:
+            data = zstandard.ZstdDecompressor().decompress(chunk.data, max_output_size=limit)
+        except zstandard.ZstdError as exc:
+            raise ValueError(f"{where} is corrupt (zstd: {str(exc).removeprefix('decompression error: ')})") from None
     elif chunk.compression == "":
         data = chunk.data
     else:
@@ -255,7 +258,7 @@ def _describe(exc: Exception) -> str:
     if isinstance(exc, EndOfFile | struct.error):
         return "it ends inside a record (truncated)"
     if isinstance(exc, RecordLengthLimitExceeded):
-        return f"a record claims {exc.length} bytes, more than the file holds (truncated or corrupt)"
+        return f"a record claims more bytes than the file holds, truncated or corrupt ({exc})"
     if isinstance(exc, CRCValidationError):
         return "a CRC check fails (the file is corrupted)"
     if isinstance(exc, ValueError) and type(exc) is ValueError:

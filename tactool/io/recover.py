@@ -11,8 +11,8 @@ from mcap.writer import CompressionType, Writer
 from tactool.errors import RecordingError
 from tactool.io._files import atomic_write
 from tactool.io.complete import RECOVERED_METADATA
-from tactool.io.reader import scan
-from tactool.io.writer import CHUNK_SIZE
+from tactool.io.reader import meta_from_record, scan
+from tactool.io.writer import CHUNK_SIZE, SESSION_METADATA
 
 log = logging.getLogger(__name__)
 
@@ -38,6 +38,7 @@ def recover(source: str | Path, out: str | Path, force: bool = False) -> Recover
     if source.resolve() == out.resolve():
         raise RecordingError("--out must differ from the input (inputs are never modified)", out)
     scanned = scan(source)
+    meta_from_record(source, scanned.metadata.get(SESSION_METADATA), scanned.damage)  # a tactool recording at all?
     if not scanned.messages:
         raise RecordingError(f"no complete message could be read ({scanned.damage})", source)
     with atomic_write(out, force=force) as stream:
