@@ -7,6 +7,7 @@ complete chunk before the damage. :func:`scan` reports whether the file was clos
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import logging
@@ -84,7 +85,11 @@ class ScannedFile:
                 try:
                     if schema is not None and channel.message_encoding == "cdr":
                         decoder = fast_decoder(schema.name, schema.data)
-                    decoder = decoder or factory.decoder_for(channel.message_encoding, schema)
+                    if decoder is None:
+                        # mcap-ros2's schema parser prints its complaints on stdout, which holds
+                        # the command's results (--json): keep them out, the error says enough
+                        with contextlib.redirect_stdout(io.StringIO()):
+                            decoder = factory.decoder_for(channel.message_encoding, schema)
                 except Exception as exc:  # the generic decoder parses the schema text: any failure is a bad file
                     raise RecordingError(f"the schema of {topic} cannot be used: {_describe(exc)}", self.path) from None
                 decoders[msg.channel_id] = decoder
