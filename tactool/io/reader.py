@@ -86,9 +86,9 @@ class ScannedFile:
                     if schema is not None and channel.message_encoding == "cdr":
                         decoder = fast_decoder(schema.name, schema.data)
                     if decoder is None:
-                        # mcap-ros2's schema parser prints its complaints on stdout, which holds
-                        # the command's results (--json): keep them out, the error says enough
-                        with contextlib.redirect_stdout(io.StringIO()):
+                        # mcap-ros2's schema parser prints its complaints on stdout and stderr,
+                        # which hold the results (--json) and the one-line error: keep them out
+                        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
                             decoder = factory.decoder_for(channel.message_encoding, schema)
                 except Exception as exc:  # the generic decoder parses the schema text: any failure is a bad file
                     raise RecordingError(f"the schema of {topic} cannot be used: {_describe(exc)}", self.path) from None
