@@ -261,3 +261,66 @@ def test_sample_recordings_pass_rerun_check() -> None:
     for path in files:
         check = subprocess.run([RERUN, "mcap", "check", path], capture_output=True, text=True, timeout=60)
         assert check.returncode == 0, f"{path}: {check.stdout}{check.stderr}"
+
+
+# -- the guarded reader: corrupt files are damage, never believed, never a crash --------------------
+def _chunks(data: bytes) -> list[tuple[int, int]]:
+    from fuzzing import records
+
+    return [(pos, length) for pos, opcode, length in records(data) if opcode == 0x06]
+
+
+def test_a_flipped_bit_in_a_chunk_or_the_summary_is_damage(tmp_path: Path) -> None:
+    import struct
+
+    path = write_session(tmp_path / "s.mcap", make_session(seed=5, n=3000))
+    data = path.read_bytes()
+    (pos, length), *_ = _chunks(data)
+    flipped = bytearray(data)
+    flipped[pos + 9 + length - 100] ^= 0x01  # inside the compressed records of the first chunk
+    (tmp_path / "chunk.mcap").write_bytes(bytes(flipped))
+    scanned = scan(tmp_path / "chunk.mcap")
+    print(scanned.damage)
+    assert not scanned.clean and ("chunk 1 is corrupt" in scanned.damage or "chunk 1 fails its CRC" in scanned.damage)
+    summary_start = struct.unpack_from("<Q", data, len(data) - 8 - 20)[0]
+    flipped = bytearray(data)
+    flipped[summary_start + 30] ^= 0x01
+    (tmp_path / "summary.mcap").write_bytes(bytes(flipped))
+    scanned = scan(tmp_path / "summary.mcap")
+    assert not scanned.clean and scanned.messages["/hand/joint_states"]  # the data is read, and flagged
+
+
+def test_a_chunk_declaring_a_huge_uncompressed_size_is_not_believed(tmp_path: Path) -> None:
+    import struct
+
+    path = write_session(tmp_path / "s.mcap", make_session(seed=6, n=500))
+    data = bytearray(path.read_bytes())
+    pos, _ = _chunks(bytes(data))[0]
+    struct.pack_into("<Q", data, pos + 9 + 16, 2**62)  # uncompressed_size
+    (tmp_path / "big.mcap").write_bytes(bytes(data))
+    scanned = scan(tmp_path / "big.mcap")
+    assert not scanned.clean and "not believed" in scanned.damage
+
+
+def test_messages_whose_shapes_disagree_name_the_message(tmp_path: Path) -> None:
+    from tactool.io import SessionWriter
+    from tactool.session import Frame
+
+    s = make_session(seed=7, n=30)
+    with SessionWriter(tmp_path / "j.mcap", s.meta, joint_names=s.joint_names, finger_names=s.finger_names) as w:
+        for i in range(30):
+            joints = s.joint_position[i] if i != 12 else s.joint_position[i][:1]
+            w.write(Frame(int(s.joint_t[i]), joints, s.taxels[i], s.position[i]))
+    with pytest.raises(RecordingError, match="message 13 on /hand/joint_states has 1 joint positions, expected 2"):
+        read_session(tmp_path / "j.mcap")
+
+
+def test_partial_sessions_are_refused_then_flagged(tmp_path: Path) -> None:
+    session = make_session(seed=8, n=3000)
+    session = session.__class__(**{**session.__dict__, "meta": session.meta.replace(params={"z_start_m": 0.3, "z_end_m": 0.0})})
+    path = write_session(tmp_path / "s.mcap", session)  # its hand moved 10 of the 30 cm planned
+    with pytest.raises(PartialSessionError, match="travelled 10.0 cm of the 30.0 cm"):
+        read_session(path)
+    got = read_session(path, allow_partial=True)
+    assert got.partial.startswith("the hand travelled 10.0 cm")
+    assert file_info(path)["partial"] is True and file_info(path)["clean"] is True

@@ -92,3 +92,47 @@ def test_registry_serves_both_classifiers(tmp_path) -> None:
     loaded, _ = load_model(save_model(tmp_path / "h.json", hist))
     x = rng.normal(3, 1, (20, 3))
     assert loaded.loglik(x) == hist.loglik(x) and loaded.predict(x) == "edge"
+
+
+# -- the checksum: an edit that stays valid is still caught ---------------------------------------
+def _edit_mean(doc) -> None:
+    doc["models"]["A"]["means"][0][0][0] += 0.125
+
+
+def test_an_edit_that_stays_valid_is_edited_or_corrupted(fitted, tmp_path) -> None:
+    path = _tampered(tmp_path, fitted, _edit_mean)
+    with pytest.raises(ModelError, match="edited or corrupted") as info:
+        load_model(path)
+    assert str(info.value).startswith(path) and "--trust-edited" in str(info.value)
+    loaded, _ = load_model(path, trust_edited=True)  # a deliberate edit
+    X = np.random.default_rng(SEED).normal(size=(30, 2))
+    assert loaded.loglik(X)["A"] != fitted.loglik(X)["A"]  # the edit is what was loaded
+
+
+@pytest.mark.parametrize("edit", [
+    lambda d: d.pop("checksum"),
+    lambda d: d["checksum"].update(algorithm="md5"),
+    lambda d: d["training"].update(files=["someone else's"]),
+    lambda d: d["params"].update(seed=d["params"]["seed"] + 1),
+], ids=["no checksum", "other algorithm", "training files", "a parameter"])  # fmt: skip
+def test_every_field_is_covered(fitted, tmp_path, edit) -> None:
+    with pytest.raises(ModelError, match="checksum"):
+        load_model(_tampered(tmp_path, fitted, edit))
+
+
+def test_the_checksum_survives_load_and_save_and_is_generic_over_kinds(fitted, tmp_path) -> None:
+    first = save_model(tmp_path / "a.json", fitted)
+    loaded, doc = load_model(first)
+    again = save_model(tmp_path / "b.json", loaded)
+    assert json.loads(again.read_text())["checksum"] == doc["checksum"]
+    assert len(doc["checksum"]["value"]) == 64 and doc["checksum"]["algorithm"] == "sha256"
+    reformatted = tmp_path / "c.json"  # whitespace and key order are not part of the parameters
+    reformatted.write_text(json.dumps(doc, indent=4, sort_keys=True))
+    load_model(reformatted)
+    rng = np.random.default_rng(SEED)
+    hist = make_classifier("histogram", bins=5).fit([rng.normal(0, 1, (40, 3)), rng.normal(2, 1, (40, 3))], ["a", "b"])
+    hdoc = json.loads(save_model(tmp_path / "h.json", hist).read_text())
+    hdoc["models"]["a"]["prob"][0][0], hdoc["models"]["a"]["prob"][0][1] = hdoc["models"]["a"]["prob"][0][1], hdoc["models"]["a"]["prob"][0][0]
+    (tmp_path / "h2.json").write_text(json.dumps(hdoc))  # still sums to 1: only the checksum tells
+    with pytest.raises(ModelError, match="edited or corrupted"):
+        load_model(tmp_path / "h2.json")
