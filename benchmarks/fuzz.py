@@ -8,7 +8,7 @@ exception outside tactool's error family, a hang, or a peak allocation over the 
 Prints the counts by mutation and outcome, the findings, and the seconds per case (median of
 --repeat timing batches is not needed: this is a search, not a speed measurement).
 
-    .venv/bin/python benchmarks/fuzz.py --cases 20000 [--seed 0] [--face-frames 100]
+    .venv/bin/python benchmarks/fuzz.py --cases 20000 [--seed 1] [--start 0] [--face-frames 100]
 """
 
 from __future__ import annotations
@@ -28,11 +28,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", type=int, default=20000)
     parser.add_argument("--seed", type=int, default=1, help="CI uses seed 0; a different default searches new cases")
+    parser.add_argument("--start", type=int, default=0, help="first case (to split a run over processes)")
     parser.add_argument("--face-frames", type=int, default=100, help="cut face scans to N frames (0: whole scans)")
     parser.add_argument("--json", dest="json_out", type=Path, default=None, help="also write the report as JSON")
     args = parser.parse_args()
-    print(f"fuzz seed={args.seed} cases={args.cases} face_frames={args.face_frames}", flush=True)
-    report = fuzz(args.seed, args.cases, face_frames=args.face_frames or None, progress=True)
+    print(f"fuzz seed={args.seed} cases={args.start}..{args.start + args.cases - 1} face_frames={args.face_frames}", flush=True)
+    report = fuzz(args.seed, args.cases, face_frames=args.face_frames or None, progress=True, start=args.start)
     print(f"{report.cases} cases in {report.seconds:.0f} s ({1000 * report.seconds / max(report.cases, 1):.0f} ms a case)")
     print("mutations:", ", ".join(f"{k} {v}" for k, v in sorted(report.mutations.items())))
     print("outcomes (info and preprocess each):", ", ".join(f"{k} {v}" for k, v in sorted(report.outcomes.items())))
@@ -41,7 +42,7 @@ def main() -> None:
     for finding in report.findings:
         print(f"  {finding}")
     if args.json_out:
-        doc = {"seed": report.seed, "cases": report.cases, "seconds": round(report.seconds, 1),
+        doc = {"seed": report.seed, "start": args.start, "cases": report.cases, "seconds": round(report.seconds, 1),
                "mutations": report.mutations, "outcomes": report.outcomes, "peak_ratio": report.peak_ratio,
                "findings": [str(f) for f in report.findings]}  # fmt: skip
         args.json_out.write_text(json.dumps(doc, indent=2) + "\n")

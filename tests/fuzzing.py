@@ -223,8 +223,9 @@ def run_case(path: Path, out: Path) -> list[str]:
 
 
 def fuzz(seed: int, cases: int, corpus: dict[str, bytes] | None = None, time_limit_s: float = TIME_LIMIT_S,
-         progress: bool = False, face_frames: int | None = None) -> FuzzReport:  # fmt: skip
-    """Run ``cases`` seeded cases. Case ``i`` draws from ``np.random.default_rng([seed, i])`` only."""
+         progress: bool = False, face_frames: int | None = None, start: int = 0) -> FuzzReport:  # fmt: skip
+    """Run cases ``start`` … ``start + cases - 1``. Case ``i`` draws from ``np.random.default_rng([seed, i])``
+    only, so a range can be split over processes and any case replayed alone."""
     import logging
 
     logging.getLogger("tactool").setLevel(logging.CRITICAL)  # partial-session warnings by the thousand
@@ -236,7 +237,7 @@ def fuzz(seed: int, cases: int, corpus: dict[str, bytes] | None = None, time_lim
         names = sorted(corpus)
         tracemalloc.start()
         try:
-            for case in range(cases):
+            for case in range(start, start + cases):
                 rng = np.random.default_rng([seed, case])
                 source = names[int(rng.integers(len(names)))]
                 mutation, data = mutate(corpus[source], rng)
@@ -259,7 +260,7 @@ def fuzz(seed: int, cases: int, corpus: dict[str, bytes] | None = None, time_lim
                 for o in outcomes:
                     report.outcomes[o] = report.outcomes.get(o, 0) + 1
                 report.cases += 1
-                if progress and case and case % 1000 == 0:
+                if progress and report.cases % 1000 == 0:
                     print(f"  {case} cases, {len(report.findings)} findings, {time.perf_counter() - start:.0f} s", flush=True)
         finally:
             tracemalloc.stop()

@@ -60,3 +60,15 @@ def test_a_length_of_2_63_is_not_believed(tmp_path) -> None:
         from tactool.io import read_session
 
         read_session(path)
+
+
+#: Cases the longer runs of benchmarks/fuzz.py found (seed, case), replayed on every run.
+FOUND = [
+    (1, 1437),  # a bit flip in a Pose schema's text: the generic decoder's message had no .pose
+]
+
+
+@pytest.mark.parametrize(("seed", "case"), FOUND)
+def test_what_the_long_fuzz_runs_found_stays_fixed(seed: int, case: int) -> None:
+    report = fuzz(seed, 1, face_frames=100, start=case)
+    assert report.cases == 1 and not report.findings, report.findings

@@ -15,7 +15,7 @@ import os
 import struct
 import zlib
 from collections import defaultdict
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, BinaryIO
@@ -302,8 +302,29 @@ def _rows(path: Path, topic: str, rows: list[Any], width: int, what: str) -> np.
     return np.array(rows, dtype=np.float64).reshape(len(rows), width)
 
 
+@contextlib.contextmanager
+def _fields(path: Path, topic: str) -> Iterator[None]:
+    """Messages decoded with a schema that is not tactool's may lack the fields read from them."""
+    try:
+        yield
+    except (AttributeError, TypeError, ValueError, IndexError, OverflowError) as exc:
+        raise RecordingError(f"messages on {topic} do not have the fields tactool expects ({_describe(exc)})",
+                             path) from None  # fmt: skip
+
+
 def session_from_scan(scanned: ScannedFile) -> Session:
     """The :class:`Session` of a raw recording; RecordingError for messages whose shapes disagree."""
+    with _fields(scanned.path, "/hand/*"):
+        return _session_from_scan(scanned)
+
+
+def features_from_scan(scanned: ScannedFile) -> FeatureSet:
+    """The :class:`FeatureSet` of a feature file; RecordingError for messages whose shapes disagree."""
+    with _fields(scanned.path, TOPIC_FEATURES):
+        return _features_from_scan(scanned)
+
+
+def _session_from_scan(scanned: ScannedFile) -> Session:
     path = scanned.path
     meta = meta_from_record(path, scanned.metadata.get(SESSION_METADATA), scanned.damage)
     session = Session(meta=meta)
@@ -354,7 +375,7 @@ def session_from_scan(scanned: ScannedFile) -> Session:
     return session
 
 
-def features_from_scan(scanned: ScannedFile) -> FeatureSet:
+def _features_from_scan(scanned: ScannedFile) -> FeatureSet:
     path = scanned.path
     meta = meta_from_record(path, scanned.metadata.get(SESSION_METADATA), scanned.damage)
     rows = scanned.decoded(TOPIC_FEATURES)
