@@ -230,7 +230,7 @@ def fuzz(seed: int, cases: int, corpus: dict[str, bytes] | None = None, time_lim
 
     logging.getLogger("tactool").setLevel(logging.CRITICAL)  # partial-session warnings by the thousand
     report = FuzzReport(seed)
-    start = time.perf_counter()
+    t0 = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="tactool-fuzz-") as tmp:
         folder = Path(tmp)
         corpus = corpus or build_corpus(folder, face_frames)
@@ -261,8 +261,8 @@ def fuzz(seed: int, cases: int, corpus: dict[str, bytes] | None = None, time_lim
                     report.outcomes[o] = report.outcomes.get(o, 0) + 1
                 report.cases += 1
                 if progress and report.cases % 1000 == 0:
-                    print(f"  {case} cases, {len(report.findings)} findings, {time.perf_counter() - start:.0f} s", flush=True)
+                    print(f"  {case} cases, {len(report.findings)} findings, {time.perf_counter() - t0:.0f} s", flush=True)
         finally:
             tracemalloc.stop()
-    report.seconds = time.perf_counter() - start
+    report.seconds = time.perf_counter() - t0
     return report
