@@ -10,8 +10,9 @@ from mcap.writer import CompressionType, Writer
 
 from tactool.errors import RecordingError
 from tactool.io._files import atomic_write
-from tactool.io.reader import scan
-from tactool.io.writer import CHUNK_SIZE
+from tactool.io.complete import RECOVERED_METADATA
+from tactool.io.reader import meta_from_record, scan
+from tactool.io.writer import CHUNK_SIZE, SESSION_METADATA
 
 log = logging.getLogger(__name__)
 
@@ -29,12 +30,15 @@ def recover(source: str | Path, out: str | Path, force: bool = False) -> Recover
     """Write every complete message of ``source`` into a new, cleanly closed ``out``.
 
     The input is never modified. Chunks torn by the crash are lost; everything before them
-    is kept, with the session metadata, schemas and channels as they were.
+    is kept, with the session metadata, schemas and channels as they were. The output records
+    that it was recovered (``tactool.recovered`` metadata), so its session stays flagged
+    partial (:mod:`tactool.io.complete`).
     """
     source, out = Path(source), Path(out)
     if source.resolve() == out.resolve():
         raise RecordingError("--out must differ from the input (inputs are never modified)", out)
     scanned = scan(source)
+    meta_from_record(source, scanned.metadata.get(SESSION_METADATA), scanned.damage)  # a tactool recording at all?
     if not scanned.messages:
         raise RecordingError(f"no complete message could be read ({scanned.damage})", source)
     with atomic_write(out, force=force) as stream:
@@ -42,6 +46,8 @@ def recover(source: str | Path, out: str | Path, force: bool = False) -> Recover
         writer.start(profile=scanned.profile, library="tactool recover")
         for name, data in scanned.metadata.items():
             writer.add_metadata(name, data)
+        if not scanned.clean:  # the file is whole again, the session is not: say so in the file
+            writer.add_metadata(RECOVERED_METADATA, {"source": source.name, "damage": str(scanned.damage)})
         schema_ids = {
             sid: writer.register_schema(s.name, s.encoding, s.data) for sid, s in sorted(scanned.schemas.items())
         }
