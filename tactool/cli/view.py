@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-import time
+import signal
+import sys
 from pathlib import Path
 
 import click
@@ -18,12 +19,14 @@ from tactool.cli._shared import force_option, paths_argument, progress
 @click.option("--spawn", "mode", flag_value="spawn", help="Open the native Rerun viewer (the default).")
 @click.option("--serve", "mode", flag_value="serve", help="Serve to a browser viewer; print its URL and wait for Ctrl-C.")
 @click.option("--web-port", type=int, default=9090, show_default=True, help="HTTP port of --serve's web viewer.")
+@click.option("--bind", default="127.0.0.1", show_default=True, metavar="ADDRESS",
+              help="Address --serve listens on: loopback by default; 0.0.0.0 (or ::) serves other machines too.")
 @click.option("--grpc-port", type=int, default=9876, show_default=True, help="gRPC port of --serve and --spawn.")
 @force_option
 @common_options
 @click.pass_context
 def view(ctx: click.Context, paths: tuple[Path, ...], save: Path | None, mode: str | None, web_port: int,
-         grpc_port: int, force: bool) -> None:  # fmt: skip
+         bind: str, grpc_port: int, force: bool) -> None:  # fmt: skip
     """Look at recordings, features and results in Rerun, laid out like the papers' figures.
 
     PATH is a recording, a feature file from `tactool preprocess`, a folder (searched
@@ -38,6 +41,7 @@ def view(ctx: click.Context, paths: tuple[Path, ...], save: Path | None, mode: s
       tactool view recordings --save dataset.rrd && rerun dataset.rrd
       tactool crossval recordings/faces --json > crossval.json
       tactool view recordings/faces crossval.json --serve
+      tactool view recordings --serve --bind 0.0.0.0   # reachable from other machines
     """
     from tactool import view as v
 
@@ -47,7 +51,8 @@ def view(ctx: click.Context, paths: tuple[Path, ...], save: Path | None, mode: s
         if save is not None:
             contents = v.save_rrd(paths, save, force=force, advance=advance)
         elif mode == "serve":
-            url, contents, _rec = v.serve_viewer(paths, grpc_port=grpc_port, web_port=web_port, advance=advance)
+            url, contents, server = v.serve_viewer(paths, bind=bind, grpc_port=grpc_port, web_port=web_port,
+                                                   advance=advance)  # fmt: skip
         else:
             contents = v.spawn_viewer(paths, port=grpc_port, advance=advance)
     if save is not None:
@@ -57,10 +62,16 @@ def view(ctx: click.Context, paths: tuple[Path, ...], save: Path | None, mode: s
     if mode == "serve":
         click.echo(f"serving {len(contents.sessions) + len(contents.features) + len(contents.results)} items at {url}")
         click.echo("press Ctrl-C to stop", err=True)
+        # a plain kill (SIGTERM) must stop the web server too, not leave it behind
+        signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
         try:
-            while True:
-                time.sleep(3600)
+            code = server.wait()
         except KeyboardInterrupt:
-            return
+            code = None
+        finally:
+            v.stop_server(server)
+        if code is not None:
+            raise click.ClickException(f"the Rerun web server stopped (exit code {code})")
+        return
     click.echo(f"sent {len(contents.sessions)} recordings, {len(contents.features)} feature sequences, "
                f"{len(contents.results)} results to the Rerun viewer")  # fmt: skip

@@ -20,6 +20,7 @@ import contextlib
 import logging
 import os
 import shutil
+import signal
 import socket
 import subprocess
 import sys
@@ -52,7 +53,7 @@ Advance = Callable[[int], None]
 VIEWER_GRACE_S = 1.0
 
 __all__ = ["Contents", "build_blueprint", "build_recording", "count_inputs", "load_inputs", "new_recording", "save_rrd",
-           "serve_viewer", "spawn_viewer"]  # fmt: skip
+           "serve_viewer", "spawn_viewer", "start_web_server", "stop_server"]  # fmt: skip
 
 
 def new_recording(paths: Iterable[str | Path]) -> rr.RecordingStream:
@@ -113,10 +114,11 @@ def rerun_executable() -> str:
     return found
 
 
-def _listening(port: int) -> bool:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+def _listening(port: int, host: str = "127.0.0.1") -> bool:
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    with socket.socket(family, socket.SOCK_STREAM) as s:
         s.settimeout(0.2)
-        return s.connect_ex(("127.0.0.1", port)) == 0
+        return s.connect_ex((host, port)) == 0
 
 
 def start_viewer(port: int = 9876, timeout_s: float = 20.0) -> str:
@@ -169,16 +171,78 @@ def spawn_viewer(paths: Iterable[str | Path], *, port: int = 9876, advance: Adva
     return contents
 
 
-def serve_viewer(paths: Iterable[str | Path], *, grpc_port: int = 9876, web_port: int = 9090, open_browser: bool = False,
-                 advance: Advance | None = None) -> tuple[str, Contents, rr.RecordingStream]:  # fmt: skip
-    """Serve the view of ``paths`` over gRPC and the web viewer over HTTP. Returns the URL to
-    open, what was logged and the stream (keep it alive: the server lives as long as it does)."""
+#: Where ``--serve`` listens unless told otherwise: loopback only (Rerun's own CLI binds 0.0.0.0).
+DEFAULT_BIND = "127.0.0.1"
+
+
+def _url_host(bind: str) -> str:
+    """The host to put in a URL for a server bound to ``bind``: all-interfaces binds are reached
+    on loopback from this machine; IPv6 literals go in brackets."""
+    host = {"0.0.0.0": "127.0.0.1", "::": "::1", "": "127.0.0.1"}.get(bind, bind)
+    return f"[{host}]" if ":" in host else host
+
+
+def start_web_server(bind: str = DEFAULT_BIND, grpc_port: int = 9876, web_port: int = 9090,
+                     timeout_s: float = 30.0) -> tuple[subprocess.Popen, str, str]:  # fmt: skip
+    """Start ``rerun --serve-web`` bound to ``bind``: a gRPC proxy on ``grpc_port`` and the web
+    viewer over HTTP on ``web_port``. Returns (the server process, its gRPC URL, the page to open).
+
+    The server is our child (``CI=1`` in its environment only: no analytics). The Python SDK's own
+    ``serve_grpc``/``serve_web_viewer`` cannot choose the address, hence the CLI."""
+    host = _url_host(bind)
+    for port in (grpc_port, web_port):
+        if _listening(port, host.strip("[]")):
+            raise TactoolError(f"port {port} is already in use on {bind}; choose another with --grpc-port/--web-port")
+    env = {**os.environ, "CI": "1"}
+    cmd = [rerun_executable(), "--serve-web", "--bind", bind, "--port", str(grpc_port), "--web-viewer-port",
+           str(web_port)]  # fmt: skip
+    log_file = tempfile.TemporaryFile()
+    # its own process group: `rerun` is a Python launcher around the real binary, and both must stop
+    server = subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=log_file,
+                              start_new_session=True)  # fmt: skip
+    try:
+        with log_file:
+            deadline = time.monotonic() + timeout_s
+            while not (_listening(grpc_port, host.strip("[]")) and _listening(web_port, host.strip("[]"))):
+                _check_alive(server, log_file)
+                if time.monotonic() > deadline:
+                    raise TactoolError(f"the Rerun web server did not listen on {bind} within {timeout_s:.0f} s")
+                time.sleep(0.1)
+    except BaseException:
+        stop_server(server)
+        raise
+    grpc_url = f"rerun+http://{host}:{grpc_port}/proxy"
+    page = f"http://{host}:{web_port}/?url={urllib.parse.quote(grpc_url, safe='')}"
+    return server, grpc_url, page
+
+
+def serve_viewer(paths: Iterable[str | Path], *, bind: str = DEFAULT_BIND, grpc_port: int = 9876, web_port: int = 9090,
+                 advance: Advance | None = None) -> tuple[str, Contents, subprocess.Popen]:  # fmt: skip
+    """Serve the view of ``paths`` to browsers: the web viewer over HTTP and the data over gRPC,
+    both bound to ``bind`` (loopback by default). Returns the page to open, what was logged and
+    the server process (the caller stops it; it keeps the data for viewers that connect later)."""
     paths = list(paths)
     inputs = load_inputs(paths, advance)
-    rec = new_recording(paths)
-    grpc_url = rec.serve_grpc(grpc_port=grpc_port)
-    rr.serve_web_viewer(web_port=web_port, open_browser=open_browser, connect_to=grpc_url)
-    contents = build_recording(inputs, rec)
-    rec.flush()
-    url = f"http://localhost:{web_port}/?url={urllib.parse.quote(grpc_url, safe='')}"
-    return url, contents, rec
+    server, grpc_url, page = start_web_server(bind, grpc_port, web_port)
+    try:
+        rec = new_recording(paths)
+        rec.connect_grpc(grpc_url)
+        contents = build_recording(inputs, rec)
+        rec.flush()
+        rec.disconnect()
+    except BaseException:
+        stop_server(server)
+        raise
+    return page, contents, server
+
+
+def stop_server(server: subprocess.Popen, timeout_s: float = 5.0) -> None:
+    """Stop a server from :func:`start_web_server` and everything it started."""
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(server.pid, sig)
+        try:
+            server.wait(timeout_s)
+            return
+        except subprocess.TimeoutExpired:
+            continue

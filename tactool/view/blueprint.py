@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import rerun.blueprint as rrb
 
 from tactool.session import Experiment
+from tactool.view import plot
 from tactool.view.features import FeatureEntry, group_of
 from tactool.view.inputs import ResultKind
 from tactool.view.recordings import SessionEntry
@@ -35,10 +36,47 @@ class Contents:
     results: list[ResultEntry] = field(default_factory=list)
 
 
-def build_blueprint(contents: Contents) -> rrb.Blueprint:
-    """Tabs: recordings by group, features, results; the time panel on the right timeline."""
-    tabs: list[rrb.Container | rrb.View] = [*recording_tabs(contents), *feature_tabs(contents.features),
-                                            *result_tabs(contents.results)]  # fmt: skip
+def tab_names(contents: Contents) -> list[tuple[str, ...]]:
+    """Every tab a user can open, as the names from the top level down, e.g. ``("Features", "Fig. 9 slopes")``."""
+    out: list[tuple[str, ...]] = []
+
+    def walk(node: rrb.Container | rrb.View, prefix: tuple[str, ...]) -> None:
+        name = (str(node.name),) if node.name else ()
+        kids = [k for k in getattr(node, "contents", []) if isinstance(k, rrb.Container | rrb.View)]
+        if isinstance(node, rrb.Tabs):
+            for kid in kids:
+                walk(kid, prefix + name)
+        else:
+            out.append(prefix + name)
+
+    for tab in _tabs(contents):
+        walk(tab, ())
+    return out
+
+
+def _tabs(contents: Contents) -> list[rrb.Container | rrb.View]:
+    return [*recording_tabs(contents), *feature_tabs(contents.features), *result_tabs(contents.results)]
+
+
+def _activate(tabs: list[rrb.Container | rrb.View], path: tuple[str, ...]) -> int | None:
+    """Set ``active_tab`` along ``path`` in nested tabs; returns the top-level index to open."""
+    if not path:
+        return None
+    for i, tab in enumerate(tabs):
+        if str(tab.name) == path[0]:
+            if len(path) > 1 and isinstance(tab, rrb.Tabs):
+                inner = _activate(list(tab.contents), path[1:])
+                if inner is not None:
+                    tab.active_tab = inner
+            return i
+    raise KeyError(f"no tab {' / '.join(path)}")
+
+
+def build_blueprint(contents: Contents, active: tuple[str, ...] = ()) -> rrb.Blueprint:
+    """Tabs: recordings by group, features, results; the time panel on the right timeline.
+    ``active`` names the tab to open (see :func:`tab_names`); the first one by default."""
+    tabs = _tabs(contents)
+    top = _activate(tabs, active)
     if contents.sessions:
         timeline = "time"
     elif any(e.experiment is Experiment.FACE_SCAN for e in contents.features):
@@ -46,9 +84,10 @@ def build_blueprint(contents: Contents) -> rrb.Blueprint:
     else:
         timeline = "time"
     return rrb.Blueprint(
-        rrb.Tabs(*tabs, name="tactool") if tabs else rrb.TextDocumentView(name="empty"),
-        rrb.TimePanel(timeline=timeline),
-        collapse_panels=False,
+        rrb.Tabs(*tabs, name="tactool", active_tab=top) if tabs else rrb.TextDocumentView(name="empty"),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        rrb.TimePanel(timeline=timeline, state="collapsed"),
     )
 
 
@@ -146,26 +185,17 @@ def feature_tabs(features: list[FeatureEntry]) -> list[rrb.Container]:
 
 
 def result_tabs(results: list[ResultEntry]) -> list[rrb.Container]:
+    """Static plots (:mod:`tactool.view.plot`): crossval as Fig. 7, accuracy bars, the confusion
+    matrix and the tap paper's Fig. 5; margins as Fig. 8 and Table I; each with a summary table."""
     tabs = []
     for r in results:
-        views: list[rrb.View] = []
+        views = [plot.view(f.name, f.axes) for f in r.figures]
+        summary = rrb.TextDocumentView(name="summary", contents=[f"{r.path}/summary"])
         if r.kind is ResultKind.CROSSVAL:
-            if "boxplot" in r.views:
-                views.append(rrb.Spatial2DView(name="accuracy per label over runs, % (face paper Fig. 7)",
-                                               contents=[f"{r.path}/boxplot/**"]))  # fmt: skip
-            views.append(rrb.BarChartView(name="accuracy per label, all runs", contents=[f"{r.path}/accuracy"]))
-            if "confusion" in r.views:
-                views.append(rrb.TensorView(name="confusion (rows true, columns predicted)",
-                                            contents=[f"{r.path}/confusion"]))  # fmt: skip
-                views.append(rrb.TextDocumentView(name="confusion", contents=[f"{r.path}/confusion_table"]))
-            for v in r.views:
-                if v.startswith("taps/"):
-                    views.append(rrb.BarChartView(name=f"{v.split('/', 1)[1]}: +1 edge, -1 plane along x mm (tap paper Fig. 5)",
-                                                  contents=[f"{r.path}/{v}/**"]))  # fmt: skip
+            layout: rrb.Container = rrb.Grid(*views, summary, grid_columns=2 if len(views) < 5 else 3)
         else:
-            views.append(rrb.BarChartView(name="margin per trajectory, run 1; negative in red (face paper Fig. 8)",
-                                          contents=[f"{r.path}/margin_run1/**"]))  # fmt: skip
-            views.append(rrb.BarChartView(name="mean margin per label (Table I)", contents=[f"{r.path}/mean_margin"]))
-        views.append(rrb.TextDocumentView(name="summary", contents=[f"{r.path}/summary"]))
-        tabs.append(rrb.Grid(*views, name=f"{r.kind.value}: {r.title}"))
+            fig8, table = views[:1], views[1:]
+            layout = rrb.Vertical(*fig8, rrb.Horizontal(*table, summary), row_shares=[3, 2])
+        layout.name = f"{r.kind.value}: {r.title}"
+        tabs.append(layout)
     return tabs

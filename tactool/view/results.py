@@ -29,6 +29,7 @@ import numpy as np
 import rerun as rr
 
 from tactool.errors import TactoolError
+from tactool.view import plot
 from tactool.view.features import label_color
 from tactool.view.inputs import Result, ResultKind, entity_name
 
@@ -41,6 +42,14 @@ TAP_LABELS = {"plane", "edge"}
 
 
 @dataclass
+class Figure:
+    """A static plot (:mod:`tactool.view.plot`) and the title of its view."""
+
+    name: str
+    axes: plot.Axes
+
+
+@dataclass
 class ResultEntry:
     """What was logged for one result document; the blueprint lays its views out from these."""
 
@@ -48,6 +57,7 @@ class ResultEntry:
     kind: ResultKind
     title: str
     views: list[str] = field(default_factory=list)  # "accuracy", "boxplot", "confusion", "taps/<scenario>", ...
+    figures: list[Figure] = field(default_factory=list)  # the static plots, in the order they are shown
 
 
 def log_results(rec: rr.RecordingStream, results: list[Result]) -> list[ResultEntry]:
@@ -83,17 +93,29 @@ def _labels(doc: dict[str, Any]) -> list[str]:
 # --- crossval ---------------------------------------------------------------------------------
 
 
+#: The face paper's accuracy per face, % (Sec. IV: "100% ... HOAP ... 99% ... Robota, while 77% and 88% ...
+#: Doll1 and Doll2"), drawn beside this project's.
+PAPER_ACCURACY = {"HOAP": 100.0, "Robota": 99.0, "Doll1": 77.0, "Doll2": 88.0}
+
+#: The face paper's Table I: mean and std of the margin of log-likelihood per face.
+PAPER_MARGIN = {"Doll1": (8.77, 1.59), "Doll2": (6.23, 0.82), "Robota": (14.25, 1.19), "HOAP": (564.16, 40.16)}
+
+PAPER_COLOR = [150, 150, 150]
+
+
 def _log_crossval(rec: rr.RecordingStream, entry: ResultEntry, doc: dict[str, Any], path: Path) -> None:
     labels = _labels(doc)
     per_label = doc["per_label"]
     accuracy = np.array([per_label[x]["accuracy"] for x in labels], dtype=np.float64)
-    rec.log(f"{entry.path}/accuracy", rr.BarChart(accuracy, color=BLUE), static=True)
+    rec.log(f"{entry.path}/accuracy", rr.BarChart(accuracy, color=BLUE), static=True)  # the numbers, for scripts
     entry.views.append("accuracy")
-    if all(k in per_label[x] for x in labels for k in ("median", "q1", "q3", "min", "max")):
-        _log_boxplot(rec, f"{entry.path}/boxplot", labels, per_label)
+    tap = _is_tap(doc)
+    if all(k in per_label[x] for x in labels for k in ("median", "q1", "q3", "min", "max")) and not tap:
+        entry.figures.append(_log_boxplot(rec, f"{entry.path}/boxplot", labels, per_label, doc.get("runs")))
         entry.views.append("boxplot")
+    entry.figures.append(_log_accuracy_bars(rec, f"{entry.path}/accuracy_plot", labels, accuracy, tap))
     if "confusion" in doc:
-        _log_confusion(rec, entry.path, doc["confusion"])
+        entry.figures.append(_log_confusion(rec, entry.path, doc["confusion"], doc.get("runs")))
         entry.views.append("confusion")
     rows = [f"| {x} | {per_label[x]['accuracy']:.1%} | " + " | ".join(
         f"{per_label[x][k]:.2f}" if k in per_label[x] else "" for k in ("median", "q1", "q3", "min", "max")) + " |"
@@ -112,59 +134,77 @@ def _log_crossval(rec: rr.RecordingStream, entry: ResultEntry, doc: dict[str, An
                       f" (best run: {mis.get('best_run', '?')})"]  # fmt: skip
     _text(rec, f"{entry.path}/summary", "\n".join(lines))
     entry.views.append("summary")
-    if _is_tap(doc):
-        for scenario in _log_taps(rec, entry.path, doc, path):
+    if tap:
+        for scenario, figure in _log_taps(rec, entry.path, doc, path):
             entry.views.append(f"taps/{scenario}")
+            entry.figures.append(figure)
 
 
-#: Box plot geometry in the 2D view's units, where y runs over 0..100 (%): label spacing, box width.
-BOX_SPACING = 30.0
-BOX_WIDTH = 16.0
+def _categories(labels: list[str]) -> tuple[float, float]:
+    return -0.6, len(labels) - 0.4
 
 
-def _log_boxplot(rec: rr.RecordingStream, root: str, labels: list[str], per_label: dict[str, Any]) -> None:
-    """Fig. 7 of the face paper, drawn in a 2D view: labels along x, accuracy in % up.
-
-    Rerun's 2D views point y down and keep the aspect ratio, so y = 100 - accuracy% and the
-    labels are spaced to make the plot about as wide as it is tall."""
-    def y(v: float) -> float:
-        return 100.0 - 100.0 * v
-
-    half, quarter = BOX_WIDTH / 2, BOX_WIDTH / 4
-    boxes, medians, whiskers = [], [], []
+def _log_boxplot(rec: rr.RecordingStream, root: str, labels: list[str], per_label: dict[str, Any],
+                 runs: Any) -> Figure:  # fmt: skip
+    """Fig. 7 of the face paper: per label, the median (red), the quartile box (blue) and whiskers
+    to the min and max over runs (black), accuracy in %."""
+    ax = plot.Axes(root, _categories(labels), (0.0, 105.0))
+    plot.frame(rec, ax, xlabel="face", ylabel="accuracy over runs, %", xticks=range(len(labels)), xticklabels=labels,
+               yticks=[0, 20, 40, 60, 80, 100])  # fmt: skip
+    half = 0.22 * ax.width / (ax.x[1] - ax.x[0])
+    boxes, fills, medians, whiskers = [], [], [], []
     for i, lab in enumerate(labels):
-        s = per_label[lab]
-        xc = i * BOX_SPACING
-        x0, x1 = xc - half, xc + half
-        boxes.append([[x0, y(s["q1"])], [x1, y(s["q1"])], [x1, y(s["q3"])], [x0, y(s["q3"])], [x0, y(s["q1"])]])
-        medians.append([[x0, y(s["median"])], [x1, y(s["median"])]])
-        whiskers += [[[xc, y(s["q3"])], [xc, y(s["max"])]], [[xc, y(s["q1"])], [xc, y(s["min"])]],
-                     [[xc - quarter, y(s["max"])], [xc + quarter, y(s["max"])]],
-                     [[xc - quarter, y(s["min"])], [xc + quarter, y(s["min"])]]]  # fmt: skip
-    rec.log(f"{root}/quartiles", rr.LineStrips2D(boxes, colors=[BLUE], radii=0.6), static=True)
-    rec.log(f"{root}/median", rr.LineStrips2D(medians, colors=[RED], radii=0.9), static=True)
-    rec.log(f"{root}/whiskers", rr.LineStrips2D(whiskers, colors=[[20, 20, 20]], radii=0.4), static=True)
-    left, right = -BOX_SPACING / 2 - half, (len(labels) - 1) * BOX_SPACING + BOX_SPACING / 2
-    ticks = (0.0, 0.25, 0.5, 0.75, 1.0)
-    rec.log(f"{root}/grid", rr.LineStrips2D([[[left, y(v)], [right, y(v)]] for v in ticks], colors=[[200, 200, 200]],
-                                            radii=0.2), static=True)  # fmt: skip
-    rec.log(f"{root}/ticks", rr.Points2D([[left, y(v)] for v in ticks], labels=[f"{v:.0%}" for v in ticks],
-                                         radii=0.3, colors=[[90, 90, 90]]), static=True)  # fmt: skip
-    rec.log(f"{root}/labels", rr.Points2D([[i * BOX_SPACING, y(0.0) + 8] for i in range(len(labels))], labels=labels,
-                                          radii=0.3, colors=[[0, 0, 0]]), static=True)  # fmt: skip
+        s = {k: 100.0 * float(per_label[lab][k]) for k in ("median", "q1", "q3", "min", "max")}
+        xc = float(ax.px(i))
+        q1, q3 = float(ax.py(s["q1"])), float(ax.py(s["q3"]))
+        boxes.append([[xc - half, q1], [xc + half, q1], [xc + half, q3], [xc - half, q3], [xc - half, q1]])
+        fills.append([[xc, q1], [xc, q3]])
+        medians.append([[xc - half, float(ax.py(s["median"]))], [xc + half, float(ax.py(s["median"]))]])
+        lo, hi = float(ax.py(s["min"])), float(ax.py(s["max"]))
+        cap = half * 0.5
+        whiskers += [[[xc, q3], [xc, hi]], [[xc, q1], [xc, lo]], [[xc - cap, hi], [xc + cap, hi]],
+                     [[xc - cap, lo], [xc + cap, lo]]]  # fmt: skip
+    plot.rectangles(rec, f"{root}/fill", [(f[0][0] - half, f[0][1], f[0][0] + half, f[1][1]) for f in fills],
+                    [[198, 219, 239]] * len(fills), draw_order=5.0)  # fmt: skip
+    rec.log(f"{root}/quartiles", rr.LineStrips2D(boxes, colors=[BLUE], radii=0.45, draw_order=12.0), static=True)
+    rec.log(f"{root}/whiskers", rr.LineStrips2D(whiskers, colors=[[20, 20, 20]], radii=0.35, draw_order=11.0), static=True)
+    rec.log(f"{root}/median", rr.LineStrips2D(medians, colors=[RED], radii=0.8, draw_order=13.0), static=True)
+    plot.legend(rec, ax, [("median", RED), ("q1 to q3", BLUE), ("min to max", [20, 20, 20])])
+    return Figure(f"Fig. 7 (face paper): accuracy per face over {runs} runs: median, quartiles, min-max", ax)
 
 
-def _log_confusion(rec: rr.RecordingStream, root: str, confusion: dict[str, Any]) -> None:
+def _log_accuracy_bars(rec: rr.RecordingStream, root: str, labels: list[str], accuracy: np.ndarray,
+                       tap: bool) -> Figure:  # fmt: skip
+    """Accuracy per class over all runs, one bar per class (its colour), the paper's beside it."""
+    ax = plot.Axes(root, _categories(labels), (0.0, 110.0))
+    plot.frame(rec, ax, xlabel="class" if tap else "face", ylabel="accuracy, all runs, %", xticks=range(len(labels)),
+               xticklabels=labels, yticks=[0, 20, 40, 60, 80, 100])  # fmt: skip
+    paper = np.array([PAPER_ACCURACY.get(x, np.nan) for x in labels]) if not tap else np.full(len(labels), np.nan)
+    has_paper = bool(np.isfinite(paper).any())
+    shift = 0.18 if has_paper else 0.0
+    x = np.arange(len(labels), dtype=np.float64)
+    colors = [label_color(labels, x) if not tap else TAP_COLORS.get(x, GREY) for x in labels]
+    plot.bars(rec, ax, "ours", x - shift, 100.0 * accuracy, 0.34 if has_paper else 0.5, colors)
+    plot._text(rec, f"{root}/values", [[float(ax.px(i - shift)), float(ax.py(100 * a)) - 8.0] for i, a in enumerate(accuracy)],
+               [f"{100 * a:.0f}%" for a in accuracy])  # fmt: skip
+    if has_paper:
+        plot.bars(rec, ax, "paper", x + shift, paper, 0.34, [PAPER_COLOR] * len(labels))
+    return Figure("accuracy per class, all runs" + (" (grey: the paper's)" if has_paper else ""), ax)
+
+
+def _log_confusion(rec: rr.RecordingStream, root: str, confusion: dict[str, Any], runs: Any) -> Figure:
     labels = list(confusion["labels"])
     counts = np.asarray(confusion["counts"], dtype=np.int64)  # (true, predicted)
     if counts.shape != (len(labels), len(labels)):
         raise ValueError(f"confusion counts have shape {counts.shape}, expected {len(labels)}x{len(labels)}")
-    # Tensor is logged per row (it cannot be batched through send_columns in 0.41); it is static anyway
+    # the numbers as a Tensor too (for scripts and Rerun's own tensor view)
     rec.log(f"{root}/confusion", rr.Tensor(counts, dim_names=["true", "predicted"]), static=True)
+    ax = plot.heatmap(rec, f"{root}/confusion_plot", counts, labels, labels, xlabel="predicted", ylabel="true")
     header = "| true \\ predicted | " + " | ".join(labels) + " |"
     rule = "|---" * (len(labels) + 1) + "|"
     body = [f"| **{lab}** | " + " | ".join(str(v) for v in row) + " |" for lab, row in zip(labels, counts.tolist(), strict=True)]
     _text(rec, f"{root}/confusion_table", "\n".join([header, rule, *body]))
+    return Figure(f"confusion, counts summed over {runs} runs (rows true, columns predicted)", ax)
 
 
 def _is_tap(doc: dict[str, Any]) -> bool:
@@ -192,30 +232,42 @@ def _tap_x_and_scenario(traj: dict[str, Any], doc_path: Path) -> tuple[float | N
     return (None if x is None else float(x)), entity_name(str(scenario or file.parent.name or "taps"))
 
 
-def _log_taps(rec: rr.RecordingStream, root: str, doc: dict[str, Any], path: Path) -> list[str]:
-    """Tap paper Fig. 5: the class given to each tap along its position."""
-    up = "edge" if "edge" in doc.get("labels", []) else _labels(doc)[0]
-    bars: dict[tuple[str, str], list[tuple[float, float]]] = {}
+TAP_COLORS = {"plane": [70, 130, 220], "edge": [230, 120, 40]}
+
+
+def _log_taps(rec: rr.RecordingStream, root: str, doc: dict[str, Any], path: Path) -> list[tuple[str, Figure]]:
+    """Tap paper Fig. 5: the class given to each tap along its position x (mm): a bar up to +1
+    where it was classified edge, down to -1 plane (the fraction of runs), coloured by true class."""
+    labels = _labels(doc)
+    up = "edge" if "edge" in doc.get("labels", []) else labels[0]
+    down = next((x for x in labels if x != up), "other")
+    bars: dict[str, list[tuple[float, float, str]]] = {}
     for n, traj in enumerate(doc["trajectories"]):
         x, scenario = _tap_x_and_scenario(traj, path)
         runs = int(traj.get("runs", 1)) or 1
         wrong = dict(traj.get("predicted", {}))
         up_runs = (int(traj["correct_runs"]) if traj["label"] == up else 0) + int(wrong.get(up, 0))
         value = (2 * up_runs - runs) / runs  # +1 always `up` (edge), -1 never
-        bars.setdefault((scenario, traj["label"]), []).append((float(n) if x is None else x, value))
-    labels = sorted({label for _, label in bars})
-    scenarios = []
-    for (scenario, label), points in sorted(bars.items()):
+        bars.setdefault(scenario, []).append((float(n) if x is None else x, value, traj["label"]))
+    out = []
+    for scenario, points in sorted(bars.items()):
         points.sort()
         xs = np.array([p[0] for p in points])
-        step = float(np.min(np.diff(xs))) if len(xs) > 1 and np.min(np.diff(xs)) > 0 else 1.0
-        shift = 0.2 * step * (labels.index(label) - (len(labels) - 1) / 2)  # classes side by side where x is shared
-        rec.log(f"{root}/taps/{scenario}/{label}", rr.BarChart(np.array([p[1] for p in points]), abscissa=xs + shift,
-                widths=[0.35 * step] * len(xs),
-                color=label_color(["plane", "edge"], label) if label in TAP_LABELS else GREY), static=True)  # fmt: skip
-        if scenario not in scenarios:
-            scenarios.append(scenario)
-    return scenarios
+        step = float(np.min(np.diff(np.unique(xs)))) if len(np.unique(xs)) > 1 else 1.0
+        a = f"{root}/taps/{scenario}"
+        ax = plot.Axes(a, (float(xs.min()) - step, float(xs.max()) + step), (-1.25, 1.25))
+        plot.frame(rec, ax, xlabel="tap position x, mm", ylabel="classified as", yticks=[-1.0, 0.0, 1.0],
+                   yticklabels=[down, "", up], title=f"{scenario}")  # fmt: skip
+        plot_labels = [lab for lab in (down, up) if any(p[2] == lab for p in points)]
+        for lab in plot_labels:
+            mine = [(p[0], p[1]) for p in points if p[2] == lab]
+            shift = 0.18 * step * (plot_labels.index(lab) - (len(plot_labels) - 1) / 2)
+            plot.bars(rec, ax, entity_name(lab), np.array([m[0] for m in mine]) + shift, np.array([m[1] for m in mine]),
+                      0.32 * step, [TAP_COLORS.get(lab, GREY)] * len(mine))  # fmt: skip
+        plot.legend(rec, ax, [(f"true {lab}", TAP_COLORS.get(lab, GREY)) for lab in plot_labels])
+        out.append((scenario, Figure(f"tap paper Fig. 5, {scenario}: class given to each tap along x (up: {up}, "
+                                     f"down: {down})", ax)))  # fmt: skip
+    return out
 
 
 # --- margin -----------------------------------------------------------------------------------
@@ -227,6 +279,7 @@ def _log_margin(rec: rr.RecordingStream, entry: ResultEntry, doc: dict[str, Any]
     first = np.array([float(t["margins"][0]) if t["margins"] else np.nan for t in trajectories])  # (N,) run 1
     number = np.arange(1, len(trajectories) + 1, dtype=np.float64)
     traj_labels = [t["label"] for t in trajectories]
+    # the numbers as BarCharts too (for scripts and Rerun's own bar chart view)
     for lab in labels:
         mine = np.array([x == lab for x in traj_labels])
         if not mine.any():
@@ -241,16 +294,72 @@ def _log_margin(rec: rr.RecordingStream, entry: ResultEntry, doc: dict[str, Any]
     means = np.array([float(doc["per_label"][x]["mean"]) for x in labels])
     rec.log(f"{entry.path}/mean_margin", rr.BarChart(means, color=BLUE), static=True)
     entry.views.append("mean_margin")
-    lines = ["| label | margin of log-likelihood (mean ± std) |", "|---|---|"]
-    lines += [f"| {x} | {doc['per_label'][x]['mean']:.2f} ± {doc['per_label'][x].get('std', float('nan')):.2f} |"
-              for x in labels]  # fmt: skip
+    entry.figures.append(_log_fig8(rec, f"{entry.path}/fig8", labels, traj_labels, first))
+    entry.figures += _log_table1(rec, f"{entry.path}/table1", labels, doc["per_label"])
+    spread = "std_of_run_means" if all("std_of_run_means" in doc["per_label"][x] for x in labels) else None
+    lines = ["| label | margin of log-likelihood (mean ± std) |" + (" std of run means |" if spread else "")
+             + " paper (Table I) |", "|---|---|" + ("---|" if spread else "") + "---|"]  # fmt: skip
+    for x in labels:
+        row = doc["per_label"][x]
+        paper = PAPER_MARGIN.get(x)
+        lines.append(f"| {x} | {row['mean']:.2f} ± {row.get('std', float('nan')):.2f} |"
+                     + (f" {row['std_of_run_means']:.2f} |" if spread else "")
+                     + (f" {paper[0]:.2f} ± {paper[1]:.2f} |" if paper else " |"))  # fmt: skip
     bad = [(i + 1, t) for i, t in enumerate(trajectories) if any(m < 0 for m in t["margins"])]
     lines += ["", f"Bars in the first-run chart are trajectories 1..{len(trajectories)} in file order; "
               f"{int(negative.sum())} negative (misclassified) in run 1, in red.", ""]  # fmt: skip
     if bad:
         lines += ["| # | file | label | runs with a negative margin |", "|---|---|---|---|"]
-        lines += [f"| {i} | {t['file']} | {t['label']} | {sum(m < 0 for m in t['margins'])} of {len(t['margins'])} |"
-                  for i, t in bad]  # fmt: skip
+        lines += [f"| {i} | {Path(t['file']).name} | {t['label']} | {sum(m < 0 for m in t['margins'])} of "
+                  f"{len(t['margins'])} |" for i, t in bad]  # fmt: skip
     _text(rec, f"{entry.path}/summary", "\n".join(lines))
     entry.views.append("summary")
 
+
+def _log_fig8(rec: rr.RecordingStream, root: str, labels: list[str], traj_labels: list[str], first: np.ndarray) -> Figure:
+    """Fig. 8 of the face paper: each trajectory's margin in run 1, coloured by face, negative in red."""
+    n = len(first)
+    finite = first[np.isfinite(first)]
+    hi = float(np.percentile(finite, 98)) if len(finite) else 1.0
+    lo = min(0.0, float(finite.min()) if len(finite) else 0.0)
+    span = max(hi - lo, 1e-9)
+    ax = plot.Axes(root, (0.4, n + 0.6), (lo - 0.06 * span, hi + 0.08 * span))
+    centres, names = [], []
+    for lab in labels:
+        idx = [i + 1 for i, x in enumerate(traj_labels) if x == lab]
+        if idx:
+            centres.append(float(np.mean(idx)))
+            names.append(lab)
+    plot.frame(rec, ax, xlabel="trajectory (file order), by face", ylabel="margin, run 1", xticks=centres,
+               xticklabels=names)  # fmt: skip
+    colors = [RED if v < 0 else label_color(labels, lab) for v, lab in zip(first, traj_labels, strict=True)]
+    plot.bars(rec, ax, "bars", np.arange(1, n + 1, dtype=np.float64), first, 0.7, colors)
+    plot.legend(rec, ax, [*((lab, label_color(labels, lab)) for lab in labels), ("negative", RED)])
+    return Figure(f"Fig. 8 (face paper): margin of log-likelihood per trajectory, run 1 (clipped at {hi:.0f})", ax)
+
+
+def _log_table1(rec: rr.RecordingStream, root: str, labels: list[str], per_label: dict[str, Any]) -> list[Figure]:
+    """Table I of the face paper as bars: per face, this project's mean margin beside the paper's,
+    each with its spread as error bars; one plot per face (HOAP's margin is 40 times the others')."""
+    figures = []
+    for lab in labels:
+        row = per_label[lab]
+        key = "std_of_run_means" if "std_of_run_means" in row else "std"
+        ours, err = float(row["mean"]), float(row.get(key, np.nan))
+        paper = PAPER_MARGIN.get(lab)
+        values = [ours] + ([paper[0]] if paper else [])
+        errors = [err] + ([paper[1]] if paper else [])
+        top = max(v + (e if np.isfinite(e) else 0.0) for v, e in zip(values, errors, strict=True))
+        bottom = min(0.0, min(v - (e if np.isfinite(e) else 0.0) for v, e in zip(values, errors, strict=True)))
+        span = max(top - bottom, 1e-9)
+        a = f"{root}/{entity_name(lab)}"
+        ax = plot.Axes(a, (-0.6, len(values) - 0.4), (bottom - 0.02 * span, top + 0.1 * span), width=70.0)
+        plot.frame(rec, ax, xlabel="", ylabel="margin", xticks=range(len(values)),
+                   xticklabels=["ours", "paper"][: len(values)], title=lab)  # fmt: skip
+        plot.bars(rec, ax, "bars", np.arange(len(values), dtype=np.float64), np.array(values), 0.55,
+                  [label_color(labels, lab), PAPER_COLOR][: len(values)], errors=np.array(errors))  # fmt: skip
+        plot._text(rec, f"{a}/values", [[float(ax.px(i)) + 9.0, float(ax.py(v)) - 2.6] for i, v in enumerate(values)],
+                   [f"{v:.1f}" for v in values])  # fmt: skip
+        what = "std of run means" if key == "std_of_run_means" else "std over runs x trajectories"
+        figures.append(Figure(f"Table I, {lab}: mean margin ± {what}, paper's beside", ax))
+    return figures

@@ -1,0 +1,210 @@
+"""Screenshots of every tab of ``tactool view``, as a user sees them in a browser (``make screenshots``).
+
+``tactool view PATH... --serve`` runs on loopback; Debian's ``chromium``, driven by Playwright
+(``executable_path``, nothing downloaded), opens the page; each tab is opened in turn by sending
+the viewer the same blueprint with that tab active, and is saved as ``OUT/<tab>.png``.
+
+The browser reaches nothing but loopback: requests elsewhere (web fonts, the viewer's version check,
+examples and analytics) are answered here with an empty 204, so that nothing leaves the machine and
+no failed request shows up as a console error. Every console error is collected; the browser test
+(tests/test_view_browser.py) asserts there is none.
+
+    python scripts/screenshots.py demo/faces demo/taps demo/results --out docs/img
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import hashlib
+import os
+import re
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+CHROMIUM = os.environ.get("TACTOOL_CHROMIUM", "/usr/bin/chromium")
+CHROMIUM_ARGS = ["--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--no-sandbox",
+                 "--disable-background-networking", "--disable-component-update", "--disable-sync",
+                 "--no-first-run"]  # fmt: skip
+LOOPBACK = {"127.0.0.1", "localhost", "[::1]"}
+VIEWPORT = {"width": 1280, "height": 800}
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@dataclass
+class Server:
+    """A running ``tactool view --serve``."""
+
+    process: subprocess.Popen
+    page_url: str
+    grpc_url: str
+
+    def stop(self) -> None:
+        if self.process.poll() is None:
+            self.process.send_signal(signal.SIGINT)  # as Ctrl-C: it stops its web server too
+            try:
+                self.process.wait(15)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self.process.wait()
+
+
+@contextlib.contextmanager
+def serve(paths: list[str], *, tactool: str | None = None, timeout_s: float = 300.0) -> Iterator[Server]:
+    """Run ``tactool view PATHS --serve`` on free loopback ports until the block ends."""
+    exe = tactool or str(Path(sys.executable).with_name("tactool"))
+    web, grpc = free_port(), free_port()
+    env = {**os.environ, "CI": "1"}
+    proc = subprocess.Popen([exe, "view", *paths, "--serve", "--web-port", str(web), "--grpc-port", str(grpc)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)  # fmt: skip
+    server = None
+    try:
+        deadline = time.monotonic() + timeout_s
+        line = ""
+        while "serving" not in line:
+            line = proc.stdout.readline()
+            if not line and proc.poll() is not None:
+                raise RuntimeError(f"tactool view --serve exited {proc.returncode}: {proc.stderr.read().strip()}")
+            if time.monotonic() > deadline:
+                raise RuntimeError("tactool view --serve printed no URL")
+        url = re.search(r"http://\S+", line).group(0)
+        server = Server(proc, url, f"rerun+http://127.0.0.1:{grpc}/proxy")
+        yield server
+    finally:
+        if server is not None:
+            server.stop()
+        elif proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
+@dataclass
+class Browser:
+    page: object
+    console_errors: list[str] = field(default_factory=list)
+    blocked: list[str] = field(default_factory=list)
+
+
+@contextlib.contextmanager
+def browser() -> Iterator[Browser]:
+    """Headless Debian chromium through Playwright, confined to loopback."""
+    from playwright.sync_api import sync_playwright
+
+    if not Path(CHROMIUM).exists():
+        raise RuntimeError(f"{CHROMIUM} is not installed (apt-get install chromium)")
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
+        try:
+            page = b.new_page(viewport=VIEWPORT)
+            out = Browser(page)
+
+            def route(r) -> None:  # noqa: ANN001
+                host = r.request.url.split("/")[2] if "://" in r.request.url else ""
+                if host.rsplit(":", 1)[0] in LOOPBACK or host in LOOPBACK or not r.request.url.startswith("http"):
+                    r.continue_()
+                else:
+                    out.blocked.append(r.request.url)
+                    r.fulfill(status=204, body="")
+
+            page.route("**/*", route)
+            page.on("console", lambda m: out.console_errors.append(m.text) if m.type == "error" else None)
+            page.on("pageerror", lambda e: out.console_errors.append(f"page error: {e}"))
+            yield out
+        finally:
+            b.close()
+
+
+def _digest(png: bytes) -> str:
+    return hashlib.sha256(png).hexdigest()
+
+
+def settle(page, *, at_least_s: float = 3.0, still_s: float = 4.0, timeout_s: float = 120.0) -> bytes:  # noqa: ANN001
+    """Wait until the page has looked the same for ``still_s`` (the viewer redraws while data
+    arrives and while a view lays out), and return that screenshot."""
+    start = time.monotonic()
+    last, since = b"", time.monotonic()
+    while True:
+        time.sleep(1.0)
+        shot = page.screenshot()
+        now = time.monotonic()
+        if _digest(shot) != _digest(last):
+            last, since = shot, now
+        elif now - since >= still_s and now - start >= at_least_s:
+            return shot
+        if now - start > timeout_s:
+            return shot
+
+
+def open_tab(grpc_url: str, paths: list[str], tab: tuple[str, ...], contents: object) -> None:
+    """Send the viewer tactool's blueprint with ``tab`` active (the data is not sent again)."""
+    from tactool.view import build_blueprint, new_recording
+
+    rec = new_recording(paths)
+    rec.connect_grpc(grpc_url)
+    rec.send_blueprint(build_blueprint(contents, active=tab))
+    rec.flush()
+    rec.disconnect()
+
+
+def contents_of(paths: list[str]) -> object:
+    """What ``tactool view`` logs for ``paths`` (into memory here), to lay out the same tabs."""
+    import rerun as rr
+
+    from tactool.view import build_recording
+
+    rec = rr.RecordingStream("tactool-layout")
+    rec.memory_recording()
+    return build_recording(paths, rec)
+
+
+def file_name(tab: tuple[str, ...]) -> str:
+    return re.sub(r"[^a-z0-9]+", "-", "-".join(tab).lower()).strip("-") + ".png"
+
+
+def shoot(paths: list[str], out: Path, *, only: str | None = None, load_timeout_s: float = 240.0
+          ) -> tuple[list[Path], Browser]:  # fmt: skip
+    """Screenshot every tab of ``tactool view PATHS`` into ``out``; returns the files and the browser's log."""
+    from tactool.view.blueprint import tab_names
+
+    out.mkdir(parents=True, exist_ok=True)
+    contents = contents_of(paths)
+    tabs = [t for t in tab_names(contents) if only is None or only.lower() in " / ".join(t).lower()]
+    files = []
+    with serve(paths) as server, browser() as b:
+        b.page.goto(server.page_url)
+        settle(b.page, at_least_s=20.0, still_s=6.0, timeout_s=load_timeout_s)  # the viewer loads, then the data
+        for tab in tabs:
+            open_tab(server.grpc_url, paths, tab, contents)
+            png = settle(b.page)
+            path = out / file_name(tab)
+            path.write_bytes(png)
+            files.append(path)
+            print(f"{path}: {' / '.join(tab)}", file=sys.stderr)
+    return files, b
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("paths", nargs="+")
+    parser.add_argument("--out", type=Path, default=Path("docs/img"))
+    parser.add_argument("--only", help="Only the tabs whose name contains this text.")
+    args = parser.parse_args()
+    _files, b = shoot(args.paths, args.out, only=args.only)
+    for e in b.console_errors:
+        print(f"console error: {e}", file=sys.stderr)
+    return 1 if b.console_errors else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
