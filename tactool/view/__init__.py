@@ -37,7 +37,7 @@ import rerun as rr
 from tactool.errors import OutputError, TactoolError
 from tactool.io._files import check_output
 from tactool.view.blueprint import Contents, build_blueprint
-from tactool.view.features import gather, log_features
+from tactool.view.features import gather, log_feature_figures, log_features
 from tactool.view.inputs import Inputs, count_inputs, load_inputs
 from tactool.view.recordings import log_recordings
 from tactool.view.results import log_results
@@ -70,6 +70,7 @@ def build_recording(paths: Iterable[str | Path] | Inputs, recording: rr.Recordin
     contents = Contents()
     contents.sessions, contents.surfaces, contents.first_taps = log_recordings(recording, inputs.sessions)
     contents.features = log_features(recording, gather(inputs.features, inputs.sessions))
+    contents.feature_figures = log_feature_figures(recording, contents.features)
     contents.results = log_results(recording, inputs.results)
     recording.send_blueprint(build_blueprint(contents))
     return contents

@@ -14,15 +14,13 @@ import rerun.blueprint as rrb
 
 from tactool.session import Experiment
 from tactool.view import plot
-from tactool.view.features import FeatureEntry, group_of
+from tactool.view.features import FeatureEntry, FeatureFigure, group_of
 from tactool.view.inputs import ResultKind
-from tactool.view.recordings import SessionEntry
+from tactool.view.recordings import PAD_SPACING_MM, SessionEntry
 from tactool.view.results import ResultEntry
 
-#: How many trajectories per face the feature figures show (as in the papers' figures).
-FIG9_TRAJECTORIES = 5  # "only the measures from the first 5 motions are displayed"
-FIG6_TRAJECTORIES = 4  # "the first 4 middle finger motions"
-FIG5_TRAJECTORIES = 4
+#: Time-series views with more series than this have no legend (it would cover the plot).
+MAX_LEGEND = 8
 
 
 @dataclass
@@ -33,6 +31,7 @@ class Contents:
     surfaces: list[str] = field(default_factory=list)  # groups with a face surface
     first_taps: list[str] = field(default_factory=list)  # tap scenarios with Fig. 4
     features: list[FeatureEntry] = field(default_factory=list)
+    feature_figures: list[FeatureFigure] = field(default_factory=list)
     results: list[ResultEntry] = field(default_factory=list)
 
 
@@ -55,7 +54,7 @@ def tab_names(contents: Contents) -> list[tuple[str, ...]]:
 
 
 def _tabs(contents: Contents) -> list[rrb.Container | rrb.View]:
-    return [*recording_tabs(contents), *feature_tabs(contents.features), *result_tabs(contents.results)]
+    return [*recording_tabs(contents), *feature_tabs(contents.features, contents.feature_figures), *result_tabs(contents.results)]
 
 
 def _activate(tabs: list[rrb.Container | rrb.View], path: tuple[str, ...]) -> int | None:
@@ -106,82 +105,80 @@ def recording_tabs(contents: Contents) -> list[rrb.Container]:
         joint_fingers = list(dict.fromkeys(f for e in entries for f in e.joint_fingers))
         fingers = list(dict.fromkeys(f for e in entries for f in e.fingers))
         what = "joint angles (rad)" if entries[0].experiment is Experiment.FACE_SCAN else "joints"
-        row1 = [rrb.TimeSeriesView(name=f"{title}: {f} {what}",
-                                   contents=[f"{e.path}/joints/{f}" for e in entries if f in e.joint_fingers])
+        n = len(entries)
+        joints_per = max((e.joints_per_finger for e in entries), default=1)
+        every = f"{n} {'trajectories' if entries[0].experiment is Experiment.FACE_SCAN else 'taps'}"
+        row1 = [rrb.TimeSeriesView(name=f"{title}: {f} {what}, {every}",
+                                   contents=[f"{e.path}/joints/{f}" for e in entries if f in e.joint_fingers],
+                                   plot_legend=_legend(entries, joints_per))
                 for f in joint_fingers]  # fmt: skip
-        row2 = [rrb.TimeSeriesView(name=f"{title}: {f} taxel pressure",
-                                   contents=[f"{e.path}/taxels/{f}" for e in entries if f in e.fingers])
+        row2 = [rrb.TimeSeriesView(name=f"{title}: {f} taxel pressure, 12 taxels x {every}",
+                                   contents=[f"{e.path}/taxels/{f}" for e in entries if f in e.fingers],
+                                   plot_legend=_legend(entries, 12))
                 for f in fingers]  # fmt: skip
         if fingers:
             row2.append(rrb.TimeSeriesView(name=f"{title}: mean pressure s_f (Eq. 1)",
-                                           contents=[f"{e.path}/pressure/**" for e in entries]))  # fmt: skip
+                                           contents=[f"{e.path}/pressure/**" for e in entries],
+                                           plot_legend=_legend(entries, len(fingers))))  # fmt: skip
         row3: list[rrb.View] = []
         if any(e.has_pose for e in entries):
             row3.append(rrb.TimeSeriesView(name=f"{title}: hand z (m)",
-                                           contents=[f"{e.path}/hand_z" for e in entries if e.has_pose]))  # fmt: skip
+                                           contents=[f"{e.path}/hand_z" for e in entries if e.has_pose],
+                                           plot_legend=_legend(entries, 1)))  # fmt: skip
         if fingers:
-            row3.append(rrb.Spatial2DView(name=f"{title}: taxels now (colour = pressure)",
-                                          contents=[f"{e.path}/layout/**" for e in entries]))  # fmt: skip
+            cols = max(e.slot for e in entries) + 1
+            w, h = PAD_SPACING_MM
+            bounds = rrb.VisualBounds2D(x_range=[-w / 2 - 32.0, (cols - 0.5) * w + 4.0],
+                                        y_range=[-h / 2 - 4.0, (len(fingers) - 0.5) * h + 12.0])  # fmt: skip
+            row3.append(rrb.Spatial2DView(name=f"{title}: taxels now (colour = pressure; columns: {every})",
+                                          contents=[f"{e.path}/layout/**" for e in entries] + [f"{key}/layout_labels"],
+                                          background=[255, 255, 255], visual_bounds=bounds))  # fmt: skip
         scene = [f"{e.path}/scene/**" for e in entries if e.has_pose]
         if key in contents.surfaces:
             scene.insert(0, f"{key}/scene/**")
-        if scene:
-            row3.append(rrb.Spatial3DView(name=f"{title}: scene", contents=scene))
+        if scene and entries[0].experiment is Experiment.FACE_SCAN:  # a tap's fingertip moves a few mm: no 3D
+            row3.append(rrb.Spatial3DView(name=f"{title}: scene (face; hand path; red: index, blue: middle fingertip)",
+                                          contents=scene))  # fmt: skip
         if key in contents.first_taps:
-            row3.append(rrb.BarChartView(name=f"{title}: mean taxel pressure, first tap (tap paper Fig. 4)",
-                                         contents=[f"{key}/first_tap/**"]))  # fmt: skip
+            row3.append(rrb.Spatial2DView(
+                name=f"{title}: tap paper Fig. 4, mean taxel pressure, first tap of each class",
+                contents=[f"{key}/first_tap_plot/**"], background=[255, 255, 255],
+                visual_bounds=rrb.VisualBounds2D(x_range=[-30.0, 120.0], y_range=[-20.0, 102.0])))  # fmt: skip
         rows = [rrb.Horizontal(*row) for row in (row1, row2, row3) if row]
         tabs.append(rrb.Vertical(*rows, name=title))
     return tabs
 
 
-def _first(entries: list[FeatureEntry], n: int) -> list[FeatureEntry]:
-    """The first ``n`` trajectories of each label, by trajectory index."""
-    by_label: dict[str, list[FeatureEntry]] = defaultdict(list)
-    for e in sorted(entries, key=lambda e: e.index):
-        by_label[e.label].append(e)
-    return [e for group in by_label.values() for e in group[:n]]
-
-
-def feature_tabs(features: list[FeatureEntry]) -> list[rrb.Container]:
-    faces = [e for e in features if e.experiment is Experiment.FACE_SCAN]
-    taps = [e for e in features if e.experiment is Experiment.TAP]
+def feature_tabs(features: list[FeatureEntry], figures: list[FeatureFigure]) -> list[rrb.Container]:
+    """Face paper Figs. 9, 6 and 5 as static plots over z in mm; the tap features over time."""
     inner: list[rrb.Container | rrb.View] = []
-    if faces:
-        channels = list(dict.fromkeys(c for e in faces for c in e.channels))
-        fig9 = _first(faces, FIG9_TRAJECTORIES)
-        inner.append(rrb.Vertical(*[
-            rrb.TimeSeriesView(name=f"Fig. 9: slope dx/dz, {c}, first {FIG9_TRAJECTORIES} of each face (over z: timeline z_um)",
-                               contents=[f"{e.path}/slope/{c}" for e in fig9 if c in e.channels])
-            for c in channels], name="Fig. 9 slopes"))  # fmt: skip
-        labels = list(dict.fromkeys(e.label for e in faces))
-        for label in labels:
-            mine = [e for e in faces if e.label == label]
-            fig6 = _first(mine, FIG6_TRAJECTORIES)
-            fingers = [c for c in channels if any(c in e.raw_fingers for e in fig6)]
-            rows = [rrb.Horizontal(
-                rrb.TimeSeriesView(name=f"Fig. 6 {label}: raw theta, {c} (rad)",
-                                   contents=[f"{e.path}/raw/{c}" for e in fig6 if c in e.raw_fingers]),
-                rrb.TimeSeriesView(name=f"Fig. 6 {label}: preprocessed dx/dz, {c}",
-                                   contents=[f"{e.path}/slope/{c}" for e in fig6 if c in e.channels]),
-            ) for c in fingers]  # fmt: skip
-            if rows:
-                inner.append(rrb.Vertical(*rows, name=f"Fig. 6 {label}"))
-            fig5 = _first(mine, FIG5_TRAJECTORIES)
-            what = "rebuilt vs true depth (m)" if any(e.has_true_profile for e in fig5) else "rebuilt (zero mean)"
-            inner.append(rrb.Grid(*[
-                rrb.TimeSeriesView(name=f"Fig. 5 {label} {e.path.rsplit('/', 1)[-1]} {c}: profile {what}",
-                                   contents=[f"{e.path}/profile/{c}/**"])
-                for e in fig5 for c in e.channels], name=f"Fig. 5 {label}"))  # fmt: skip
+    by_tab: dict[str, list[FeatureFigure]] = defaultdict(list)
+    for f in figures:
+        by_tab[f.tab].append(f)
+    for tab, figs in by_tab.items():
+        views = [plot.view(f.name, f.axes) for f in figs]
+        if tab.startswith("Fig. 6"):  # raw beside preprocessed, one row per finger
+            rows = [rrb.Horizontal(*views[i : i + 2]) for i in range(0, len(views), 2)]
+            inner.append(rrb.Vertical(*rows, name=tab))
+        elif tab.startswith("Fig. 5"):
+            inner.append(rrb.Grid(*views, name=tab))
+        else:
+            inner.append(rrb.Vertical(*views, name=tab))
+    taps = [e for e in features if e.experiment is Experiment.TAP]
     if taps:
         by_group: dict[str, list[FeatureEntry]] = defaultdict(list)
         for e in taps:
             by_group[group_of(e)].append(e)
         inner.append(rrb.Vertical(*[
-            rrb.TimeSeriesView(name=f"{group.strip('/')}: drift-compensated pressure (tap window)",
-                               contents=[f"{e.path}/pressure" for e in entries])
+            rrb.TimeSeriesView(name=f"{group.strip('/')}: drift-compensated pressure per taxel, every tap (tap window)",
+                               contents=[f"{e.path}/pressure" for e in entries], plot_legend=_legend(entries, 12))
             for group, entries in by_group.items()], name="Tap features"))  # fmt: skip
     return [rrb.Tabs(*inner, name="Features")] if inner else []
+
+
+def _legend(entries: list, per_entry: int) -> rrb.PlotLegend:
+    """A legend only where it fits: at most ``MAX_LEGEND`` series."""
+    return rrb.PlotLegend(visible=len(entries) * per_entry <= MAX_LEGEND)
 
 
 def result_tabs(results: list[ResultEntry]) -> list[rrb.Container]:

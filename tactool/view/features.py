@@ -39,8 +39,8 @@ import rerun as rr
 from tactool.errors import TactoolError
 from tactool.io import read_session
 from tactool.session import Experiment, FeatureSet, Session
-from tactool.view import surfaces
-from tactool.view.inputs import session_path
+from tactool.view import plot, surfaces
+from tactool.view.inputs import entity_name, session_path
 from tactool.view.recordings import joints_by_finger, start_ns
 
 log = logging.getLogger(__name__)
@@ -64,6 +64,20 @@ class FeatureEntry:
     channels: list[str] = field(default_factory=list)
     raw_fingers: list[str] = field(default_factory=list)
     has_true_profile: bool = False
+    # what the static figures (:func:`log_feature_figures`) draw
+    z_m: np.ndarray | None = field(default=None, repr=False)  # (G,) the feature grid's hand z
+    slope: dict[str, np.ndarray] = field(default_factory=dict, repr=False)  # channel -> (G,)
+    profile: dict[str, tuple[np.ndarray, np.ndarray | None]] = field(default_factory=dict, repr=False)  # rebuilt, true (m)
+    raw: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict, repr=False)  # finger -> z (N,), theta (N, k)
+
+
+@dataclass
+class FeatureFigure:
+    """A static plot over z (:mod:`tactool.view.plot`): the sub-tab it belongs to and its view's title."""
+
+    tab: str
+    name: str
+    axes: plot.Axes
 
 
 def label_color(labels: list[str], label: str) -> list[int]:
@@ -177,8 +191,10 @@ def _log_face(rec: rr.RecordingStream, entry: FeatureEntry, fs: FeatureSet, sess
     z = fs.coordinate  # (G,) metres
     index = [z_index(z), *time_of_z(z, session)]
     truth = true_profiles(fs, session)
+    entry.z_m = np.asarray(z, dtype=np.float64)
     for c, channel in enumerate(fs.channel_names):
         slope = fs.values[:, c]  # (G,)
+        entry.slope[channel] = np.asarray(slope, dtype=np.float64)
         path = f"{entry.path}/slope/{channel}"
         rec.log(path, rr.SeriesLines(names=[f"{fs.meta.label} {name}"], colors=[color]), static=True)
         rec.send_columns(path, indexes=index, columns=rr.Scalars.columns(scalars=slope))
@@ -192,8 +208,10 @@ def _log_face(rec: rr.RecordingStream, entry: FeatureEntry, fs: FeatureSet, sess
             rec.log(f"{entry.path}/profile/{channel}/true", rr.SeriesLines(names=[f"{name} true"], colors=[[40, 40, 40]]),
                     static=True)  # fmt: skip
             rec.send_columns(f"{entry.path}/profile/{channel}/true", indexes=index, columns=rr.Scalars.columns(scalars=true))
+            entry.profile[channel] = (rebuilt, np.asarray(true, dtype=np.float64))
         else:
             rebuilt = rebuilt - rebuilt.mean()
+            entry.profile[channel] = (rebuilt, None)
         rec.log(f"{entry.path}/profile/{channel}/rebuilt", rr.SeriesLines(names=[f"{name} rebuilt"], colors=[color]),
                 static=True)  # fmt: skip
         rec.send_columns(f"{entry.path}/profile/{channel}/rebuilt", indexes=index, columns=rr.Scalars.columns(scalars=rebuilt))
@@ -269,6 +287,7 @@ def _log_raw(rec: rr.RecordingStream, entry: FeatureEntry, session: Session, col
         rec.log(path, rr.SeriesLines(names=names, colors=[color] * len(cols)), static=True)
         rec.send_columns(path, indexes=indexes, columns=rr.Scalars.columns(scalars=session.joint_position[:, cols]))
         entry.raw_fingers.append(finger)
+        entry.raw[finger] = (z, np.asarray(session.joint_position[:, cols], dtype=np.float64))
 
 
 def _log_tap(rec: rr.RecordingStream, entry: FeatureEntry, fs: FeatureSet) -> None:
@@ -284,3 +303,97 @@ def group_of(entry: FeatureEntry) -> str:
     """``/features/faces/Doll1/traj_03`` -> ``/faces/Doll1``."""
     return entry.path.removeprefix("/features").rsplit("/", 1)[0]
 
+
+
+#: How many trajectories per face the feature figures show (as in the papers' figures).
+FIG9_TRAJECTORIES = 5  # "only the measures from the first 5 motions are displayed"
+FIG6_TRAJECTORIES = 4  # "the first 4 middle finger motions"
+FIG5_TRAJECTORIES = 4
+
+
+def first_of_each(entries: list[FeatureEntry], n: int) -> list[FeatureEntry]:
+    """The first ``n`` trajectories of each label, by trajectory index."""
+    by_label: dict[str, list[FeatureEntry]] = {}
+    for e in sorted(entries, key=lambda e: e.index):
+        by_label.setdefault(e.label, []).append(e)
+    return [e for group in by_label.values() for e in group[:n]]
+
+
+def _mm(z_m: np.ndarray) -> np.ndarray:
+    return 1000.0 * np.asarray(z_m, dtype=np.float64)
+
+
+def _z_range(entries: list[FeatureEntry]) -> tuple[float, float]:
+    zs = [_mm(e.z_m) for e in entries if e.z_m is not None and len(e.z_m)]
+    if not zs:
+        return 0.0, 1.0
+    lo, hi = min(float(z.min()) for z in zs), max(float(z.max()) for z in zs)
+    return (lo, hi) if hi > lo else (lo - 1.0, hi + 1.0)
+
+
+def log_feature_figures(rec: rr.RecordingStream, entries: list[FeatureEntry]) -> list[FeatureFigure]:
+    """The face paper's Figs. 9, 6 and 5 as static plots over z in mm, under ``/figures``."""
+    faces = [e for e in entries if e.experiment is Experiment.FACE_SCAN and e.z_m is not None]
+    if not faces:
+        return []
+    labels = list(dict.fromkeys(e.label for e in faces))
+    channels = list(dict.fromkeys(c for e in faces for c in e.channels))
+    figures: list[FeatureFigure] = []
+    fig9 = first_of_each(faces, FIG9_TRAJECTORIES)
+    zr = _z_range(fig9)
+    for c in channels:
+        mine = [e for e in fig9 if c in e.slope]
+        ax = plot.Axes(f"/figures/fig9/{c}", zr, plot.robust_range([e.slope[c] for e in mine]), width=340.0, height=70.0)
+        plot.frame(rec, ax, xlabel="hand height z, mm", ylabel="slope dx/dz")
+        for lab in labels:
+            plot.lines(rec, ax, f"lines/{entity_name(lab)}", [(_mm(e.z_m), e.slope[c]) for e in mine if e.label == lab],
+                       label_color(labels, lab))  # fmt: skip
+        plot.legend(rec, ax, [(lab, label_color(labels, lab)) for lab in labels])
+        figures.append(FeatureFigure("Fig. 9 slopes", f"Fig. 9: slope dx~/dz over z, {c} finger, first "
+                                     f"{FIG9_TRAJECTORIES} trajectories of each face", ax))  # fmt: skip
+    for lab in labels:
+        mine = [e for e in faces if e.label == lab]
+        fig6 = first_of_each(mine, FIG6_TRAJECTORIES)
+        names = [e.path.rsplit("/", 1)[-1] for e in fig6]
+        colors = [PALETTE[i % len(PALETTE)] for i in range(len(fig6))]
+        zr = _z_range(fig6)
+        root = f"/figures/fig6/{entity_name(lab)}"
+        for c in channels:
+            raw = [(e, e.raw[c]) for e in fig6 if c in e.raw]
+            if raw:
+                ax = plot.Axes(f"{root}/{c}/raw", zr, plot.robust_range([r[1] for _, r in raw], 0.5, 99.5), width=160.0,
+                               height=70.0)  # fmt: skip
+                plot.frame(rec, ax, xlabel="hand height z, mm", ylabel="theta, rad")
+                for e, (z, theta) in raw:
+                    k = fig6.index(e)
+                    plot.lines(rec, ax, f"lines/{k}", [(_mm(z), theta[:, j]) for j in range(theta.shape[1])], colors[k])
+                plot.legend(rec, ax, list(zip(names, colors, strict=True)))
+                figures.append(FeatureFigure(f"Fig. 6 {lab}", f"Fig. 6 {lab}: raw joint angle theta, {c} finger", ax))
+            with_slope = [e for e in fig6 if c in e.slope]
+            if with_slope:
+                ax = plot.Axes(f"{root}/{c}/slope", zr, plot.robust_range([e.slope[c] for e in with_slope]), width=160.0,
+                               height=70.0)  # fmt: skip
+                plot.frame(rec, ax, xlabel="hand height z, mm", ylabel="slope dx/dz")
+                for e in with_slope:
+                    k = fig6.index(e)
+                    plot.lines(rec, ax, f"lines/{k}", [(_mm(e.z_m), e.slope[c])], colors[k])
+                plot.legend(rec, ax, list(zip(names, colors, strict=True)))
+                figures.append(FeatureFigure(f"Fig. 6 {lab}", f"Fig. 6 {lab}: preprocessed slope dx~/dz, {c} finger", ax))
+        for e in first_of_each(mine, FIG5_TRAJECTORIES):
+            name = e.path.rsplit("/", 1)[-1]
+            for c, (rebuilt, true) in e.profile.items():
+                z = _mm(e.z_m)
+                curves = [rebuilt] + ([true] if true is not None else [])
+                ax = plot.Axes(f"/figures/fig5/{entity_name(lab)}/{name}/{c}", (float(z.min()), float(z.max())),
+                               plot.robust_range([1000.0 * v for v in curves], 0.0, 100.0), width=62.0, height=62.0)  # fmt: skip
+                unit = "depth, mm" if true is not None else "rebuilt, mm x~ (zero mean)"
+                plot.frame(rec, ax, xlabel="hand height z, mm", ylabel=unit)
+                plot.lines(rec, ax, "lines/rebuilt", [(z, 1000.0 * rebuilt)], label_color(labels, lab), radius=0.5)
+                items = [("rebuilt", label_color(labels, lab))]
+                if true is not None:
+                    plot.lines(rec, ax, "lines/true", [(z, 1000.0 * true)], [40, 40, 40], radius=0.35)
+                    items.append(("true", [40, 40, 40]))
+                plot.legend(rec, ax, items)
+                figures.append(FeatureFigure(f"Fig. 5 {lab}", f"Fig. 5 {lab} {name}, {c}: profile rebuilt from the slope"
+                                             + (" vs true" if true is not None else ""), ax))  # fmt: skip
+    return figures

@@ -25,8 +25,8 @@ import rerun.blueprint as rrb
 WIDTH = 160.0
 HEIGHT = 100.0
 #: Room around the data box for tick labels, axis titles and the legend (left, top, right, bottom).
-MARGIN = (30.0, 8.0, 8.0, 22.0)
-LEGEND_WIDTH = 42.0
+MARGIN = (30.0, 20.0, 10.0, 22.0)
+LEGEND_WIDTH = 0.0  # the legend is a row above the box
 
 AXIS = [60, 60, 60]
 GRID = [225, 225, 225]
@@ -90,6 +90,7 @@ class Axes:
     width: float = WIDTH
     height: float = HEIGHT
     legend: bool = False
+    colorbar: bool = False
 
     def px(self, x: np.ndarray | float) -> np.ndarray:
         x0, x1 = self.x
@@ -136,19 +137,22 @@ def frame(rec: rr.RecordingStream, ax: Axes, *, xlabel: str, ylabel: str, xticks
     if marks:
         rec.log(f"{ax.root}/axes/xmarks", rr.LineStrips2D(marks, colors=[AXIS], radii=0.25), static=True)
     _text(rec, f"{ax.root}/axes/xticks", [[float(ax.px(v)), h + 1.5] for v in xt], list(xticklabels))
-    _text(rec, f"{ax.root}/axes/xlabel", [[w / 2, h + 11.0]], [xlabel])
-    _text(rec, f"{ax.root}/axes/ylabel", [[-7.0, -7.5]], [ylabel])
+    if xlabel:
+        _text(rec, f"{ax.root}/axes/xlabel", [[w / 2, h + 12.0]], [xlabel])
+    _text(rec, f"{ax.root}/axes/ylabel", [[-7.0, -9.0]], [ylabel])
     if title:
-        _text(rec, f"{ax.root}/axes/title", [[w / 2, -7.5]], [title])
+        _text(rec, f"{ax.root}/axes/title", [[0.12 * w, -15.5]], [title])
 
 
 def legend(rec: rr.RecordingStream, ax: Axes, items: Sequence[tuple[str, list[int]]]) -> None:
-    """One entry per class, beside the box (right), never over the data."""
-    x = ax.width + 6.0
+    """One entry per class in a row above the box (a colour mark over each name), never over the data."""
+    n = len(items)
+    left = 0.3 * ax.width
+    step = (ax.width - left) / max(n, 1)
     for i, (name, color) in enumerate(items):
-        y = 2.0 + i * 14.0
-        rectangles(rec, f"{ax.root}/legend/{i}/mark", [(x, y - 1.5, x + 8.0, y + 1.5)], [color], draw_order=40.0)
-        _text(rec, f"{ax.root}/legend/{i}/name", [[x + 4.0, y + 3.0]], [name])
+        cx = left + (i + 0.5) * step
+        rectangles(rec, f"{ax.root}/legend/{i}/mark", [(cx - 4.0, -19.0, cx + 4.0, -16.5)], [color], draw_order=40.0)
+        _text(rec, f"{ax.root}/legend/{i}/name", [[cx, -15.5]], [name])
     ax.legend = True
 
 
@@ -224,7 +228,7 @@ def heatmap(rec: rr.RecordingStream, root: str, values: np.ndarray, rows: Sequen
     _text(rec, f"{root}/axes/cols", [[(j + 0.5) * cw, ax.height + 1.5] for j in range(n_cols)], list(cols))
     _text(rec, f"{root}/axes/rows", [[-12.0, (i + 0.5) * ch - 2.5] for i in range(n_rows)], list(rows))
     _text(rec, f"{root}/axes/xlabel", [[ax.width / 2, ax.height + 11.0]], [xlabel])
-    _text(rec, f"{root}/axes/ylabel", [[-12.0, -7.5]], [ylabel])
+    _text(rec, f"{root}/axes/ylabel", [[-12.0, -9.0]], [ylabel])
     # colour bar: 0 at the bottom, the largest value at the top
     bar = viridis(np.linspace(1.0, 0.0, 64))[:, None, :]  # (64, 1, 3)
     x0 = ax.width + 6.0
@@ -234,15 +238,15 @@ def heatmap(rec: rr.RecordingStream, root: str, values: np.ndarray, rows: Sequen
     step = ticks[1] - ticks[0] if len(ticks) > 2 else 1.0
     _text(rec, f"{root}/colorbar_ticks", [[x0 + 13.0, ax.height * (1 - v / top) - 2.5] for v in ticks],
           [fmt(v, step) for v in ticks])  # fmt: skip
-    ax.legend = True
+    ax.colorbar = True
     return ax
 
 
 def view(name: str, ax: Axes, *, contents: Sequence[str] | None = None) -> rrb.Spatial2DView:
     """The 2D view that frames ``ax``'s figure: its box, tick labels, titles and legend."""
     left, top, right, bottom = MARGIN
-    if ax.legend:
-        right += LEGEND_WIDTH
+    if ax.colorbar:
+        right += 30.0
     return rrb.Spatial2DView(
         name=name,
         contents=list(contents) if contents is not None else [f"{ax.root}/**"],

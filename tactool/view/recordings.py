@@ -30,7 +30,7 @@ import rerun as rr
 
 from tactool.session import Experiment, Session, TaxelEncoding
 from tactool.view import surfaces
-from tactool.view.inputs import group_path, session_path
+from tactool.view.inputs import entity_name, group_path, session_path
 
 log = logging.getLogger(__name__)
 
@@ -62,6 +62,8 @@ class SessionEntry:
     joint_fingers: list[str] = field(default_factory=list)
     fingers: list[str] = field(default_factory=list)
     has_pose: bool = False
+    slot: int = 0  # its column in the taxel layout view
+    joints_per_finger: int = 1
 
 
 def pressure(session: Session) -> np.ndarray:
@@ -139,6 +141,7 @@ def log_session(rec: rr.RecordingStream, path: Path, session: Session, slot: int
         name=session_path(meta, path).rsplit("/", 1)[-1],
         label=meta.label,
         experiment=meta.experiment,
+        slot=slot,
     )
     t0 = start_ns(session)
     _log_joints(rec, entry, session, t0)
@@ -157,6 +160,7 @@ def _log_joints(rec: rr.RecordingStream, entry: SessionEntry, session: Session, 
         rec.log(path, rr.SeriesLines(names=names), static=True)
         rec.send_columns(path, indexes=indexes, columns=rr.Scalars.columns(scalars=session.joint_position[:, cols]))
         entry.joint_fingers.append(finger)
+        entry.joints_per_finger = max(entry.joints_per_finger, len(cols))
 
 
 def _log_taxels(rec: rr.RecordingStream, entry: SessionEntry, session: Session, t0: int, slot: int) -> None:
@@ -187,10 +191,9 @@ def _log_taxels(rec: rr.RecordingStream, entry: SessionEntry, session: Session, 
         rec.send_columns(layout, indexes=indexes,
                          columns=rr.Points2D.columns(colors=colors).partition(np.full(n_rows, n_taxels)))  # fmt: skip
         entry.fingers.append(finger)
-    rec.log(f"{entry.path}/layout/pads", rr.Boxes2D(
-        centers=np.array(centres), sizes=[[17.0, 17.0]] * len(centres),
-        labels=[f"{entry.name} {finger}" for finger in fingers], colors=[[128, 128, 128]],
-    ), static=True)  # fmt: skip
+    # no labels here: one per pad would overlap; the group's row and column names are in layout_labels
+    rec.log(f"{entry.path}/layout/pads", rr.Boxes2D(centers=np.array(centres), sizes=[[17.0, 17.0]] * len(centres),
+                                                    colors=[[128, 128, 128]]), static=True)  # fmt: skip
 
 
 def _log_pose(rec: rr.RecordingStream, entry: SessionEntry, session: Session, t0: int) -> None:
@@ -214,8 +217,9 @@ def _log_pose(rec: rr.RecordingStream, entry: SessionEntry, session: Session, t0
     rec.send_columns(f"{entry.path}/scene/fingertips", indexes=time_indexes(t_ns, t0),
                      columns=rr.Points3D.columns(positions=positions.reshape(-1, 3))
                      .partition(np.full(n_rows, n_fingers)))  # fmt: skip
-    rec.log(f"{entry.path}/scene/fingertips", rr.Points3D.from_fields(
-        radii=0.002, colors=FINGER_COLORS[:n_fingers], labels=list(session.finger_names[:n_fingers])), static=True)  # fmt: skip
+    # coloured, not labelled: ten trajectories' labels would overlap (the view's title names the colours)
+    rec.log(f"{entry.path}/scene/fingertips", rr.Points3D.from_fields(radii=0.002, colors=FINGER_COLORS[:n_fingers]),
+            static=True)  # fmt: skip
 
 
 def log_surfaces(rec: rr.RecordingStream, groups: dict[str, Session]) -> list[str]:
@@ -247,7 +251,7 @@ def log_first_taps(rec: rr.RecordingStream, sessions: list[tuple[Path, Session]]
             key = group_path(session.meta, path)
             if key not in first or session.meta.index < first[key].meta.index:
                 first[key] = session
-    scenarios = []
+    values_of: dict[str, dict[str, np.ndarray]] = {}
     for group, session in sorted(first.items()):
         scenario, label = group.rsplit("/", 1)
         values = _tap_window_means(session)
@@ -257,9 +261,27 @@ def log_first_taps(rec: rr.RecordingStream, sessions: list[tuple[Path, Session]]
         shift = {"plane": -0.2, "edge": 0.2}.get(label, 0.0)
         rec.log(f"{scenario}/first_tap/{label}", rr.BarChart(values, abscissa=np.arange(1, len(values) + 1) + shift,
                 widths=[0.4] * len(values), color=_label_color(label)), static=True)  # fmt: skip
-        if scenario not in scenarios:
-            scenarios.append(scenario)
-    return scenarios
+        values_of.setdefault(scenario, {})[label] = values
+    for scenario, by_label in values_of.items():
+        _plot_first_tap(rec, scenario, by_label)
+    return list(values_of)
+
+
+def _plot_first_tap(rec: rr.RecordingStream, scenario: str, by_label: dict[str, np.ndarray]) -> None:
+    """Fig. 4 as a static plot at ``<scenario>/first_tap_plot``: bars per taxel, one colour per class."""
+    from tactool.view import plot
+
+    n = max(len(v) for v in by_label.values())
+    ax = plot.Axes(f"{scenario}/first_tap_plot", (0.4, n + 0.6), plot.robust_range(list(by_label.values()), 0, 100),
+                   width=110.0, height=80.0)  # fmt: skip
+    ax.y = (min(0.0, ax.y[0]), ax.y[1])
+    plot.frame(rec, ax, xlabel="taxel", ylabel="mean pressure", xticks=range(1, n + 1, 2 if n > 8 else 1))
+    labels = sorted(by_label, key=lambda x: {"plane": 0, "edge": 1}.get(x, 2))
+    for i, label in enumerate(labels):
+        v = by_label[label]
+        shift = 0.4 * (i - (len(labels) - 1) / 2)
+        plot.bars(rec, ax, entity_name(label), np.arange(1, len(v) + 1) + shift, v, 0.38, [_label_color(label)] * len(v))
+    plot.legend(rec, ax, [(label, _label_color(label)) for label in labels])
 
 
 def _tap_window_means(session: Session) -> np.ndarray | None:
@@ -281,6 +303,29 @@ def _label_color(label: str) -> list[int]:
     return {"plane": [70, 130, 220], "edge": [230, 120, 40]}.get(label, [150, 150, 150])
 
 
+#: At most this many column names under the taxel layout (more would overlap).
+MAX_COLUMN_LABELS = 12
+
+
+def _log_layout_labels(rec: rr.RecordingStream, entries: list[SessionEntry], sessions: list[tuple[Path, Session]]) -> None:
+    """Names of the taxel layout's rows (fingers, at the left) and columns (sessions, below),
+    once per recording tab, at ``<tab>/layout_labels``; every k-th column when there are many."""
+    by_scene: dict[str, list[SessionEntry]] = {}
+    for entry in entries:
+        if entry.fingers:
+            scene = entry.group if entry.experiment is Experiment.FACE_SCAN else entry.group.rsplit("/", 1)[0]
+            by_scene.setdefault(scene, []).append(entry)
+    for scene, mine in by_scene.items():
+        fingers = list(dict.fromkeys(f for e in mine for f in e.fingers))
+        half = PAD_SPACING_MM[1] / 2
+        rows = [[-PAD_SPACING_MM[0] * 0.5 - 14.0, f * PAD_SPACING_MM[1] - 3.0] for f in range(len(fingers))]
+        k = -(-len(mine) // MAX_COLUMN_LABELS)
+        cols = [[e.slot * PAD_SPACING_MM[0], (len(fingers) - 1) * PAD_SPACING_MM[1] + half] for e in mine[::k]]
+        names = [e.name.rsplit("_", 1)[-1] for e in mine[::k]]
+        rec.log(f"{scene}/layout_labels", rr.Points2D(rows + cols, labels=fingers + names, radii=0.01,
+                                                      colors=[[40, 40, 40]], show_labels=True), static=True)  # fmt: skip
+
+
 def log_recordings(rec: rr.RecordingStream, sessions: list[tuple[Path, Session]]
                    ) -> tuple[list[SessionEntry], list[str], list[str]]:  # fmt: skip
     """Log every session, the face surfaces and the tap paper's Fig. 4.
@@ -297,6 +342,7 @@ def log_recordings(rec: rr.RecordingStream, sessions: list[tuple[Path, Session]]
         slots[scene] = slot + 1
         entries.append(log_session(rec, path, session, slot))
         first_of_group.setdefault(group, session)
+    _log_layout_labels(rec, entries, sessions)
     with_surface = log_surfaces(rec, first_of_group)
     tap_scenarios = log_first_taps(rec, sessions)
     return entries, with_surface, tap_scenarios

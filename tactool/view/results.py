@@ -323,7 +323,7 @@ def _log_fig8(rec: rr.RecordingStream, root: str, labels: list[str], traj_labels
     hi = float(np.percentile(finite, 98)) if len(finite) else 1.0
     lo = min(0.0, float(finite.min()) if len(finite) else 0.0)
     span = max(hi - lo, 1e-9)
-    ax = plot.Axes(root, (0.4, n + 0.6), (lo - 0.06 * span, hi + 0.08 * span))
+    ax = plot.Axes(root, (0.4, n + 0.6), (lo - 0.06 * span, hi + 0.08 * span), width=380.0, height=95.0)
     centres, names = [], []
     for lab in labels:
         idx = [i + 1 for i, x in enumerate(traj_labels) if x == lab]
@@ -353,12 +353,13 @@ def _log_table1(rec: rr.RecordingStream, root: str, labels: list[str], per_label
         bottom = min(0.0, min(v - (e if np.isfinite(e) else 0.0) for v, e in zip(values, errors, strict=True)))
         span = max(top - bottom, 1e-9)
         a = f"{root}/{entity_name(lab)}"
-        ax = plot.Axes(a, (-0.6, len(values) - 0.4), (bottom - 0.02 * span, top + 0.1 * span), width=70.0)
+        ax = plot.Axes(a, (-0.6, len(values) - 0.4), (bottom - 0.02 * span, top + 0.1 * span), width=50.0,
+                       height=62.0)  # fmt: skip
         plot.frame(rec, ax, xlabel="", ylabel="margin", xticks=range(len(values)),
-                   xticklabels=["ours", "paper"][: len(values)], title=lab)  # fmt: skip
+                   xticklabels=["ours", "paper"][: len(values)])  # fmt: skip
         plot.bars(rec, ax, "bars", np.arange(len(values), dtype=np.float64), np.array(values), 0.55,
                   [label_color(labels, lab), PAPER_COLOR][: len(values)], errors=np.array(errors))  # fmt: skip
-        plot._text(rec, f"{a}/values", [[float(ax.px(i)) + 9.0, float(ax.py(v)) - 2.6] for i, v in enumerate(values)],
+        plot._text(rec, f"{a}/values", [[float(ax.px(i)), float(ax.py(v + (e if np.isfinite(e) else 0.0))) - 8.0] for i, (v, e) in enumerate(zip(values, errors, strict=True))],
                    [f"{v:.1f}" for v in values])  # fmt: skip
         what = "std of run means" if key == "std_of_run_means" else "std over runs x trajectories"
         figures.append(Figure(f"Table I, {lab}: mean margin ± {what}, paper's beside", ax))
