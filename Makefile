@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test quick venv recordings results bench clean
+.PHONY: demo test quick venv recordings results bench clean screenshots
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -33,6 +33,12 @@ recordings: $(STAMP)
 # Regenerate docs/results.md's face section: the full protocol, 10 runs (about 20 min on 2 cores).
 results: $(STAMP)
 	$(BIN)/python scripts/results.py --runs 10 --jobs 2 --restarts 3 --restart-runs 2
+
+# docs/img/*.png: every tab of `tactool view` on the demo dataset, in headless Debian chromium
+# (apt-get install chromium). Records the demo (3 cross-validation runs, for Fig. 7's boxes) if it is not there.
+screenshots: $(STAMP)
+	test -d demo/results || PATH="$(CURDIR)/$(BIN):$$PATH" tactool demo --out demo --runs 3 --force
+	$(BIN)/python scripts/screenshots.py demo/faces demo/taps demo/results --out docs/img
 
 bench: $(STAMP)
 	for b in benchmarks/*.py; do $(BIN)/python $$b || exit 1; done

@@ -168,6 +168,18 @@ def contents_of(paths: list[str]) -> object:
     return build_recording(paths, rec)
 
 
+def small_png(png: bytes) -> bytes:
+    """The screenshot with a 256-colour palette (a third of the size; the views are flat colours)."""
+    import io
+
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.open(io.BytesIO(png)).convert("RGB").quantize(256, method=Image.Quantize.MEDIANCUT).save(buf, "PNG",
+                                                                                                 optimize=True)
+    return buf.getvalue()
+
+
 def file_name(tab: tuple[str, ...]) -> str:
     return re.sub(r"[^a-z0-9]+", "-", "-".join(tab).lower()).strip("-") + ".png"
 
@@ -188,7 +200,7 @@ def shoot(paths: list[str], out: Path, *, only: str | None = None, load_timeout_
             open_tab(server.grpc_url, paths, tab, contents)
             png = settle(b.page)
             path = out / file_name(tab)
-            path.write_bytes(png)
+            path.write_bytes(small_png(png))
             files.append(path)
             print(f"{path}: {' / '.join(tab)}", file=sys.stderr)
     return files, b

@@ -170,6 +170,14 @@ def test_face_features_are_shown_for_raw_recordings(dataset: dict, tmp_path: Pat
     assert not any(p.startswith("/taps") for p in temporal)
     # over z, and at the moment the hand passed each z (the recordings' timeline)
     assert timelines(tmp_path / "faces.rrd", "/features/faces/HOAP/traj_01/slope/index") == {"z_um", "time"}
+    # Fig. 9 is drawn over z in mm, whatever the timeline: static curves, one entity per face, x ticks in mm
+    for label in ("Doll1", "HOAP"):
+        assert static[f"/figures/fig9/index/lines/{label}"] == 1
+    labels = static_labels(tmp_path / "faces.rrd")
+    ticks = [float(t) for t in labels["/figures/fig9/index/axes/xticks"]]
+    assert 45 <= min(ticks) < max(ticks) <= 205  # the scans run from z = 200 mm down to 50 mm
+    assert labels["/figures/fig9/index/axes/xlabel"] == ["hand height z, mm"]
+    assert [labels[f"/figures/fig9/index/legend/{i}/name"] for i in range(2)] == [["Doll1"], ["HOAP"]]
 
 
 def timelines(path: Path, entity: str) -> set[str]:
@@ -201,8 +209,61 @@ def test_results_documents(dataset: dict, tmp_path: Path) -> None:
     assert "Tensor:data" in columns["/results/crossval/confusion"]
     for part in ("margin_run1/Doll1", "margin_run1/HOAP", "margin_run1/negative", "mean_margin", "summary"):
         assert static[f"/results/margin/{part}"] == 1, part
-    assert static["/results/taps_crossval/taps/backward/plane"] == 1
-    assert static["/results/taps_crossval/taps/backward/edge"] == 1
+    # tap paper Fig. 5: one bar per tap, coloured by true class, over x in mm
+    # (a bar is a one-colour image and its placement: two static rows)
+    assert static["/results/taps_crossval/taps/backward/plane/bars/0"] == 2
+    assert static["/results/taps_crossval/taps/backward/edge/bars/0"] == 2
+
+
+def static_labels(path: Path) -> dict[str, list[str]]:
+    """Entity path -> its text labels (Points2D), for the static plots."""
+    from rerun.chunk import RrdReader
+
+    out: dict[str, list[str]] = {}
+    for chunk in RrdReader(path).stream():
+        for row in chunk.to_record_batch().to_pylist():
+            if row.get("Points2D:labels"):
+                out[chunk.entity_path] = row["Points2D:labels"]
+    return out
+
+
+def test_result_plots_name_classes_and_write_counts(dataset: dict, tmp_path: Path) -> None:
+    root = dataset["root"]
+    out = tmp_path / "plots.rrd"
+    view_save([str(root / "crossval.json"), str(root / "margin.json"), str(root / "taps_crossval.json")], out)
+    labels = static_labels(out)
+    cv = "/results/crossval"
+    assert labels[f"{cv}/confusion_plot/counts"] == ["2", "2", "0", "4"]  # written in the cells, rows true
+    assert labels[f"{cv}/confusion_plot/axes/cols"] == ["Doll1", "HOAP"] == labels[f"{cv}/confusion_plot/axes/rows"]
+    assert labels[f"{cv}/confusion_plot/colorbar_ticks"][0] == "0" and labels[f"{cv}/confusion_plot/colorbar_ticks"][-1] == "4"
+    assert labels[f"{cv}/accuracy_plot/axes/xticks"] == ["Doll1", "HOAP"]  # bars by class, not 0, 1
+    assert labels[f"{cv}/accuracy_plot/values"] == ["50%", "100%"]
+    assert labels[f"{cv}/boxplot/axes/xticks"] == ["Doll1", "HOAP"]
+    assert labels["/results/taps_crossval/taps/backward/axes/yticks"] == ["plane", "", "edge"]
+    # Table I: ours beside the paper's (Doll1 8.77, HOAP 564.16), one plot per face
+    assert labels["/results/margin/table1/Doll1/values"] == ["2.0", "8.8"]
+    assert labels["/results/margin/table1/HOAP/values"] == ["500.0", "564.2"]
+    _, static, _, _ = read_rrd(out)
+    for part in ("quartiles", "whiskers", "median"):  # Fig. 7: box, whiskers and median
+        assert static[f"{cv}/boxplot/{part}"] == 1, part
+    assert static[f"{cv}/boxplot/fill/0"] == 2  # the box's fill: an image and its placement
+    assert static["/results/margin/table1/Doll1/bars/errors"] == 1  # error bars
+
+
+def test_margin_error_bars_use_the_std_of_run_means_when_given(dataset: dict, tmp_path: Path) -> None:
+    from tactool.view import plot
+    from tactool.view.results import _log_table1
+
+    import rerun as rr
+
+    rec = rr.RecordingStream("tactool-test")
+    rec.memory_recording()
+    per_label = {"Doll1": {"mean": 10.0, "std": 30.0, "std_of_run_means": 1.0}, "Other": {"mean": 5.0, "std": 2.0}}
+    figures = _log_table1(rec, "/t", ["Doll1", "Other"], per_label)
+    assert "std of run means" in figures[0].name and "std over runs" in figures[1].name
+    # the range fits ours +- 1 and the paper's 8.77 +- 1.59, not ours +- 30
+    assert figures[0].axes.y[1] < 15.0 and isinstance(figures[0].axes, plot.Axes)
+    assert len(figures[1].axes.x) == 2 and figures[1].axes.x[1] < 1.0  # no paper value for "Other": one bar
 
 
 def tensor_buffers(path: Path, component: str) -> dict[str, list]:
