@@ -240,7 +240,7 @@ class FastEngine:
             with _one_thread():  # BLAS threads on small matrices only contend (see _one_thread)
                 fitted = hmm_fast.fit_piece([problems[i] for i in group], kernel=self.kernel, advance=advance)
             for i, r in zip(group, fitted, strict=True):
-                ok = r.iterations > 0 and np.isfinite(r.train_loglik) and np.isfinite(r.means).all()
+                ok = r.iterations >= 0 and np.isfinite(r.train_loglik) and np.isfinite(r.means).all()
                 params = GMMHMMParams(r.startprob, r.transmat, r.weights, r.means, r.covars)
                 out[i] = FitResult(params, r.train_loglik, r.converged, r.iterations) if ok else None
         return out

@@ -507,6 +507,10 @@ def fit_piece(problems: Sequence[FitProblem], n_init: int = KMEANS_N_INIT, kerne
     tol = np.array([p.tol for p in problems])
     history: list[list[float]] = [[] for _ in problems]
     out: dict[int, tuple[tuple[np.ndarray, ...], bool, int]] = {}
+    none = n_iter <= 0  # no EM at all: the initialisation is the result
+    for i in np.flatnonzero(none):
+        out[int(i)] = ((pi[i], A[i], w[i], mu[i], cov[i], np.zeros((S, M), dtype=bool)), False, 0)
+    batch = batch.take(~none)
     it = 0
     while len(batch.idx):
         ll, stats = e_step(batch)
