@@ -214,3 +214,20 @@ def test_three_features_score_and_floor_like_the_reference() -> None:
     np.testing.assert_allclose(c, expected[0], atol=1e-10)
     w = np.linalg.eigvalsh(c)
     assert w.min() >= floor * (1 - 1e-9) and np.isclose(w.max(), np.linalg.eigvalsh(covars[0, 0]).max())
+
+
+@pytest.mark.parametrize("kernel", ["numba"])
+def test_a_step_far_from_every_reachable_state_stays_finite(kernel: str) -> None:
+    """The scaled forward pass rescales a step whose reachable states underflow against an
+    unreachable one (hmmlearn, in log space, gives a finite value there; so must we)."""
+    from hmmlearn.hmm import GMMHMM
+
+    params = (np.array([1.0, 0.0]), np.array([[1.0, 0.0], [0.0, 1.0]]), np.ones((2, 1)),
+              np.array([[[0.0, 0.0]], [[60.0, 60.0]]]), np.tile(np.eye(2), (2, 1, 1, 1)))  # fmt: skip
+    x = np.array([[1.0, 0.0], [59.0, 60.0], [60.0, 61.0]])  # from t = 1 far from state 0, the only one reachable
+    m = GMMHMM(n_components=2, n_mix=1, covariance_type="full")
+    m.n_features = 2
+    m.startprob_, m.transmat_, m.weights_, m.means_, m.covars_ = params
+    ours = F.score_piece([params], [[x]], kernel=kernel)[0][0]
+    assert np.isfinite(ours)
+    np.testing.assert_allclose(ours, m.score(x), rtol=1e-8)

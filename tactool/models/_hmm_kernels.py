@@ -158,31 +158,77 @@ def _emissions(x: np.ndarray, means: np.ndarray, prec: np.ndarray, const: np.nda
 
 
 @njit(cache=True)
-def _forward(e: np.ndarray, shift: np.ndarray, startprob: np.ndarray, transmat: np.ndarray, alpha: np.ndarray,
-             c: np.ndarray) -> float:  # fmt: skip
+def _rescale_step(x: np.ndarray, means: np.ndarray, prec: np.ndarray, const: np.ndarray, logw: np.ndarray,
+                  pred: np.ndarray, ew: np.ndarray, e: np.ndarray) -> float:  # fmt: skip
+    """Emissions of one step ``x`` (D,) scaled to the best component among the states that can be
+    reached (``pred`` > 0), for the rare step where those underflowed against the overall best.
+    Fills ew (S, M) and e (S,); returns the new shift (−inf if no reachable state can emit x)."""
+    S, M = logw.shape
+    D = x.shape[0]
+    mx = -np.inf
+    for s in range(S):
+        for m in range(M):
+            q = 0.0
+            for d in range(D):
+                acc = 0.0
+                for f in range(D):
+                    acc += prec[s, m, d, f] * (x[f] - means[s, m, f])
+                q += (x[d] - means[s, m, d]) * acc
+            v = logw[s, m] - 0.5 * (q + const[s, m])
+            ew[s, m] = v
+            if pred[s] > 0.0 and v > mx:
+                mx = v
+    for s in range(S):
+        tot = 0.0
+        for m in range(M):
+            # An unreachable state is impossible at this step whatever it emits (its α is 0 and it
+            # enters the backward pass only through states whose α is 0), so it gets 0, not a
+            # value that would overflow.
+            v = 0.0 if mx == -np.inf or pred[s] == 0.0 else math.exp(ew[s, m] - mx)
+            ew[s, m] = v
+            tot += v
+        e[s] = tot
+    return mx
+
+
+@njit(cache=True)
+def _forward(x: np.ndarray, means: np.ndarray, prec: np.ndarray, const: np.ndarray, logw: np.ndarray,
+             startprob: np.ndarray, transmat: np.ndarray, ew: np.ndarray, e: np.ndarray, shift: np.ndarray,
+             alpha: np.ndarray, c: np.ndarray) -> float:  # fmt: skip
     """Scaled forward pass over one sequence; α̂ (L, S) sums to 1 at each step, c (L,) are the
-    scale factors. Returns the log-likelihood (−inf if the sequence is impossible)."""
+    scale factors. Returns the log-likelihood (−inf only if the sequence is impossible).
+
+    A step whose reachable states all underflow against the overall best component (far from
+    every reachable state) is rescaled to the best reachable one (:func:`_rescale_step`), so
+    the result stays finite where the log-space algorithm's would.
+    """
     L, S = e.shape
     ll = 0.0
+    pred = np.empty(S)
     for t in range(L):
-        if shift[t] == -np.inf:
-            return -np.inf
-        total = 0.0
         for j in range(S):
             if t == 0:
-                a = startprob[j]
+                pred[j] = startprob[j]
             else:
                 a = 0.0
                 for i in range(S):
                     a += alpha[t - 1, i] * transmat[i, j]
-            a *= e[t, j]
-            alpha[t, j] = a
-            total += a
-        if total <= 0.0:
-            return -np.inf
+                pred[j] = a
+        total = 0.0
+        for j in range(S):
+            total += pred[j] * e[t, j]
+        if not total > 0.0:
+            shift[t] = _rescale_step(x[t], means, prec, const, logw, pred, ew[t], e[t])
+            if shift[t] == -np.inf:
+                return -np.inf
+            total = 0.0
+            for j in range(S):
+                total += pred[j] * e[t, j]
+            if not total > 0.0:
+                return -np.inf
         inv = 1.0 / total
         for j in range(S):
-            alpha[t, j] *= inv
+            alpha[t, j] = pred[j] * e[t, j] * inv
         c[t] = total
         ll += math.log(total) + shift[t]
     return ll
@@ -214,7 +260,7 @@ def score_many(X: np.ndarray, starts: np.ndarray, lengths: np.ndarray, startprob
             continue
         x = X[starts[n] : starts[n] + L]
         _emissions(x, means, prec, const, logw, ew[:L], e[:L], shift[:L])
-        out[n] = _forward(e[:L], shift[:L], startprob, transmat, alpha[:L], c[:L])
+        out[n] = _forward(x, means, prec, const, logw, startprob, transmat, ew[:L], e[:L], shift[:L], alpha[:L], c[:L])
     return out
 
 
@@ -256,7 +302,7 @@ def _e_step(X: np.ndarray, starts: np.ndarray, lengths: np.ndarray, startprob: n
             continue
         x = X[starts[n] : starts[n] + L]
         _emissions(x, means, prec, const, logw, ew[:L], e[:L], shift[:L])
-        ll = _forward(e[:L], shift[:L], startprob, transmat, alpha[:L], c[:L])
+        ll = _forward(x, means, prec, const, logw, startprob, transmat, ew[:L], e[:L], shift[:L], alpha[:L], c[:L])
         total += ll
         if not np.isfinite(ll):
             return -np.inf
