@@ -22,9 +22,9 @@ def test_two_known_distributions_are_told_apart(seed: int) -> None:
     train = [rng.normal(0.0, 1.0, (2000, 12)), rng.normal(1.0, 1.0, (2000, 12))]
     clf = HistogramClassifier(bins=15).fit(train, ["a", "b"])
     tests = [("a", rng.normal(0.0, 1.0, (30, 12))) for _ in range(50)] + [("b", rng.normal(1.0, 1.0, (30, 12))) for _ in range(50)]
-    assert [clf.predict(x) for _, x in tests] == [y for y, _ in tests]
+    assert [clf.predict([x])[0] for _, x in tests] == [y for y, _ in tests]
     singles_a, singles_b = rng.normal(0.0, 1.0, (2000, 1, 12)), rng.normal(1.0, 1.0, (2000, 1, 12))
-    hits = [clf.predict(x) == "a" for x in singles_a] + [clf.predict(x) == "b" for x in singles_b]
+    hits = [clf.predict([x])[0] == "a" for x in singles_a] + [clf.predict([x])[0] == "b" for x in singles_b]
     bayes = 0.5 * (1 + math.erf(0.5 * math.sqrt(12) / math.sqrt(2)))  # both classes: Φ(√12 / 2)
     assert np.mean(hits) == pytest.approx(bayes, abs=0.02)
 
@@ -43,10 +43,10 @@ def test_eq1_equals_a_hand_computation() -> None:
     x = np.array([[0.5, 1.8], [5.0, -3.0]])  # second sample outside the range: clamps to (bin 1, bin 0)
     expect_a = math.log(0.6) + math.log(0.4) + math.log(0.4) + math.log(0.6)
     expect_b = math.log(1 / 3) + math.log(2 / 3) + math.log(2 / 3) + math.log(1 / 3)
-    scores = clf.loglik(x)
+    scores = clf.loglik_by_label(x)
     assert scores["a"] == pytest.approx(expect_a)
     assert scores["b"] == pytest.approx(expect_b)
-    assert clf.predict(x) == "a"  # Eq. (2): expect_a = log 0.0576 > expect_b = log 0.0494
+    assert clf.predict([x])[0] == "a"  # Eq. (2): expect_a = log 0.0576 > expect_b = log 0.0494
     np.testing.assert_allclose(clf.models_["a"].cumulative_loglik(x), [math.log(0.6 * 0.4), expect_a])
     cum = clf.cumulative_loglik(x)
     assert cum["b"][-1] == pytest.approx(scores["b"])
@@ -59,7 +59,7 @@ def test_smoothing_keeps_every_likelihood_above_zero() -> None:
         assert np.all(model.prob > 0)
         np.testing.assert_allclose(model.prob.sum(axis=1), 1.0)
     # Class "b" never saw values below 0.9, yet such values (and values far outside) score finitely.
-    assert np.isfinite(clf.loglik(np.array([[0.1, -5.0, 100.0]]))["b"])
+    assert np.isfinite(clf.loglik_by_label(np.array([[0.1, -5.0, 100.0]]))["b"])
     # Empty bins get α / (N + α·B) = 0.5 / (20 + 25).
     assert clf.models_["b"].prob.min() == pytest.approx(0.5 / 45)
 
@@ -92,14 +92,14 @@ def test_refitting_one_class_keeps_the_shared_edges() -> None:
 
 def test_unfitted_bad_params_and_bad_shapes() -> None:
     with pytest.raises(ModelError, match="not fitted"):
-        HistogramClassifier().loglik(np.zeros((3, 12)))
+        HistogramClassifier().loglik_by_label(np.zeros((3, 12)))
     with pytest.raises(ModelError, match="alpha"):
         HistogramClassifier(alpha=0.0).fit([np.zeros((3, 2))], ["a"])
     with pytest.raises(ModelError, match="bins"):
         HistogramClassifier(bins=0).fit([np.zeros((3, 2))], ["a"])
     clf = HistogramClassifier(bins=3).fit([np.zeros((3, 2)), np.ones((3, 2))], ["a", "b"])
     with pytest.raises(ModelError, match="the model has 2 taxels"):
-        clf.loglik(np.zeros((3, 12)))
+        clf.loglik_by_label(np.zeros((3, 12)))
 
 
 def _state() -> dict:
@@ -140,14 +140,14 @@ def test_model_file_round_trip(tmp_path) -> None:
     from tactool.models.persist import load_model, save_model
 
     rng = np.random.default_rng(SEED)
-    clf = HistogramClassifier(bins=9, alpha=0.5, seed=3).fit(
+    clf = HistogramClassifier(bins=9, alpha=0.5, random_state=3).fit(
         [rng.normal(0, 1, (60, 12)), rng.normal(2, 1, (60, 12))], ["edge", "plane"])
     path = save_model(tmp_path / "taps.json", clf)
     back, doc = load_model(path)
     assert isinstance(back, HistogramClassifier) and doc["kind"] == "histogram"
-    assert back.get_params() == {"bins": 9, "alpha": 0.5, "seed": 3}
+    assert back.get_params() == {"bins": 9, "alpha": 0.5, "random_state": 3}
     x = rng.normal(1, 1, (30, 12))
-    assert back.loglik(x) == clf.loglik(x)
+    assert back.loglik_by_label(x) == clf.loglik_by_label(x)
     for label in ("edge", "plane"):
         np.testing.assert_array_equal(back.cumulative_loglik(x)[label], clf.cumulative_loglik(x)[label])
     # A tampered file is refused, naming the file, the label and the problem.

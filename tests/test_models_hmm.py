@@ -26,12 +26,12 @@ def test_defaults_are_the_papers() -> None:
 def test_recovers_known_hmms_and_is_deterministic() -> None:
     print(f"seed={SEED}")
     X, y = _data()
-    clf = GMMHMMClassifier(**SMALL, seed=SEED).fit(X, y)
-    assert [clf.predict(x) for x in X] == y
+    clf = GMMHMMClassifier(**SMALL, random_state=SEED).fit(X, y)
+    assert [clf.predict([x])[0] for x in X] == y
     test, _ = _data(seed=SEED + 1, n=2)
-    assert [clf.predict(x) for x in test] == ["A", "A", "B", "B", "C", "C"]
-    again = GMMHMMClassifier(**SMALL, seed=SEED).fit(X, y)
-    assert clf.loglik(X[0]) == again.loglik(X[0])
+    assert [clf.predict([x])[0] for x in test] == ["A", "A", "B", "B", "C", "C"]
+    again = GMMHMMClassifier(**SMALL, random_state=SEED).fit(X, y)
+    assert clf.loglik_by_label(X[0]) == again.loglik_by_label(X[0])
     for model in clf.models_.values():
         validate_params(model.params, 3, 1)
         assert np.isfinite(model.train_loglik)
@@ -64,4 +64,4 @@ def test_engines_and_unfitted_models() -> None:
     with pytest.raises(ModelError, match="unknown engine"):
         get_engine("cuda")
     with pytest.raises(ModelError, match="not fitted"):
-        GMMHMMClassifier().loglik(np.zeros((5, 2)))
+        GMMHMMClassifier().loglik_by_label(np.zeros((5, 2)))

@@ -19,7 +19,7 @@ SEED = 0
 def fitted() -> GMMHMMClassifier:
     print(f"seed={SEED}")
     fs = hmm_features(labels=("A", "B"), n=3, T=40, seed=SEED)
-    return GMMHMMClassifier(n_states=2, n_mix=2, n_iter=20, seed=SEED).fit([f.values for f in fs], [f.label for f in fs])
+    return GMMHMMClassifier(n_states=2, n_mix=2, n_iter=20, random_state=SEED).fit([f.values for f in fs], [f.label for f in fs])
 
 
 def test_round_trip_gives_the_same_likelihoods(fitted, tmp_path) -> None:
@@ -28,7 +28,7 @@ def test_round_trip_gives_the_same_likelihoods(fitted, tmp_path) -> None:
     assert doc["format"] == "tactool-model" and doc["format_version"] == FORMAT_VERSION and doc["kind"] == "hmm"
     loaded, doc2 = load_model(path)
     X = np.random.default_rng(SEED).normal(size=(30, 2))
-    assert loaded.loglik(X) == fitted.loglik(X)
+    assert loaded.loglik_by_label(X) == fitted.loglik_by_label(X)
     assert loaded.get_params() == fitted.get_params()
     assert doc2["features"]["channels"] == ["index", "middle"]
     with pytest.raises(OutputError, match="exists already"):
@@ -91,7 +91,7 @@ def test_registry_serves_both_classifiers(tmp_path) -> None:
     hist.fit([rng.normal(0, 1, (50, 3)), rng.normal(3, 1, (50, 3))], ["plane", "edge"])
     loaded, _ = load_model(save_model(tmp_path / "h.json", hist))
     x = rng.normal(3, 1, (20, 3))
-    assert loaded.loglik(x) == hist.loglik(x) and loaded.predict(x) == "edge"
+    assert loaded.loglik_by_label(x) == hist.loglik_by_label(x) and loaded.predict([x])[0] == "edge"
 
 
 # -- the checksum: an edit that stays valid is still caught ---------------------------------------
@@ -106,14 +106,14 @@ def test_an_edit_that_stays_valid_is_edited_or_corrupted(fitted, tmp_path) -> No
     assert str(info.value).startswith(path) and "--trust-edited" in str(info.value)
     loaded, _ = load_model(path, trust_edited=True)  # a deliberate edit
     X = np.random.default_rng(SEED).normal(size=(30, 2))
-    assert loaded.loglik(X)["A"] != fitted.loglik(X)["A"]  # the edit is what was loaded
+    assert loaded.loglik_by_label(X)["A"] != fitted.loglik_by_label(X)["A"]  # the edit is what was loaded
 
 
 @pytest.mark.parametrize("edit", [
     lambda d: d.pop("checksum"),
     lambda d: d["checksum"].update(algorithm="md5"),
     lambda d: d["training"].update(files=["someone else's"]),
-    lambda d: d["params"].update(seed=d["params"]["seed"] + 1),
+    lambda d: d["params"].update(random_state=d["params"]["random_state"] + 1),
 ], ids=["no checksum", "other algorithm", "training files", "a parameter"])  # fmt: skip
 def test_every_field_is_covered(fitted, tmp_path, edit) -> None:
     with pytest.raises(ModelError, match="checksum"):

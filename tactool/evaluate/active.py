@@ -87,7 +87,7 @@ def _sweep_predictions(features: Sequence[FeatureSet], thresholds: Sequence[floa
         model = fit_histograms([features[i] for i in train], bins, seed)
         for i in test:
             fs = features[i]
-            scores = model.loglik(fs.values)
+            scores = model.loglik_by_label(fs.values)
             for k, th in enumerate(thresholds):
                 predicted, posterior, used = classify_until_sure(model, fs, th)
                 info = {**tap_info(fs), "samples_used": used, "time_s": used * sample_period_s(fs),

@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from sklearn.base import clone
 
 from tactool.errors import InputError
 from tactool.evaluate.parallel import piece_runner, run_tasks
@@ -83,13 +84,30 @@ def task_seed(seed: int, run: int, label_index: int, held_out: int | None) -> in
     return int(np.random.SeedSequence([seed, run, label_index, j]).generate_state(1)[0])
 
 
-def fit_task(kind: str, params: dict[str, Any], train: list[np.ndarray], context: list[np.ndarray], seed: int) -> Any:
-    """One label's model (a worker's job): ``prepare`` on the fold's data, then ``fit_class``."""
-    from tactool.models.persist import make_classifier
+def fit_task(estimator: Any, label: str, train: list[np.ndarray], context: list[np.ndarray], seed: int) -> Any:
+    """One label's model (a worker's job) from a clone of ``estimator``.
 
-    clf = make_classifier(kind, **params)
-    clf.prepare(context)
-    return clf.fit_class(train, seed)
+    A per-class classifier (``fit_class``) gets ``prepare`` on the fold's data, then
+    ``fit_class``; any other estimator with ``fit(X, y)`` and ``loglik(X)`` is fitted on this
+    label's sequences alone and scored through :class:`OneLabelModel`.
+    """
+    clf = clone(estimator)
+    if hasattr(clf, "fit_class"):
+        clf.prepare(context)
+        return clf.fit_class(train, seed)
+    if "random_state" in clf.get_params():
+        clf.set_params(random_state=seed)
+    return OneLabelModel(clf.fit(train, [label] * len(train)))
+
+
+@dataclass
+class OneLabelModel:
+    """A user's estimator fitted on one label's sequences, as a class model (``score``)."""
+
+    estimator: Any
+
+    def score(self, X: np.ndarray) -> float:
+        return float(np.asarray(self.estimator.loglik([X]))[0, 0])
 
 
 @dataclass
@@ -123,29 +141,27 @@ def _jobs(features: Sequence[FeatureSet], by_label: dict[str, list[int]], runs: 
     return jobs
 
 
-def fit_all(features: Sequence[FeatureSet], by_label: dict[str, list[int]], kind: str, params: dict[str, Any],
-            runs: int, seed: int, jobs: int = 1, scheduler: str | None = None,
+def fit_all(features: Sequence[FeatureSet], by_label: dict[str, list[int]], estimator: Any, runs: int, seed: int,
+            jobs: int = 1, scheduler: str | None = None,
             advance: Callable[[int], None] | None = None) -> dict[Key, Any]:  # fmt: skip
     """Fit every model of ``runs`` runs of Algorithm 1, keyed by (run, label, held-out index).
 
-    A classifier with a batch method (the GMM-HMM's ``fit_classes``) gets all the fits at once,
-    and ``jobs``/``scheduler`` split them into a few large pieces; any other classifier is fitted
-    task by task (``prepare`` on the fold's data, then ``fit_class``), one task per model.
+    ``estimator`` is cloned, never fitted itself. One with a batch method (the GMM-HMM's
+    ``fit_classes``) gets all the fits at once, and ``jobs``/``scheduler`` split them into a few
+    large pieces; any other is cloned and fitted task by task (:func:`fit_task`).
     """
-    from tactool.models.persist import make_classifier
-
     X = [np.asarray(f.values, dtype=np.float64) for f in features]
     plan = _jobs(features, by_label, runs, seed)
-    clf = make_classifier(kind, **params)
+    clf = clone(estimator)
     fit_classes = getattr(clf, "fit_classes", None)
     if fit_classes is not None:
-        runner = piece_runner(clf.engine, jobs=jobs, scheduler=scheduler)  # type: ignore[attr-defined]
+        runner = piece_runner(clf.engine, jobs=jobs, scheduler=scheduler)
         fitted = fit_classes([([X[j] for j in train], sd) for _, train, sd in plan], runner=runner, advance=advance)
     else:
         tasks = []
-        for (_, _, held), train, sd in plan:
+        for (_, label, held), train, sd in plan:
             context = [x for j, x in enumerate(X) if j != held]
-            tasks.append((kind, params, [X[j] for j in train], context, sd))
+            tasks.append((estimator, label, [X[j] for j in train], context, sd))
         fitted = run_tasks(fit_task, tasks, jobs=jobs, scheduler=scheduler, advance=advance)
     return {key: m for (key, _, _), m in zip(plan, fitted, strict=True)}
 
@@ -176,24 +192,33 @@ def _score(features: Sequence[FeatureSet], by_label: dict[str, list[int]], model
     return preds
 
 
-def algorithm1(features: Sequence[FeatureSet], *, kind: str = "hmm", params: dict[str, Any] | None = None,
-               runs: int = 10, seed: int = 0, jobs: int = 1, scheduler: str | None = None,
-               windows: Sequence[Window] = (), advance: Callable[[int], None] | None = None,
-               leave_one_out: bool = True) -> Algorithm1Result:  # fmt: skip
+def _estimator(estimator: Any, kind: str, params: dict[str, Any] | None) -> Any:
+    if estimator is not None:
+        return estimator
+    from tactool.models.persist import make_classifier
+
+    return make_classifier(kind, **dict(params or {}))
+
+
+def algorithm1(features: Sequence[FeatureSet], *, estimator: Any = None, kind: str = "hmm",
+               params: dict[str, Any] | None = None, runs: int = 10, seed: int = 0, jobs: int = 1,
+               scheduler: str | None = None, windows: Sequence[Window] = (),
+               advance: Callable[[int], None] | None = None, leave_one_out: bool = True) -> Algorithm1Result:  # fmt: skip
     """Run Algorithm 1 of the face paper for ``runs`` runs.
 
     ``leave_one_out=False`` scores each sequence's own label with the full model, which was
     trained on it (resubstitution): not Algorithm 1, but the optimistic bound it guards against,
     and what a test uses to show that the protocol really holds each sequence out.
 
-    ``features``: the sessions (each ``values`` (G, D)); ``kind``/``params``: the classifier
-    (e.g. ``"hmm"``, ``{"n_states": 7, "n_mix": 2}``). ``windows``: extra scorings of the same
-    models on parts of each sequence (fractions of its rows), for the partial-trajectory curve.
+    ``features``: the sessions (each ``values`` (G, D)); ``estimator``: the classifier, cloned
+    for every fit (or ``kind``/``params``, e.g. ``"hmm"``, ``{"n_states": 7, "n_mix": 2}``).
+    ``windows``: extra scorings of the same models on parts of each sequence (fractions of its
+    rows), for the partial-trajectory curve.
     """
-    params = dict(params or {})
+    est = _estimator(estimator, kind, params)
     by_label = check_features(features)
     started = time.perf_counter()
-    models = fit_all(features, by_label, kind, params, runs, seed, jobs, scheduler, advance)
+    models = fit_all(features, by_label, est, runs, seed, jobs, scheduler, advance)
     degenerate: Counter[str] = Counter()
     for m in models.values():
         degenerate.update(getattr(m, "degenerate", {}) or {})
@@ -203,8 +228,8 @@ def algorithm1(features: Sequence[FeatureSet], *, kind: str = "hmm", params: dic
 
 
 def grid_search(features: Sequence[FeatureSet], states: Sequence[int], mixes: Sequence[int], *,
-                params: dict[str, Any] | None = None, runs: int = 10, seed: int = 0, jobs: int = 1,
-                scheduler: str | None = None, advance: Callable[[int], None] | None = None,
+                estimator: Any = None, params: dict[str, Any] | None = None, runs: int = 10, seed: int = 0,
+                jobs: int = 1, scheduler: str | None = None, advance: Callable[[int], None] | None = None,
                 ) -> tuple[Algorithm1Result, list[dict[str, Any]]]:  # fmt: skip
     """Algorithm 1 for every (n_states, n_mix) cell, ranked by mean leave-one-out accuracy.
 
@@ -213,14 +238,14 @@ def grid_search(features: Sequence[FeatureSet], states: Sequence[int], mixes: Se
     ``[{"states", "mix", "accuracy", "std", "degenerate"}, ...]``, ``std`` over runs.
     Ties keep the smaller model (fewer states, then fewer Gaussians).
     """
-    base = dict(params or {})
+    base = _estimator(estimator, "hmm", params)
     by_label = check_features(features)
     cells = [(s, m) for s in states for m in mixes]
     started = time.perf_counter()
     results: dict[tuple[int, int], Algorithm1Result] = {}
     for s, m in cells:
-        models = fit_all(features, by_label, "hmm", {**base, "n_states": s, "n_mix": m}, runs, seed, jobs, scheduler,
-                         advance)  # fmt: skip
+        cell = clone(base).set_params(n_states=s, n_mix=m)
+        models = fit_all(features, by_label, cell, runs, seed, jobs, scheduler, advance)
         degenerate: Counter[str] = Counter()
         for f in models.values():
             degenerate.update(getattr(f, "degenerate", {}) or {})

@@ -41,7 +41,7 @@ def train(features: Sequence[FeatureSet], *, classifier: str | None = None, n_st
 
     check_features(features, min_per_label=1)
     kind = infer_classifier(features, classifier)
-    clf = make_classifier(kind, n_states=n_states, n_mix=n_mix, engine=engine, restarts=restarts, bins=bins, seed=seed)
+    clf = make_classifier(kind, n_states=n_states, n_mix=n_mix, engine=engine, restarts=restarts, bins=bins, random_state=seed)
     clf.fit([fs.values for fs in features], [fs.label for fs in features])
     training = {
         "files": [sequence_name(fs) for fs in features],
@@ -119,7 +119,7 @@ def classify(clf: PerClassClassifier, doc: dict[str, Any], features: Sequence[Fe
     for fs in features:
         check_compatible(doc, fs)
         X = fs.values if window is None else fs.values[window.rows(fs)]
-        loglik = dict(sorted(clf.loglik(X).items()))
+        loglik = dict(sorted(clf.loglik_by_label(X).items()))
         item: dict[str, Any] = {"file": sequence_name(fs), "label": fs.label}
         if threshold is not None:
             from tactool.evaluate.active import classify_until_sure

@@ -113,7 +113,7 @@ def check_taps(features: Sequence[FeatureSet]) -> None:
 def fit_histograms(features: Sequence[FeatureSet], bins: int, seed: int, labels: Sequence[str] | None = None) -> HistogramClassifier:
     """A HistogramClassifier fitted on ``features`` (their values (250, 12) and labels)."""
     labels = [fs.label for fs in features] if labels is None else list(labels)
-    return HistogramClassifier(bins=bins, seed=seed).fit([fs.values for fs in features], labels)
+    return HistogramClassifier(bins=bins, random_state=seed).fit([fs.values for fs in features], labels)
 
 
 def crossval(features: Sequence[FeatureSet], bins: int = DEFAULT_BINS, seed: int = 0,
@@ -126,7 +126,7 @@ def crossval(features: Sequence[FeatureSet], bins: int = DEFAULT_BINS, seed: int
         model = fit_histograms([features[i] for i in train], bins, seed)
         for i in test:
             fs = features[i]
-            scores = model.loglik(fs.values)
+            scores = model.loglik_by_label(fs.values)
             out.append(Prediction(file=feature_file(fs), label=fs.label, predicted=predicted_label(scores),
                                   loglik=scores, run=0, info=tap_info(fs)))
     log.debug("%s: %d taps scored", protocol, len(out))
@@ -239,7 +239,7 @@ def localise(train: Sequence[FeatureSet], test: Sequence[FeatureSet], bins: int 
     model = fit_histograms(train, bins, seed, labels=[position_class(fs, key) for fs in train])
     taps = []
     for fs in test:
-        predicted = predicted_label(model.loglik(fs.values))
+        predicted = predicted_label(model.loglik_by_label(fs.values))
         label, x_hat = _parse_position(predicted)
         x = float(fs.meta.params[key]) if key in fs.meta.params else float("nan")
         taps.append({"file": feature_file(fs), "label": fs.label, "x_mm": x, "predicted_label": label,

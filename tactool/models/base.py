@@ -6,8 +6,10 @@ classifier is a dictionary of :class:`ClassModel` fitted independently, and Algo
 leave-one-out refits one class's model alone. Engines (hmmlearn, a faster one) and emission
 models plug in behind :meth:`PerClassClassifier.fit_class`.
 
-Estimator contract (scikit-learn's): ``__init__`` only stores keyword parameters; ``fit``
-returns ``self``; fitted state ends in ``_``; scoring an unfitted model raises ModelError.
+Estimator contract (scikit-learn's, by subclassing its ``BaseEstimator`` and ``ClassifierMixin``):
+``__init__`` only stores keyword parameters; ``random_state`` seeds every fit (numpy's global
+generator is never used); ``fit`` returns ``self``; fitted state ends in ``_``; ``predict`` and
+``loglik`` take a list of sequences; scoring an unfitted model raises ModelError.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from collections.abc import Sequence
 from typing import Any, ClassVar, Protocol, Self
 
 import numpy as np
+from sklearn.base import BaseEstimator, ClassifierMixin
 
 from tactool.errors import ModelError
 
@@ -33,14 +36,33 @@ class ClassModel(Protocol):
         ...
 
 
-class PerClassClassifier(abc.ABC):
-    """Winner-take-all over per-label log-likelihoods."""
+def seed_of(random_state: int | np.random.Generator | None) -> int:
+    """An integer seed from scikit-learn's ``random_state`` conventions (int, Generator or None).
+
+    ``None`` draws fresh entropy (a different model each time, as scikit-learn's None does);
+    a Generator is drawn from. numpy's global generator is never used.
+    """
+    if random_state is None:
+        return int(np.random.SeedSequence().generate_state(1)[0])
+    if isinstance(random_state, np.random.Generator):
+        return int(random_state.integers(2**32))
+    if isinstance(random_state, int | np.integer) and not isinstance(random_state, bool):
+        return int(random_state)
+    raise ModelError(f"random_state must be an int, a numpy Generator or None, got {random_state!r}")
+
+
+class PerClassClassifier(ClassifierMixin, BaseEstimator, abc.ABC):  # type: ignore[misc]
+    """Winner-take-all over per-label log-likelihoods: a scikit-learn classifier of sequences.
+
+    ``X`` is a list of sequences, each (T_i, D) (they may differ in length); ``y`` their labels.
+    ``fit`` sets ``classes_`` (sorted labels) and ``models_`` (label → class model);
+    :meth:`loglik` gives (n, n_classes), :meth:`predict` the labels, and scikit-learn's
+    ``get_params``/``set_params``/``clone`` and ``score`` (accuracy) work as for any estimator.
+    Subclasses store their keyword parameters in ``__init__`` and nothing else.
+    """
 
     #: Name used by ``--classifier`` and in model files.
     kind: ClassVar[str]
-
-    def __init__(self, seed: int = 0) -> None:
-        self.seed = seed
 
     # -- to implement -------------------------------------------------------------------
     @abc.abstractmethod
@@ -62,40 +84,51 @@ class PerClassClassifier(abc.ABC):
         """
 
     # -- shared -------------------------------------------------------------------------
-    def get_params(self) -> dict[str, Any]:
-        """Constructor parameters (scikit-learn's ``get_params``)."""
-        import inspect
+    def label_seeds(self, labels: Sequence[str]) -> list[int]:
+        """The seed of each label's fit, from ``random_state`` (one child seed per sorted label)."""
+        root = np.random.SeedSequence(seed_of(self.random_state))  # type: ignore[attr-defined]
+        return [int(s.generate_state(1)[0]) for s in root.spawn(len(labels))]
 
-        names = [p for p in inspect.signature(type(self).__init__).parameters if p != "self"]
-        return {n: getattr(self, n) for n in names}
-
-    def fit(self, sequences: Sequence[np.ndarray], labels: Sequence[str]) -> Self:
-        """Fit one model per distinct label. ``sequences[i]`` is (T_i, D) with label ``labels[i]``."""
-        if len(sequences) != len(labels):
-            raise ValueError(f"{len(sequences)} sequences but {len(labels)} labels")
-        self.prepare(sequences)
-        self.labels_ = sorted(set(labels))
-        rng = np.random.SeedSequence(self.seed)
-        seeds = dict(zip(self.labels_, (int(s.generate_state(1)[0]) for s in rng.spawn(len(self.labels_))), strict=True))
+    def fit(self, X: Sequence[np.ndarray], y: Sequence[str]) -> Self:
+        """Fit one model per distinct label. ``X[i]`` is (T_i, D) with label ``y[i]``."""
+        if len(X) != len(y):
+            raise ValueError(f"{len(X)} sequences but {len(y)} labels")
+        self.prepare(X)
+        labels = sorted(set(y))
+        seeds = self.label_seeds(labels)
         self.models_ = {
-            label: self.fit_class([x for x, y in zip(sequences, labels, strict=True) if y == label], seeds[label])
-            for label in self.labels_
+            label: self.fit_class([x for x, lab in zip(X, y, strict=True) if lab == label], sd)
+            for label, sd in zip(labels, seeds, strict=True)
         }
+        self.classes_ = np.array(labels)
         return self
+
+    @property
+    def labels_(self) -> list[str]:
+        """The fitted labels as a list (``classes_``)."""
+        self._check_fitted()
+        return [str(c) for c in self.classes_]
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "models_"):
             raise ModelError(f"this {type(self).__name__} is not fitted yet; call fit() first")
 
-    def loglik(self, X: np.ndarray) -> dict[str, float]:
-        """Log-likelihood of ``X`` (T, D) under each label's model."""
+    def loglik(self, X: Sequence[np.ndarray]) -> np.ndarray:
+        """Log-likelihood of each sequence under each label's model: (n, n_classes), natural log,
+        columns in the order of ``classes_``."""
         self._check_fitted()
-        return {label: float(m.score(X)) for label, m in self.models_.items()}
+        return np.array([[float(self.models_[lab].score(x)) for lab in self.labels_] for x in X]).reshape(len(X), -1)
 
-    def predict(self, X: np.ndarray) -> str:
-        """Eq. (2) of the tap paper / the face paper's winner-take-all: argmax over labels."""
-        scores = self.loglik(X)
-        return max(scores, key=scores.__getitem__)
+    def loglik_by_label(self, x: np.ndarray) -> dict[str, float]:
+        """Log-likelihood of one sequence ``x`` (T, D) under each label's model."""
+        row = self.loglik([x])[0]
+        return {lab: float(v) for lab, v in zip(self.labels_, row, strict=True)}
+
+    def predict(self, X: Sequence[np.ndarray]) -> np.ndarray:
+        """Eq. (2) of the tap paper / the face paper's winner-take-all: the argmax over labels of
+        each sequence (ties go to the first label in ``classes_``)."""
+        scores = self.loglik(X)  # refuses an unfitted model
+        return self.classes_[np.argmax(scores, axis=1)]
 
 
 def margin(scores: dict[str, float], true_label: str) -> float:

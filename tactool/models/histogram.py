@@ -105,10 +105,10 @@ class HistogramClassifier(PerClassClassifier):
 
     kind: ClassVar[str] = "histogram"
 
-    def __init__(self, bins: int = 20, alpha: float = 1.0, seed: int = 0) -> None:
-        super().__init__(seed=seed)
+    def __init__(self, bins: int = 20, alpha: float = 1.0, random_state: int | np.random.Generator | None = 0) -> None:
         self.bins = bins
         self.alpha = alpha
+        self.random_state = random_state  # unused (no randomness); kept for the common estimator contract
 
     def _check_params(self) -> None:
         if not isinstance(self.bins, int | np.integer) or self.bins < 1:
@@ -144,7 +144,7 @@ class HistogramClassifier(PerClassClassifier):
     def cumulative_loglik(self, X: np.ndarray) -> dict[str, np.ndarray]:
         """Per class, Eq. (1) accumulated sample by sample over ``X`` (T, D): arrays (T,).
 
-        The last entry of each equals :meth:`loglik`. Active perception reads this.
+        The last entry of each equals :meth:`loglik_by_label`. Active perception reads this.
         """
         self._check_fitted()
         return {label: m.cumulative_loglik(X) for label, m in self.models_.items()}

@@ -375,7 +375,8 @@ class GMMHMMClassifier(PerClassClassifier):
     kind: ClassVar[str] = "hmm"
 
     def __init__(self, n_states: int = 7, n_mix: int = 2, engine: str = DEFAULT_ENGINE, restarts: int = 1,
-                 min_covar: float = 1e-3, n_iter: int = 100, tol: float = 1e-2, seed: int = 0) -> None:  # fmt: skip
+                 min_covar: float = 1e-3, n_iter: int = 100, tol: float = 1e-2,
+                 random_state: int | np.random.Generator | None = 0) -> None:  # fmt: skip
         self.n_states = n_states
         self.n_mix = n_mix
         self.engine = engine
@@ -383,21 +384,21 @@ class GMMHMMClassifier(PerClassClassifier):
         self.min_covar = min_covar
         self.n_iter = n_iter
         self.tol = tol
-        self.seed = seed
+        self.random_state = random_state
 
     def fit_class(self, sequences: Sequence[np.ndarray], seed: int) -> GMMHMMClassModel:
         """Fit one label's model from its sequences, each (T_n, D); never raises on degenerate data."""
         return self.fit_classes([(sequences, seed)])[0]
 
-    def fit(self, sequences: Sequence[np.ndarray], labels: Sequence[str]) -> "GMMHMMClassifier":
+    def fit(self, X: Sequence[np.ndarray], y: Sequence[str]) -> "GMMHMMClassifier":
         """Fit one model per distinct label, all labels in one batch (seeds as the base class)."""
-        if len(sequences) != len(labels):
-            raise ValueError(f"{len(sequences)} sequences but {len(labels)} labels")
-        self.labels_ = sorted(set(labels))
-        seeds = [int(s.generate_state(1)[0]) for s in np.random.SeedSequence(self.seed).spawn(len(self.labels_))]
-        jobs = [([x for x, y in zip(sequences, labels, strict=True) if y == lab], sd)
-                for lab, sd in zip(self.labels_, seeds, strict=True)]  # fmt: skip
-        self.models_ = dict(zip(self.labels_, self.fit_classes(jobs), strict=True))
+        if len(X) != len(y):
+            raise ValueError(f"{len(X)} sequences but {len(y)} labels")
+        labels = sorted(set(y))
+        jobs = [([x for x, lab in zip(X, y, strict=True) if lab == label], sd)
+                for label, sd in zip(labels, self.label_seeds(labels), strict=True)]  # fmt: skip
+        self.models_ = dict(zip(labels, self.fit_classes(jobs), strict=True))
+        self.classes_ = np.array(labels)
         return self
 
     def fit_classes(self, jobs: Sequence[tuple[Sequence[np.ndarray], int]], runner: Runner | None = None,
@@ -483,17 +484,13 @@ class GMMHMMClassifier(PerClassClassifier):
             return None
         return result
 
-    def loglik_many(self, sequences: Sequence[np.ndarray]) -> np.ndarray:
-        """Log-likelihood of each sequence under each label's model, batched: (n, n_labels)."""
+    def loglik(self, X: Sequence[np.ndarray]) -> np.ndarray:
+        """Log-likelihood of each sequence under each label's model: (n, n_classes), one batched
+        engine call per label."""
         self._check_fitted()
         models = [self.models_[lab] for lab in self.labels_]
-        scores = score_models(models, [list(sequences)] * len(models))
-        return np.stack(scores, axis=1) if scores else np.zeros((len(sequences), 0))
-
-    def loglik(self, X: np.ndarray) -> dict[str, float]:
-        """Log-likelihood of ``X`` (T, D) under each label's model (one batched call)."""
-        row = self.loglik_many([X])[0]
-        return {lab: float(v) for lab, v in zip(self.labels_, row, strict=True)}
+        scores = score_models(models, [list(X)] * len(models))
+        return np.stack(scores, axis=1).reshape(len(X), len(models))
 
     @classmethod
     def class_model_from_state(cls, state: dict[str, Any], params: dict[str, Any]) -> GMMHMMClassModel:

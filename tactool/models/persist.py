@@ -31,6 +31,8 @@ import math
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from tactool import __version__
 from tactool.errors import ModelError
 from tactool.io._files import atomic_write_text
@@ -71,6 +73,8 @@ def make_classifier(kind: str, **params: Any) -> PerClassClassifier:
     import inspect
 
     cls = classifier_class(kind)
+    if "seed" in params and "random_state" not in params:  # model files before tactool's estimators took random_state
+        params = {**{k: v for k, v in params.items() if k != "seed"}, "random_state": params["seed"]}
     accepted = set(inspect.signature(cls.__init__).parameters) - {"self"}
     return cls(**{k: v for k, v in params.items() if k in accepted and v is not None})
 
@@ -162,14 +166,14 @@ def from_document(doc: Any, path: str | Path | None = None, *,
         if not labels or sorted(labels) != sorted(models):
             raise ModelError(f"labels {labels} do not match the models {sorted(models)}")
         clf = make_classifier(str(kind), **params)
-        clf.labels_ = sorted(labels)
         rebuilt = {}
-        for label in clf.labels_:
+        for label in sorted(labels):
             try:
                 rebuilt[label] = type(clf).class_model_from_state(models[label], params)
             except ModelError as exc:
                 raise ModelError(f"model of label {label!r}: {exc.problem}") from None
         clf.models_ = rebuilt
+        clf.classes_ = np.array(sorted(labels))
         verify_checksum(doc, trust_edited)
         return clf, doc
     except ModelError as exc:

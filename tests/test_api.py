@@ -1,0 +1,85 @@
+"""The public API: docs/api.md's example runs as written, and the estimators follow scikit-learn."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+from face_synth import hmm_features
+from sklearn.base import clone
+
+import tactool as tt
+
+ROOT = Path(__file__).resolve().parent.parent
+API = ROOT / "docs" / "api.md"
+
+
+def test_help_lists_the_api() -> None:
+    import pydoc
+
+    text = pydoc.render_doc(tt, renderer=pydoc.plaintext)
+    for name in ("read_sessions", "face_features", "GMMHMMClassifier", "algorithm1", "CrossvalReport", "load_model"):
+        assert name in text, name
+
+
+@pytest.mark.skipif(not (ROOT / "recordings" / "faces").is_dir(), reason="sample recordings not present")
+def test_the_api_page_runs_as_written(monkeypatch) -> None:
+    """Every ```python block of docs/api.md, in order, in one namespace, from the repository root."""
+    monkeypatch.chdir(ROOT)
+    blocks = re.findall(r"```python\n(.*?)```", API.read_text(), flags=re.S)
+    assert len(blocks) >= 4
+    namespace: dict = {"__name__": "api_md"}
+    for block in blocks:
+        exec(compile(block, str(API), "exec"), namespace)  # noqa: S102 - our own documentation
+    report = namespace["report"]
+    assert isinstance(report, tt.CrossvalReport) and report.classifier == "histogram"
+
+
+@pytest.mark.parametrize("make", [
+    lambda: tt.GMMHMMClassifier(n_states=3, n_mix=1, random_state=4, n_iter=10),
+    lambda: tt.HistogramClassifier(bins=7, alpha=0.5, random_state=1),
+], ids=["hmm", "histogram"])  # fmt: skip
+def test_estimators_follow_scikit_learn(make) -> None:
+    est = make()
+    twin = clone(est)
+    assert twin is not est and twin.get_params() == est.get_params()
+    assert est.get_params(deep=True) == est.get_params(deep=False)
+    assert twin.set_params(random_state=9) is twin and twin.random_state == 9 and est.random_state != 9
+    assert type(est).__name__ in repr(est)
+    fs = hmm_features(labels=("A", "B"), n=4, T=40, seed=0)
+    X, y = [f.values for f in fs], [f.label for f in fs]
+    fitted = est.fit(X, y)
+    assert fitted is est and list(est.classes_) == ["A", "B"]
+    pred = est.predict(X)
+    assert isinstance(pred, np.ndarray) and pred.shape == (8,)
+    assert est.loglik(X).shape == (8, 2)
+    assert est.score(X, y) == np.mean(pred == np.array(y))  # ClassifierMixin's accuracy
+    with pytest.raises(tt.TactoolError, match="not fitted"):
+        clone(est).predict(X)
+
+
+def test_fits_follow_random_state_and_leave_the_global_generator_alone() -> None:
+    fs = hmm_features(labels=("A", "B"), n=3, T=40, seed=1)
+    X, y = [f.values for f in fs], [f.label for f in fs]
+    np.random.seed(7)
+    state = np.random.get_state()[1].copy()
+    a = tt.GMMHMMClassifier(n_states=3, n_mix=1, random_state=3).fit(X, y).loglik(X)
+    b = tt.GMMHMMClassifier(n_states=3, n_mix=1, random_state=3).fit(X, y).loglik(X)
+    c = tt.GMMHMMClassifier(n_states=3, n_mix=1, random_state=4).fit(X, y).loglik(X)
+    assert np.array_equal(a, b) and not np.array_equal(a, c)
+    assert np.array_equal(np.random.get_state()[1], state)
+
+
+def test_algorithm1_clones_the_estimator_and_reports_typed_results() -> None:
+    fs = hmm_features(labels=("A", "B"), n=3, T=40, seed=2)
+    X, y = [f.values for f in fs], [f.label for f in fs]
+    est = tt.GMMHMMClassifier(n_states=3, n_mix=1, n_iter=20)
+    report = tt.algorithm1(est, X, y, runs=2)
+    assert not hasattr(est, "models_")  # cloned, never fitted itself
+    assert report.runs == 2 and len(report.trajectories) == 6 and 0 <= report.accuracy <= 1
+    assert tt.CrossvalReport.from_dict(report.to_dict()).to_dict() == report.to_dict()
+    m = tt.margins(report)
+    assert set(m.per_label) == {"A", "B"} and all(len(t.margins) == 2 for t in m.trajectories)
+    assert tt.MarginReport.from_dict(m.to_dict()).to_dict() == m.to_dict()
