@@ -83,3 +83,30 @@ def test_algorithm1_clones_the_estimator_and_reports_typed_results() -> None:
     m = tt.margins(report)
     assert set(m.per_label) == {"A", "B"} and all(len(t.margins) == 2 for t in m.trajectories)
     assert tt.MarginReport.from_dict(m.to_dict()).to_dict() == m.to_dict()
+
+
+FIXTURES = Path(__file__).resolve().parent / "fixtures"
+
+
+@pytest.mark.skipif(not (ROOT / "recordings" / "faces").is_dir(), reason="sample recordings not present")
+@pytest.mark.parametrize("args,fixture", [
+    (["crossval", "recordings/faces", "--runs", "2"], "crossval_faces_runs2.json"),
+    (["margin", "recordings/faces", "--runs", "2"], "margin_faces_runs2.json"),
+    (["crossval", "recordings/taps/backward"], "crossval_taps_backward.json"),
+], ids=["crossval-faces", "margin-faces", "crossval-taps"])  # fmt: skip
+def test_the_redesign_changed_no_output(args, fixture, monkeypatch) -> None:
+    """The library-first redesign (issue 9) must not change what the commands print: the JSON of
+    crossval and margin on the sample recordings equals fixtures made by the code before it
+    (commit 6b02990, the same recordings), every field but ``seconds``."""
+    import json
+
+    from click.testing import CliRunner
+
+    from tactool.cli import cli
+
+    monkeypatch.chdir(ROOT)
+    result = CliRunner().invoke(cli, [*args, "--json"])
+    assert result.exit_code == 0, result.output
+    now, before = json.loads(result.stdout), json.loads((FIXTURES / fixture).read_text())
+    now.pop("seconds", None), before.pop("seconds", None)
+    assert now == before
