@@ -36,12 +36,24 @@ def features_description(features: Sequence[FeatureSet]) -> dict[str, Any]:
 def train(features: Sequence[FeatureSet], *, classifier: str | None = None, n_states: int = 7, n_mix: int = 2,
           engine: str = "fast", restarts: int = 1, bins: int | None = None,
           seed: int = 0) -> tuple[PerClassClassifier, dict[str, Any], dict[str, Any]]:  # fmt: skip
-    """Fit one model per label on all ``features``. Returns (classifier, features info, training info)."""
+    """Fit one model per label on all ``features``. Returns (classifier, features info, training info).
+
+    Degenerate data is refused first: a single label, and for the HMM fewer feature rows than
+    states × mixtures in a label (:mod:`tactool.evaluate.checks`).
+    """
+    from tactool.evaluate.checks import check_labels, check_samples
     from tactool.models.persist import make_classifier
 
     check_features(features, min_per_label=1)
+    check_labels(features)
     kind = infer_classifier(features, classifier)
-    clf = make_classifier(kind, n_states=n_states, n_mix=n_mix, engine=engine, restarts=restarts, bins=bins, random_state=seed)
+    if kind == "hmm":
+        check_samples(features, n_states, n_mix)
+    if kind == "hmm":
+        params: dict[str, Any] = {"n_states": n_states, "n_mix": n_mix, "engine": engine, "restarts": restarts}
+    else:
+        params = {} if bins is None else {"bins": bins}
+    clf = make_classifier(kind, **params, random_state=seed)
     clf.fit([fs.values for fs in features], [fs.label for fs in features])
     training = {
         "files": [sequence_name(fs) for fs in features],
@@ -89,6 +101,16 @@ class ScoreWindow:
             raise InputError(f"no rows with {fs.coordinate_name} in [{lo}, {hi}] m "
                              f"(the scan covers {fs.coordinate.min():.4f}..{fs.coordinate.max():.4f})", sequence_name(fs))  # fmt: skip
         return idx
+
+
+#: Preprocessing parameters a model file records and ``classify`` applies to raw recordings.
+PREPROCESS_KEYS = ("grid", "frac", "lowess_robust", "baseline")
+
+
+def preprocess_params(doc: dict[str, Any]) -> dict[str, Any]:
+    """How the model's training features were preprocessed (from its file), to do the same."""
+    pre = (doc.get("features") or {}).get("preprocess") or {}
+    return {k: v for k, v in pre.items() if k in PREPROCESS_KEYS}
 
 
 def check_compatible(doc: dict[str, Any], fs: FeatureSet) -> None:

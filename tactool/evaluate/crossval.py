@@ -11,6 +11,7 @@ classifier. Everything ends in :func:`tactool.evaluate.report.summarize`'s dicti
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -21,7 +22,6 @@ from tactool.evaluate.algorithm1 import Window, algorithm1, grid_search, n_fits
 from tactool.evaluate.report import Prediction, summarize
 from tactool.session import Experiment, FeatureSet
 
-CLASSIFIERS = ("hmm", "histogram")
 PROTOCOLS = ("leave-one-out", "first-tap")
 DEFAULT_CLASSIFIER = {Experiment.FACE_SCAN: "hmm", Experiment.TAP: "histogram"}
 DEFAULT_PROTOCOL = {"hmm": "leave-one-out", "histogram": "first-tap"}
@@ -38,6 +38,17 @@ def infer_classifier(features: Sequence[FeatureSet], classifier: str | None = No
         raise InputError(f"the sessions mix experiments ({', '.join(sorted(e.value for e in experiments))}); "
                          "give --classifier or pass one experiment's files")  # fmt: skip
     return DEFAULT_CLASSIFIER[experiments.pop()]
+
+
+def parse_thresholds(text: str) -> list[float]:
+    """``"0.9,0.99"`` → [0.9, 0.99]: posterior thresholds for decide-when-sure."""
+    try:
+        values = [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise InputError(f"expected P[,P...], got {text!r}") from None
+    if not values:
+        raise InputError("no threshold given")
+    return values
 
 
 def parse_range(text: str | int | Sequence[int]) -> list[int]:
@@ -77,6 +88,23 @@ class CrossvalSpec:
     jobs: int = 1
     scheduler: str | None = None
     windows: list[Window] = field(default_factory=list)
+    #: Histogram only: also sweep these decide-when-sure thresholds (the tap paper's active perception).
+    thresholds: list[float] | None = None
+
+    @classmethod
+    def from_options(cls, *, states: str | int = "7", mix: str | int = "2", thresholds: str | None = None,
+                     **kw: Any) -> "CrossvalSpec":  # fmt: skip
+        """A spec from the command line's spellings: ``states``/``mix`` as ``N`` or ``A:B``,
+        ``thresholds`` as ``P[,P...]``; other keywords are fields. Errors name the option."""
+        def option(name: str, parse: Callable[[Any], Any], value: Any) -> Any:
+            try:
+                return parse(value)
+            except InputError as exc:
+                raise InputError(f"--{name}: {exc.problem}") from None
+
+        return cls(states=option("states", parse_range, states), mixes=option("mix", parse_range, mix),
+                   thresholds=None if thresholds is None else option("threshold", parse_thresholds, thresholds),
+                   **{k: v for k, v in kw.items() if v is not None or k in ("classifier", "protocol", "runs")})  # fmt: skip
 
     def resolved(self, features: Sequence[FeatureSet]) -> "CrossvalSpec":
         classifier = infer_classifier(features, self.classifier)
@@ -88,8 +116,9 @@ class CrossvalSpec:
         runs = self.runs if self.runs is not None else DEFAULT_RUNS[classifier]
         if runs < 1:
             raise InputError(f"--runs must be positive, got {runs}")
-        return CrossvalSpec(classifier, protocol, runs, self.states, self.mixes, self.engine, self.restarts,
-                            self.bins, self.seed, self.jobs, self.scheduler, self.windows)  # fmt: skip
+        if self.thresholds is not None and classifier != "histogram":
+            raise InputError("--threshold needs the histogram classifier (tap sessions)")
+        return dataclasses.replace(self, classifier=classifier, protocol=protocol, runs=runs)
 
     def hmm_params(self) -> dict[str, Any]:
         return {"n_states": self.states[0], "n_mix": self.mixes[0], "engine": self.engine, "restarts": self.restarts}
@@ -120,8 +149,16 @@ def histogram_bins(bins: int | None) -> int:
 
 def crossval(features: Sequence[FeatureSet], spec: CrossvalSpec,
              advance: Callable[[int], None] | None = None) -> CrossvalResult:  # fmt: skip
-    """Run the protocol of ``spec`` on ``features`` and summarize it (../shared/CLI.md shape)."""
+    """Run the protocol of ``spec`` on ``features`` and summarize it (../shared/CLI.md shape).
+
+    Degenerate data is refused before any fit (:mod:`tactool.evaluate.checks`). With
+    ``spec.thresholds`` the summary gains ``threshold_sweep`` (histogram classifier).
+    """
+    from tactool.evaluate.checks import check_samples
+
     spec = spec.resolved(features)
+    if spec.classifier == "hmm":
+        check_samples(features, max(spec.states), max(spec.mixes), leave_one_out=True)
     started = time.perf_counter()
     grid = None
     degenerate = None
@@ -149,6 +186,11 @@ def crossval(features: Sequence[FeatureSet], spec: CrossvalSpec,
         described = {"bins": bins, "seed": spec.seed}
     summary = summarize(predictions, classifier=spec.classifier or "", protocol=spec.protocol or "", grid=grid,
                         seconds=time.perf_counter() - started, degenerate=degenerate, params=described)  # fmt: skip
+    if spec.thresholds is not None:
+        from tactool.evaluate.active import threshold_sweep
+
+        summary["threshold_sweep"] = threshold_sweep(features, spec.thresholds, bins=histogram_bins(spec.bins),
+                                                     seed=spec.seed, protocol=spec.protocol or "first-tap")  # fmt: skip
     return CrossvalResult(summary, predictions, windowed)
 
 

@@ -1,0 +1,189 @@
+"""Every report as text and as JSON: the one place that decides how results read.
+
+The CLI prints what these functions return; the JSON documents are the reports' ``to_dict()``
+(../shared/CLI.md). Tables are plain text with a rule under the header, so they read in a
+terminal, a log and a CI page alike.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from tactool.session import FeatureSet
+
+
+# -- tables ---------------------------------------------------------------------------------
+def _is_number(v: Any) -> bool:
+    return isinstance(v, int | float | np.integer | np.floating) and not isinstance(v, bool)
+
+
+def _cell(v: Any) -> str:
+    if isinstance(v, float | np.floating):
+        v = float(v)
+        if abs(v) < 1e-3 and v != 0:
+            return f"{v:.3g}"
+        return f"{v:.3f}".rstrip("0").rstrip(".") if abs(v) < 1000 else f"{v:.1f}"
+    return str(v)
+
+
+def table(headers: Sequence[str], rows: Sequence[Sequence[Any]], title: str | None = None,
+          align: str = "numbers") -> str:  # fmt: skip
+    """A plain-text table with a rule under the header.
+
+    ``align="numbers"``: numeric columns right-aligned, text left; ``"first"``: the first column
+    left-aligned and every other right-aligned (the tap paper's tables).
+    """
+    cells = [[_cell(v) for v in row] for row in rows]
+    widths = [max([len(h), *(len(r[i]) for r in cells)]) for i, h in enumerate(headers)]
+    if align == "first":
+        right = [i > 0 for i in range(len(headers))]
+    else:
+        right = [bool(rows) and all(_is_number(row[i]) for row in rows) for i in range(len(headers))]
+
+    def line(values: Sequence[str]) -> str:
+        return "  ".join(v.rjust(w) if r else v.ljust(w) for v, w, r in zip(values, widths, right, strict=True)).rstrip()
+
+    out = [title] if title else []
+    out += [line(list(headers)), "  ".join("-" * w for w in widths), *(line(r) for r in cells)]
+    return "\n".join(out)
+
+
+def to_json(doc: Any) -> str:
+    """One JSON document as the CLI prints it (``--json``), with a trailing newline."""
+    return json.dumps(doc, indent=2, allow_nan=False) + "\n"
+
+
+def _pct(x: float) -> float:
+    return round(100 * x, 1)
+
+
+def _degenerate(counts: dict[str, int] | None) -> str | None:
+    if not counts:
+        return None
+    return "degenerate fits handled: " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items()))
+
+
+# -- faces: crossval, margin, train, classify -----------------------------------------------
+def format_crossval(summary: dict[str, Any]) -> str:
+    """The readable crossval report: per label, misclassified, confusion, trajectories, grid."""
+    p = summary.get("params", {})
+    model = f"{p.get('n_states')} states x {p.get('n_mix')} Gaussians" if summary["classifier"] == "hmm" else f"{p.get('bins')} bins"
+    title = (f"{summary['classifier']} ({model}), {summary['protocol']}, {summary['runs']} run(s): "
+             f"accuracy {_pct(summary['accuracy'])}%")  # fmt: skip
+    rows = [[lab, _pct(v["accuracy"]), _pct(v["median"]), _pct(v["q1"]), _pct(v["q3"]), _pct(v["min"]), _pct(v["max"])]
+            for lab, v in summary["per_label"].items()]  # fmt: skip
+    parts = [table(["label", "accuracy %", "median", "q1", "q3", "min", "max"], rows, title=title)]
+    mis = summary["misclassified"]
+    parts.append(f"misclassified per run: {mis['mean']:.1f} ± {mis['std']:.1f} of {mis['out_of']}, best run {mis['best_run']}")
+    labels = summary["confusion"]["labels"]
+    conf = [[lab, *row] for lab, row in zip(labels, summary["confusion"]["counts"], strict=True)]
+    parts.append(table(["true \\ predicted", *labels], conf, title="confusion (summed over runs)"))
+    wrong = [t for t in summary["trajectories"] if t["correct_runs"] < t["runs"]]
+    if wrong:
+        trows = [[t["file"], t["label"], f"{t['runs'] - t['correct_runs']}/{t['runs']}",
+                  ", ".join(f"{k} {v}" for k, v in t["predicted"].items())] for t in wrong]  # fmt: skip
+        parts.append(table(["file", "label", "wrong runs", "predicted as"], trows, title="misclassified sessions"))
+    else:
+        parts.append("no session was misclassified")
+    if summary.get("grid"):
+        grows = [[c["states"], c["mix"], _pct(c["accuracy"]), _pct(c["std"]), c["degenerate"]] for c in summary["grid"]]
+        parts.append(table(["states", "mix", "accuracy %", "std", "degenerate"], grows,
+                           title="grid (ranked by mean leave-one-out accuracy)"))  # fmt: skip
+    if (line := _degenerate(summary.get("degenerate"))) is not None:
+        parts.append(line)
+    if "seconds" in summary:
+        parts.append(f"took {summary['seconds']:.1f} s")
+    return "\n\n".join(parts)
+
+
+def format_margins(doc: dict[str, Any], runs: int) -> str:
+    """Table I of the face paper: margin mean ± std per label, the std of run means, counts."""
+    rows = [[lab, f"{v['mean']:.2f} ± {v['std']:.2f}", f"{v['std_of_run_means']:.2f}", v["n"], v["negative"]]
+            for lab, v in doc["per_label"].items()]  # fmt: skip
+    return table(["label", "margin of log-likelihood (mean ± std)", "std of run means", "scored", "negative"], rows,
+                 title=f"margin = log-likelihood of the true label minus the best other, over {runs} run(s) "
+                       "(face paper, Table I)")  # fmt: skip
+
+
+def format_train(kind: str, out: Any, training: dict[str, Any]) -> str:
+    """Sessions per label of a trained model, and its degenerate fits."""
+    rows = [[label, n] for label, n in training["sequences"].items()]
+    parts = [table(["label", "sessions"], rows, title=f"{kind} model written to {out}")]
+    if (line := _degenerate(training.get("degenerate"))) is not None:
+        parts.append(line)
+    return "\n".join(parts)
+
+
+def format_classify(results: Sequence[dict[str, Any]], labels: Sequence[str], threshold: float | None) -> str:
+    """One row per classified session (log-likelihood per model label, margin), and how many of
+    the sessions whose label the model knows were right."""
+    headers = ["file", "label", "predicted", *(f"loglik {lab}" for lab in labels), "margin"]
+    if threshold is not None:
+        headers.append("samples_used")
+    rows = []
+    for r in results:
+        row = [r["file"], r["label"], r["predicted"], *(round(r["loglik"][lab], 2) for lab in labels), round(r["margin"], 2)]
+        if threshold is not None:
+            row.append(r["samples_used"])
+        rows.append(row)
+    text = table(headers, rows)
+    known = [r for r in results if r["label"] in labels]
+    if known:
+        ok = sum(r["predicted"] == r["label"] for r in known)
+        text += f"\n\n{ok} of {len(known)} correct ({100 * ok / len(known):.1f}%)"
+    return text
+
+
+# -- taps: Tables 1-2, Fig. 5, the threshold sweep ----------------------------------------
+def _percent(x: float) -> str:
+    return f"{100 * x:.0f}%" if x in (0.0, 1.0) else f"{100 * x:.1f}%"
+
+
+def confusion_table(summary: dict[str, Any]) -> str:
+    """The confusion matrix as the paper's Tables 1–2: rows true class, % of that class's test taps."""
+    labels = summary["confusion"]["labels"]
+    counts = np.asarray(summary["confusion"]["counts"], dtype=float)
+    rows = []
+    for i, lab in enumerate(labels):
+        n = counts[i].sum()
+        if n == 0:
+            continue
+        rows.append([lab, *(_percent(c / n) for c in counts[i]), str(int(n))])
+    return table(["class", *labels, "taps"], rows, align="first")
+
+
+def format_tap_report(summary: dict[str, Any], features: Sequence[FeatureSet]) -> str:
+    """Readable crossval report for taps: accuracy, Tables 1–2, and the per-tap list (Fig. 5)."""
+    from tactool.evaluate.first_tap import per_tap_rows
+
+    n_test = sum(sum(r) for r in summary["confusion"]["counts"])
+    head = (f"{summary.get('classifier', 'histogram')} classifier, {summary.get('protocol', 'first-tap')} protocol: "
+            f"accuracy {100 * summary['accuracy']:.1f}% over {n_test} test taps")  # fmt: skip
+    taps = per_tap_rows(summary, features)
+    tap_rows = [[str(r["index"]), "" if r["x_mm"] is None else f"{float(r['x_mm']):g}", r["label"], r["predicted"],
+                 "" if r["correct"] is None else ("yes" if r["correct"] else "NO")] for r in taps]  # fmt: skip
+    return "\n\n".join([
+        head,
+        "Confusion (rows: true class, % of its test taps; the tap paper's Tables 1-2)\n" + confusion_table(summary),
+        "Per tap (the tap paper's Fig. 5)\n" + table(["tap", "x (mm)", "true", "predicted", "correct"], tap_rows, align="first"),
+    ])  # fmt: skip
+
+
+def format_threshold_sweep(rows: Sequence[dict[str, float]]) -> str:
+    """The sweep as a readable table; thresholds printed in full (0.999999, not 1)."""
+    body = [[f"{r['threshold']:.15g}", f"{100 * r['accuracy']:.1f}", f"{r['mean_samples']:.2f}",
+             f"{r['mean_time_s']:.3f}", str(r["max_samples"]), str(r["taps"])] for r in rows]  # fmt: skip
+    return "decide when sure: speed vs accuracy\n" + table(
+        ["threshold", "accuracy %", "mean samples", "mean time (s)", "max samples", "taps"], body, align="first")
+
+
+def format_crossval_report(summary: dict[str, Any], features: Sequence[FeatureSet]) -> str:
+    """What ``tactool crossval`` prints: the face or the tap report, then any threshold sweep."""
+    text = format_tap_report(summary, features) if summary["classifier"] == "histogram" else format_crossval(summary)
+    if summary.get("threshold_sweep"):
+        text += "\n\n" + format_threshold_sweep(summary["threshold_sweep"])
+    return text
