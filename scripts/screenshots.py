@@ -129,10 +129,32 @@ def _digest(png: bytes) -> str:
     return hashlib.sha256(png).hexdigest()
 
 
-def settle(page, *, at_least_s: float = 3.0, still_s: float = 4.0, timeout_s: float = 120.0) -> bytes:  # noqa: ANN001
-    """Wait until the page has looked the same for ``still_s`` (the viewer redraws while data
-    arrives and while a view lays out), and return that screenshot."""
+#: The rows of the page that hold the tab bars (the active tab is highlighted there), pixels.
+TAB_BARS = (36, 92)
+
+
+def tab_bars(png: bytes) -> bytes:
+    """The tab-bar rows of a screenshot, as raw pixels."""
+    import io
+
+    from PIL import Image
+
+    image = Image.open(io.BytesIO(png)).convert("RGB")
+    return image.crop((0, TAB_BARS[0], image.width, TAB_BARS[1])).tobytes()
+
+
+def settle(page, *, at_least_s: float = 3.0, still_s: float = 4.0, timeout_s: float = 180.0,  # noqa: ANN001
+           unlike: bytes | None = None) -> bytes:
+    """Wait until the tab bars differ from those of ``unlike`` (the previous tab's screenshot: the
+    viewer has opened the new tab) and then the page has looked the same for ``still_s`` (the viewer
+    redraws while data arrives and a view lays out); return that screenshot."""
     start = time.monotonic()
+    if unlike is not None:
+        before = tab_bars(unlike)
+        while tab_bars(page.screenshot()) == before:
+            if time.monotonic() - start > timeout_s:
+                raise TimeoutError(f"the viewer did not open the next tab within {timeout_s:.0f} s")
+            time.sleep(1.0)
     last, since = b"", time.monotonic()
     while True:
         time.sleep(1.0)
@@ -195,10 +217,11 @@ def shoot(paths: list[str], out: Path, *, only: str | None = None, load_timeout_
     files = []
     with serve(paths) as server, browser() as b:
         b.page.goto(server.page_url)
-        settle(b.page, at_least_s=20.0, still_s=6.0, timeout_s=load_timeout_s)  # the viewer loads, then the data
-        for tab in tabs:
+        png = settle(b.page, at_least_s=20.0, still_s=6.0, timeout_s=load_timeout_s)  # the viewer, then the data
+        for i, tab in enumerate(tabs):
             open_tab(server.grpc_url, paths, tab, contents)
-            png = settle(b.page)
+            # the first tab is already open; every other one must change the picture
+            png = settle(b.page, unlike=None if i == 0 else png)
             path = out / file_name(tab)
             path.write_bytes(small_png(png))
             files.append(path)

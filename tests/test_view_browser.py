@@ -97,8 +97,8 @@ def test_every_tab_draws_in_chromium_without_console_errors(shots, small_dataset
     paths = [str(small_dataset)]
     files, browser = shots.shoot(paths, tmp_path / "img")
     names = [f.name for f in files]
-    assert "features-fig-9-slopes.png" in names and "crossval-crossval-json.png" in names, names
-    assert "margin-margin-json.png" in names and "taps-backward.png" in names, names
+    assert "features-fig-9-slopes.png" in names and "crossval.png" in names, names
+    assert "margin.png" in names and "taps-backward.png" in names, names
     assert browser.console_errors == [], browser.console_errors
     assert not [u for u in browser.blocked if "127.0.0.1" in u]  # loopback was never blocked
     pictures = {f.name: f.read_bytes() for f in files}
@@ -106,9 +106,9 @@ def test_every_tab_draws_in_chromium_without_console_errors(shots, small_dataset
     # the data was drawn, not only the viewer's frame: the figures' own colours are on screen
     fig9 = pictures["features-fig-9-slopes.png"]
     assert _colour_share(fig9, (31, 119, 180)) > 0.0005 and _colour_share(fig9, (255, 127, 14)) > 0.0005
-    confusion = pictures["crossval-crossval-json.png"]
+    confusion = pictures["crossval.png"]
     assert _colour_share(confusion, (253, 231, 37)) > 0.002  # the largest count's cell is viridis yellow
-    margin = pictures["margin-margin-json.png"]
+    margin = pictures["margin.png"]
     assert _colour_share(margin, (214, 39, 40)) > 0.0002  # the negative margin's red bar
 
 

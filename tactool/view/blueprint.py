@@ -128,7 +128,7 @@ def recording_tabs(contents: Contents) -> list[rrb.Container]:
         if fingers:
             cols = max(e.slot for e in entries) + 1
             w, h = PAD_SPACING_MM
-            bounds = rrb.VisualBounds2D(x_range=[-w / 2 - 32.0, (cols - 0.5) * w + 4.0],
+            bounds = rrb.VisualBounds2D(x_range=[-w / 2 - 48.0, (cols - 0.5) * w + 4.0],
                                         y_range=[-h / 2 - 4.0, (len(fingers) - 0.5) * h + 12.0])  # fmt: skip
             row3.append(rrb.Spatial2DView(name=f"{title}: taxels now (colour = pressure; columns: {every})",
                                           contents=[f"{e.path}/layout/**" for e in entries] + [f"{key}/layout_labels"],
@@ -193,6 +193,7 @@ def result_tabs(results: list[ResultEntry]) -> list[rrb.Container]:
         else:
             fig8, table = views[:1], views[1:]
             layout = rrb.Vertical(*fig8, rrb.Horizontal(*table, summary), row_shares=[3, 2])
-        layout.name = f"{r.kind.value}: {r.title}"
+        stem = r.title.removesuffix(".json")
+        layout.name = stem if stem.startswith(r.kind.value) else f"{r.kind.value}: {stem}"  # short: the tab bar fits
         tabs.append(layout)
     return tabs

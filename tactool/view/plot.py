@@ -104,7 +104,7 @@ class Axes:
         return np.column_stack([self.px(x), self.py(y)])
 
 
-def _text(rec: rr.RecordingStream, path: str, positions: list[list[float]], labels: list[str],
+def text(rec: rr.RecordingStream, path: str, positions: list[list[float]], labels: list[str],
           color: list[int] | None = None) -> None:  # fmt: skip
     """Text (Rerun draws a point's label centred below it; the points themselves are invisible)."""
     if positions:
@@ -125,9 +125,9 @@ def frame(rec: rr.RecordingStream, ax: Axes, *, xlabel: str, ylabel: str, xticks
     if grid:
         rec.log(f"{ax.root}/axes/grid", rr.LineStrips2D(grid, colors=[GRID], radii=0.15, draw_order=1.0), static=True)
     names = list(yticklabels) if yticklabels is not None else [fmt(v, ystep) for v in yt]
-    _text(rec, f"{ax.root}/axes/yticks", [[-7.0, float(ax.py(v)) - 2.6] for v in yt], names)
+    text(rec, f"{ax.root}/axes/yticks", [[-7.0, float(ax.py(v)) - 2.6] for v in yt], names)
     if xticks is None:
-        xt = nice_ticks(*ax.x, n=7)
+        xt = nice_ticks(*ax.x, n=9)
         xstep = (xt[1] - xt[0]) if len(xt) > 1 else 1.0
         xticklabels = [fmt(v, xstep) for v in xt]
     else:
@@ -136,12 +136,12 @@ def frame(rec: rr.RecordingStream, ax: Axes, *, xlabel: str, ylabel: str, xticks
     marks = [[[float(ax.px(v)), h], [float(ax.px(v)), h + 1.5]] for v in xt]
     if marks:
         rec.log(f"{ax.root}/axes/xmarks", rr.LineStrips2D(marks, colors=[AXIS], radii=0.25), static=True)
-    _text(rec, f"{ax.root}/axes/xticks", [[float(ax.px(v)), h + 1.5] for v in xt], list(xticklabels))
+    text(rec, f"{ax.root}/axes/xticks", [[float(ax.px(v)), h + 1.5] for v in xt], list(xticklabels))
     if xlabel:
-        _text(rec, f"{ax.root}/axes/xlabel", [[w / 2, h + 12.0]], [xlabel])
-    _text(rec, f"{ax.root}/axes/ylabel", [[-7.0, -9.0]], [ylabel])
+        text(rec, f"{ax.root}/axes/xlabel", [[w / 2, h + 12.0]], [xlabel])
+    text(rec, f"{ax.root}/axes/ylabel", [[-7.0, -9.0]], [ylabel])
     if title:
-        _text(rec, f"{ax.root}/axes/title", [[0.12 * w, -15.5]], [title])
+        text(rec, f"{ax.root}/axes/title", [[0.12 * w, -15.5]], [title])
 
 
 def legend(rec: rr.RecordingStream, ax: Axes, items: Sequence[tuple[str, list[int]]]) -> None:
@@ -152,7 +152,7 @@ def legend(rec: rr.RecordingStream, ax: Axes, items: Sequence[tuple[str, list[in
     for i, (name, color) in enumerate(items):
         cx = left + (i + 0.5) * step
         rectangles(rec, f"{ax.root}/legend/{i}/mark", [(cx - 4.0, -19.0, cx + 4.0, -16.5)], [color], draw_order=40.0)
-        _text(rec, f"{ax.root}/legend/{i}/name", [[cx, -15.5]], [name])
+        text(rec, f"{ax.root}/legend/{i}/name", [[cx, -15.5]], [name])
     ax.legend = True
 
 
@@ -221,14 +221,14 @@ def heatmap(rec: rr.RecordingStream, root: str, values: np.ndarray, rows: Sequen
             static=True)  # fmt: skip
     rec.log(f"{root}/cells", rr.Transform3D(scale=[cw, ch, 1.0]), static=True)
     texts = list(cell_text) if cell_text is not None else [f"{v:g}" for v in m.ravel()]
-    _text(rec, f"{root}/counts", [[(j + 0.5) * cw, (i + 0.5) * ch - 2.5] for i in range(n_rows) for j in range(n_cols)],
+    text(rec, f"{root}/counts", [[(j + 0.5) * cw, (i + 0.5) * ch - 2.5] for i in range(n_rows) for j in range(n_cols)],
           texts)  # fmt: skip
     rec.log(f"{root}/axes/box", rr.LineStrips2D([[[0, 0], [ax.width, 0], [ax.width, ax.height], [0, ax.height], [0, 0]]],
                                                 colors=[AXIS], radii=0.25, draw_order=30.0), static=True)  # fmt: skip
-    _text(rec, f"{root}/axes/cols", [[(j + 0.5) * cw, ax.height + 1.5] for j in range(n_cols)], list(cols))
-    _text(rec, f"{root}/axes/rows", [[-12.0, (i + 0.5) * ch - 2.5] for i in range(n_rows)], list(rows))
-    _text(rec, f"{root}/axes/xlabel", [[ax.width / 2, ax.height + 11.0]], [xlabel])
-    _text(rec, f"{root}/axes/ylabel", [[-12.0, -9.0]], [ylabel])
+    text(rec, f"{root}/axes/cols", [[(j + 0.5) * cw, ax.height + 1.5] for j in range(n_cols)], list(cols))
+    text(rec, f"{root}/axes/rows", [[-12.0, (i + 0.5) * ch - 2.5] for i in range(n_rows)], list(rows))
+    text(rec, f"{root}/axes/xlabel", [[ax.width / 2, ax.height + 11.0]], [xlabel])
+    text(rec, f"{root}/axes/ylabel", [[-12.0, -9.0]], [ylabel])
     # colour bar: 0 at the bottom, the largest value at the top
     bar = viridis(np.linspace(1.0, 0.0, 64))[:, None, :]  # (64, 1, 3)
     x0 = ax.width + 6.0
@@ -236,7 +236,7 @@ def heatmap(rec: rr.RecordingStream, root: str, values: np.ndarray, rows: Sequen
     rec.log(f"{root}/colorbar", rr.Transform3D(translation=[x0, 0.0, 0.0], scale=[5.0, ax.height / 64, 1.0]), static=True)
     ticks = [v for v in nice_ticks(0.0, top, n=5) if v < 0.85 * top] + [top]  # 0 .. the largest value
     step = ticks[1] - ticks[0] if len(ticks) > 2 else 1.0
-    _text(rec, f"{root}/colorbar_ticks", [[x0 + 13.0, ax.height * (1 - v / top) - 2.5] for v in ticks],
+    text(rec, f"{root}/colorbar_ticks", [[x0 + 13.0, ax.height * (1 - v / top) - 2.5] for v in ticks],
           [fmt(v, step) for v in ticks])  # fmt: skip
     ax.colorbar = True
     return ax

@@ -318,7 +318,7 @@ def _log_layout_labels(rec: rr.RecordingStream, entries: list[SessionEntry], ses
     for scene, mine in by_scene.items():
         fingers = list(dict.fromkeys(f for e in mine for f in e.fingers))
         half = PAD_SPACING_MM[1] / 2
-        rows = [[-PAD_SPACING_MM[0] * 0.5 - 14.0, f * PAD_SPACING_MM[1] - 3.0] for f in range(len(fingers))]
+        rows = [[-PAD_SPACING_MM[0] * 0.5 - 20.0, f * PAD_SPACING_MM[1] - 3.0] for f in range(len(fingers))]
         k = -(-len(mine) // MAX_COLUMN_LABELS)
         cols = [[e.slot * PAD_SPACING_MM[0], (len(fingers) - 1) * PAD_SPACING_MM[1] + half] for e in mine[::k]]
         names = [e.name.rsplit("_", 1)[-1] for e in mine[::k]]

@@ -185,7 +185,7 @@ def _log_accuracy_bars(rec: rr.RecordingStream, root: str, labels: list[str], ac
     x = np.arange(len(labels), dtype=np.float64)
     colors = [label_color(labels, x) if not tap else TAP_COLORS.get(x, GREY) for x in labels]
     plot.bars(rec, ax, "ours", x - shift, 100.0 * accuracy, 0.34 if has_paper else 0.5, colors)
-    plot._text(rec, f"{root}/values", [[float(ax.px(i - shift)), float(ax.py(100 * a)) - 8.0] for i, a in enumerate(accuracy)],
+    plot.text(rec, f"{root}/values", [[float(ax.px(i - shift)), float(ax.py(100 * a)) - 8.0] for i, a in enumerate(accuracy)],
                [f"{100 * a:.0f}%" for a in accuracy])  # fmt: skip
     if has_paper:
         plot.bars(rec, ax, "paper", x + shift, paper, 0.34, [PAPER_COLOR] * len(labels))
@@ -359,7 +359,7 @@ def _log_table1(rec: rr.RecordingStream, root: str, labels: list[str], per_label
                    xticklabels=["ours", "paper"][: len(values)])  # fmt: skip
         plot.bars(rec, ax, "bars", np.arange(len(values), dtype=np.float64), np.array(values), 0.55,
                   [label_color(labels, lab), PAPER_COLOR][: len(values)], errors=np.array(errors))  # fmt: skip
-        plot._text(rec, f"{a}/values", [[float(ax.px(i)), float(ax.py(v + (e if np.isfinite(e) else 0.0))) - 8.0] for i, (v, e) in enumerate(zip(values, errors, strict=True))],
+        plot.text(rec, f"{a}/values", [[float(ax.px(i)), float(ax.py(v + (e if np.isfinite(e) else 0.0))) - 8.0] for i, (v, e) in enumerate(zip(values, errors, strict=True))],
                    [f"{v:.1f}" for v in values])  # fmt: skip
         what = "std of run means" if key == "std_of_run_means" else "std over runs x trajectories"
         figures.append(Figure(f"Table I, {lab}: mean margin ± {what}, paper's beside", ax))
