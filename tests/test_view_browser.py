@@ -112,13 +112,7 @@ def test_every_tab_draws_in_chromium_without_console_errors(shots, small_dataset
     assert _colour_share(margin, (214, 39, 40)) > 0.0002  # the negative margin's red bar
 
 
-def _bound_addresses(pid: int) -> list[str]:
-    """Local addresses of the TCP sockets that ``pid``'s process group listens on (from ss)."""
-    out = subprocess.run(["ss", "-ltnpH"], capture_output=True, text=True, check=True).stdout
-    return [line.split()[3] for line in out.splitlines() if f"pid={pid}," in line]
-
-
-def test_serve_binds_loopback_unless_told(shots, small_dataset: Path) -> None:
+def test_serve_binds_loopback_by_default(shots, small_dataset: Path) -> None:
     if shutil.which("ss") is None:
         pytest.skip("ss (iproute2) is not installed")
     with shots.serve([str(small_dataset / "margin.json")]) as server:

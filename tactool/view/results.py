@@ -359,8 +359,9 @@ def _log_table1(rec: rr.RecordingStream, root: str, labels: list[str], per_label
                    xticklabels=["ours", "paper"][: len(values)])  # fmt: skip
         plot.bars(rec, ax, "bars", np.arange(len(values), dtype=np.float64), np.array(values), 0.55,
                   [label_color(labels, lab), PAPER_COLOR][: len(values)], errors=np.array(errors))  # fmt: skip
-        plot.text(rec, f"{a}/values", [[float(ax.px(i)), float(ax.py(v + (e if np.isfinite(e) else 0.0))) - 8.0] for i, (v, e) in enumerate(zip(values, errors, strict=True))],
-                   [f"{v:.1f}" for v in values])  # fmt: skip
+        tops = [v + (e if np.isfinite(e) else 0.0) for v, e in zip(values, errors, strict=True)]  # above the error bar
+        plot.text(rec, f"{a}/values", [[float(ax.px(i)), float(ax.py(t)) - 8.0] for i, t in enumerate(tops)],
+                  [f"{v:.1f}" for v in values])
         what = "std of run means" if key == "std_of_run_means" else "std over runs x trajectories"
         figures.append(Figure(f"Table I, {lab}: mean margin ± {what}, paper's beside", ax))
     return figures

@@ -9,11 +9,13 @@ from __future__ import annotations
 import functools
 import logging
 import weakref
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from tactool.session import Experiment, Session
+from tactool.view import kinematics
 
 log = logging.getLogger(__name__)
 
@@ -65,46 +67,17 @@ def true_profile(label: str, offset_m: float, z_m: np.ndarray) -> np.ndarray | N
         return None
 
 
-class _Kinematics:
-    """The simulator's own hand (its PyBullet world, :func:`tactool.sim.hand.hand_world`), for
-    forward kinematics. The simulator puts that world back into its initial state before every
-    scan, so moving the hand here does not disturb a later simulation in the same process."""
-
-    def __init__(self) -> None:
-        from tactool.sim import hand
-        from tactool.sim._bullet import pybullet
-
-        p = self.p = pybullet()
-        self.hand_module = hand
-        self.hand = hand.hand_world() if hasattr(hand, "hand_world") else hand.load_hand(p.connect(p.DIRECT), np.zeros(3))
-        self.joints = self.hand.joint_ids(hand.JOINT_NAMES)
-        self.tips = [self.hand.links[hand.FINGERTIP_LINK[f]] for f in hand.FINGERS]
-
-    def pads(self, palm: np.ndarray, orientation: np.ndarray, q: np.ndarray) -> np.ndarray:
-        """Pad centres (N, F, 3) in metres for recorded hand positions (N, 3) (the palm frame's
-        origin), quaternions (N, 4) and joint angles (N, J) in the order of ``JOINT_NAMES``."""
-        p, body, client = self.p, self.hand.body, self.hand.client
-        pad_in_link = self.hand_module.PAD_ORIGIN_IN_LINK
-        # PyBullet places the base by its centre of mass; the session records the palm frame
-        to_base = getattr(self.hand, "base_position", lambda x: list(x))
-        out = np.zeros((len(palm), len(self.tips), 3))
-        for i in range(len(palm)):
-            p.resetBasePositionAndOrientation(body, to_base(palm[i]), orientation[i].tolist(), physicsClientId=client)
-            for j, angle in zip(self.joints, q[i].tolist(), strict=True):
-                p.resetJointState(body, j, angle, physicsClientId=client)
-            for f, state in enumerate(p.getLinkStates(body, self.tips, computeForwardKinematics=1,
-                                                      physicsClientId=client)):  # fmt: skip
-                rot = np.array(p.getMatrixFromQuaternion(state[5])).reshape(3, 3)
-                out[i, f] = np.asarray(state[4]) + rot @ pad_in_link
-        return out
-
-
 @functools.cache
-def _kinematics() -> _Kinematics | None:
+def _hand_urdf() -> Path | None:
+    """The hand model's URDF from icub-models (read as XML: no PyBullet), or None without it."""
     try:
-        return _Kinematics()
-    except Exception as exc:  # no pybullet, no icub-models: the hand path is shown instead
-        log.info("no hand kinematics (%s): fingertip paths are not shown", exc)
+        import icub_models
+
+        from tactool.sim import hand
+
+        return Path(icub_models.get_model_file(hand.MODEL))
+    except Exception as exc:  # no icub-models: the hand path is shown instead
+        log.info("no hand model (%s): fingertip paths are not shown", exc)
         return None
 
 
@@ -123,7 +96,8 @@ def fingertip_positions(session: Session) -> tuple[np.ndarray, np.ndarray] | Non
 
 def compute_fingertips(session: Session) -> tuple[np.ndarray, np.ndarray] | None:
     """Fingertip pad centres over time, ``(t_ns (N,), positions (N, F, 3) metres)``, by forward
-    kinematics of the simulator's own hand model from the recorded hand pose and joint angles.
+    kinematics of the simulator's own hand model (its URDF, in numpy: :mod:`tactool.view.kinematics`)
+    from the recorded hand pose and joint angles.
 
     None when the recording is not from that hand model (a device, another simulator): then
     only the hand's path is shown."""
@@ -135,8 +109,8 @@ def compute_fingertips(session: Session) -> tuple[np.ndarray, np.ndarray] | None
         return None
     if session.meta.params.get("hand_model") != hand.MODEL or tuple(session.joint_names) != hand.JOINT_NAMES:
         return None
-    kin = _kinematics()
-    if kin is None:
+    urdf = _hand_urdf()
+    if urdf is None:
         return None
     t = session.joint_t
     order = np.argsort(session.pose_t)
@@ -147,4 +121,9 @@ def compute_fingertips(session: Session) -> tuple[np.ndarray, np.ndarray] | None
         orientation = session.orientation[order][nearest]
     else:
         orientation = np.tile(hand.HAND_ORIENTATION, (len(t), 1))
-    return t, kin.pads(base, np.asarray(orientation, dtype=np.float64), session.joint_position)
+    # the recorded pose is the palm link's frame; the pad centre is a fixed point of each fingertip link
+    links = [hand.FINGERTIP_LINK[f] for f in hand.FINGERS]
+    poses = kinematics.link_poses(urdf, links, base, np.asarray(orientation, dtype=np.float64), hand.JOINT_NAMES,
+                                  np.asarray(session.joint_position, dtype=np.float64))  # (N, F, 4, 4)
+    pads = poses[..., :3, :3] @ hand.PAD_ORIGIN_IN_LINK + poses[..., :3, 3]  # (N, F, 3)
+    return t, pads
