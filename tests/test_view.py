@@ -468,3 +468,19 @@ def test_rerun_verifies_the_saved_file(dataset: dict, tmp_path: Path) -> None:
     done = subprocess.run([exe, "rrd", "verify", str(out)], env=dict(os.environ), capture_output=True, text=True,
                           timeout=120)  # fmt: skip
     assert done.returncode == 0 and "verified without error" in done.stdout + done.stderr, done.stderr
+
+
+def test_viewing_a_simulated_scan_needs_no_pybullet(tmp_path: Path) -> None:
+    """Fingertip paths come from the URDF in numpy (tactool.view.kinematics): the viewer never imports PyBullet."""
+    sample = sorted((RECORDINGS / "faces").rglob("*.mcap"))[:1]
+    if not sample:
+        pytest.skip("no sample recordings in recordings/ yet")
+    out = tmp_path / "one.rrd"
+    code = ("import sys; from tactool.view import save_rrd; "
+            f"c = save_rrd([{str(sample[0])!r}], {str(out)!r}); "
+            "assert 'pybullet' not in sys.modules, 'pybullet was imported'; print(len(c.sessions))")  # fmt: skip
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, env=dict(os.environ))
+    assert done.returncode == 0, done.stderr[-2000:]
+    temporal, static, _, _ = read_rrd(out)
+    path = next(p for p in static if p.endswith("/scene/fingertip_paths"))
+    assert temporal[path.replace("fingertip_paths", "fingertips")] > 10
