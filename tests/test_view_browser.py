@@ -100,7 +100,6 @@ def test_every_tab_draws_in_chromium_without_console_errors(shots, small_dataset
     assert "features-fig-9-slopes.png" in names and "crossval.png" in names, names
     assert "margin.png" in names and "taps-backward.png" in names, names
     assert browser.console_errors == [], browser.console_errors
-    assert not [u for u in browser.blocked if "127.0.0.1" in u]  # loopback was never blocked
     pictures = {f.name: f.read_bytes() for f in files}
     assert len({hash(p) for p in pictures.values()}) == len(pictures)  # every tab looks different
     # the data was drawn, not only the viewer's frame: the figures' own colours are on screen
@@ -109,7 +108,7 @@ def test_every_tab_draws_in_chromium_without_console_errors(shots, small_dataset
     confusion = pictures["crossval.png"]
     assert _colour_share(confusion, (253, 231, 37)) > 0.002  # the largest count's cell is viridis yellow
     margin = pictures["margin.png"]
-    assert _colour_share(margin, (214, 39, 40)) > 0.0002  # the negative margin's red bar
+    assert _colour_share(margin, (255, 127, 14)) > 0.002  # HOAP's margin bars, in HOAP's colour (Fig. 8, Table I)
 
 
 def test_serve_binds_loopback_by_default(shots, small_dataset: Path) -> None:

@@ -343,7 +343,8 @@ def log_feature_figures(rec: rr.RecordingStream, entries: list[FeatureEntry]) ->
     zr = _z_range(fig9)
     for c in channels:
         mine = [e for e in fig9 if c in e.slope]
-        ax = plot.Axes(f"/figures/fig9/{c}", zr, plot.robust_range([e.slope[c] for e in mine]), width=340.0, height=70.0)
+        ax = plot.Axes(f"/figures/fig9/{c}", zr, plot.robust_range([e.slope[c] for e in mine], 0.5, 99.5), width=340.0,
+                       height=70.0)  # fmt: skip
         plot.frame(rec, ax, xlabel="hand height z, mm", ylabel="slope dx/dz")
         for lab in labels:
             plot.lines(rec, ax, f"lines/{entity_name(lab)}", [(_mm(e.z_m), e.slope[c]) for e in mine if e.label == lab],

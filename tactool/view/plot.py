@@ -25,7 +25,7 @@ import rerun.blueprint as rrb
 WIDTH = 160.0
 HEIGHT = 100.0
 #: Room around the data box for tick labels, axis titles and the legend (left, top, right, bottom).
-MARGIN = (30.0, 20.0, 10.0, 22.0)
+MARGIN = (30.0, 24.0, 10.0, 22.0)
 LEGEND_WIDTH = 0.0  # the legend is a row above the box
 
 AXIS = [60, 60, 60]
@@ -127,7 +127,7 @@ def frame(rec: rr.RecordingStream, ax: Axes, *, xlabel: str, ylabel: str, xticks
     names = list(yticklabels) if yticklabels is not None else [fmt(v, ystep) for v in yt]
     text(rec, f"{ax.root}/axes/yticks", [[-7.0, float(ax.py(v)) - 2.6] for v in yt], names)
     if xticks is None:
-        xt = nice_ticks(*ax.x, n=9)
+        xt = nice_ticks(*ax.x, n=max(3, int(ax.width / 25)))  # tick labels about 25 units apart
         xstep = (xt[1] - xt[0]) if len(xt) > 1 else 1.0
         xticklabels = [fmt(v, xstep) for v in xt]
     else:

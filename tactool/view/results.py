@@ -38,6 +38,7 @@ log = logging.getLogger(__name__)
 RED = [214, 39, 40]
 BLUE = [31, 119, 180]
 GREY = [150, 150, 150]
+NEGATIVE = [30, 30, 30]
 TAP_LABELS = {"plane", "edge"}
 
 
@@ -307,7 +308,7 @@ def _log_margin(rec: rr.RecordingStream, entry: ResultEntry, doc: dict[str, Any]
                      + (f" {paper[0]:.2f} ± {paper[1]:.2f} |" if paper else " |"))  # fmt: skip
     bad = [(i + 1, t) for i, t in enumerate(trajectories) if any(m < 0 for m in t["margins"])]
     lines += ["", f"Bars in the first-run chart are trajectories 1..{len(trajectories)} in file order; "
-              f"{int(negative.sum())} negative (misclassified) in run 1, in red.", ""]  # fmt: skip
+              f"{int(negative.sum())} negative (misclassified) in run 1, in black.", ""]  # fmt: skip
     if bad:
         lines += ["| # | file | label | runs with a negative margin |", "|---|---|---|---|"]
         lines += [f"| {i} | {Path(t['file']).name} | {t['label']} | {sum(m < 0 for m in t['margins'])} of "
@@ -317,7 +318,7 @@ def _log_margin(rec: rr.RecordingStream, entry: ResultEntry, doc: dict[str, Any]
 
 
 def _log_fig8(rec: rr.RecordingStream, root: str, labels: list[str], traj_labels: list[str], first: np.ndarray) -> Figure:
-    """Fig. 8 of the face paper: each trajectory's margin in run 1, coloured by face, negative in red."""
+    """Fig. 8 of the face paper: each trajectory's margin in run 1, coloured by face, negative in black."""
     n = len(first)
     finite = first[np.isfinite(first)]
     hi = float(np.percentile(finite, 98)) if len(finite) else 1.0
@@ -332,10 +333,12 @@ def _log_fig8(rec: rr.RecordingStream, root: str, labels: list[str], traj_labels
             names.append(lab)
     plot.frame(rec, ax, xlabel="trajectory (file order), by face", ylabel="margin, run 1", xticks=centres,
                xticklabels=names)  # fmt: skip
-    colors = [RED if v < 0 else label_color(labels, lab) for v, lab in zip(first, traj_labels, strict=True)]
+    # negative (misclassified) in black: red is a face's colour (the fourth)
+    colors = [NEGATIVE if v < 0 else label_color(labels, lab) for v, lab in zip(first, traj_labels, strict=True)]
     plot.bars(rec, ax, "bars", np.arange(1, n + 1, dtype=np.float64), first, 0.7, colors)
-    plot.legend(rec, ax, [*((lab, label_color(labels, lab)) for lab in labels), ("negative", RED)])
-    return Figure(f"Fig. 8 (face paper): margin of log-likelihood per trajectory, run 1 (clipped at {hi:.0f})", ax)
+    plot.legend(rec, ax, [*((lab, label_color(labels, lab)) for lab in labels), ("negative", NEGATIVE)])
+    return Figure(f"Fig. 8 (face paper): margin of log-likelihood per trajectory, run 1, negative in black "
+                  f"(clipped at {hi:.0f})", ax)  # fmt: skip
 
 
 def _log_table1(rec: rr.RecordingStream, root: str, labels: list[str], per_label: dict[str, Any]) -> list[Figure]:
@@ -360,7 +363,7 @@ def _log_table1(rec: rr.RecordingStream, root: str, labels: list[str], per_label
         plot.bars(rec, ax, "bars", np.arange(len(values), dtype=np.float64), np.array(values), 0.55,
                   [label_color(labels, lab), PAPER_COLOR][: len(values)], errors=np.array(errors))  # fmt: skip
         tops = [v + (e if np.isfinite(e) else 0.0) for v, e in zip(values, errors, strict=True)]  # above the error bar
-        plot.text(rec, f"{a}/values", [[float(ax.px(i)), float(ax.py(t)) - 8.0] for i, t in enumerate(tops)],
+        plot.text(rec, f"{a}/values", [[float(ax.px(i)), float(ax.py(t)) - 10.0] for i, t in enumerate(tops)],
                   [f"{v:.1f}" for v in values])
         what = "std of run means" if key == "std_of_run_means" else "std over runs x trajectories"
         figures.append(Figure(f"Table I, {lab}: mean margin ± {what}, paper's beside", ax))
