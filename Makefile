@@ -35,13 +35,15 @@ results: $(STAMP)
 	$(BIN)/python scripts/results.py --runs 10 --jobs 2 --restarts 3 --restart-runs 2
 
 # docs/img/*.png: every tab of `tactool view` on the demo dataset, in headless Debian chromium
-# (apt-get install chromium). Records the demo (3 cross-validation runs, for Fig. 7's boxes) if it is not there.
+# (apt-get install chromium). The demo is recorded once into build/demo with 3 cross-validation runs
+# (Fig. 7's boxes need more than one run); about 10 min for the demo, 20 for the pictures on 2 busy cores.
+SHOTS_DEMO := build/demo
 screenshots: $(STAMP)
-	test -d demo/results || PATH="$(CURDIR)/$(BIN):$$PATH" tactool demo --out demo --runs 3 --force
-	$(BIN)/python scripts/screenshots.py demo/faces demo/taps demo/results --out docs/img
+	test -d $(SHOTS_DEMO)/results || $(BIN)/tactool demo --out $(SHOTS_DEMO) --runs 3 --seed 0 --force
+	$(BIN)/python scripts/screenshots.py $(SHOTS_DEMO)/faces $(SHOTS_DEMO)/taps $(SHOTS_DEMO)/results --out docs/img
 
 bench: $(STAMP)
 	for b in benchmarks/*.py; do $(BIN)/python $$b || exit 1; done
 
 clean:
-	rm -rf $(VENV) demo demo.rrd .pytest_cache
+	rm -rf $(VENV) demo demo.rrd build .pytest_cache
