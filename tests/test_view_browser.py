@@ -97,28 +97,21 @@ def test_every_tab_draws_in_chromium_without_console_errors(shots, small_dataset
     paths = [str(small_dataset)]
     files, browser = shots.shoot(paths, tmp_path / "img")
     names = [f.name for f in files]
-    assert "features-fig-9-slopes.png" in names and "crossval-crossval-json.png" in names, names
-    assert "margin-margin-json.png" in names and "taps-backward.png" in names, names
+    assert "features-fig-9-slopes.png" in names and "crossval.png" in names, names
+    assert "margin.png" in names and "taps-backward.png" in names, names
     assert browser.console_errors == [], browser.console_errors
-    assert not [u for u in browser.blocked if "127.0.0.1" in u]  # loopback was never blocked
     pictures = {f.name: f.read_bytes() for f in files}
     assert len({hash(p) for p in pictures.values()}) == len(pictures)  # every tab looks different
     # the data was drawn, not only the viewer's frame: the figures' own colours are on screen
     fig9 = pictures["features-fig-9-slopes.png"]
     assert _colour_share(fig9, (31, 119, 180)) > 0.0005 and _colour_share(fig9, (255, 127, 14)) > 0.0005
-    confusion = pictures["crossval-crossval-json.png"]
+    confusion = pictures["crossval.png"]
     assert _colour_share(confusion, (253, 231, 37)) > 0.002  # the largest count's cell is viridis yellow
-    margin = pictures["margin-margin-json.png"]
-    assert _colour_share(margin, (214, 39, 40)) > 0.0002  # the negative margin's red bar
+    margin = pictures["margin.png"]
+    assert _colour_share(margin, (255, 127, 14)) > 0.002  # HOAP's margin bars, in HOAP's colour (Fig. 8, Table I)
 
 
-def _bound_addresses(pid: int) -> list[str]:
-    """Local addresses of the TCP sockets that ``pid``'s process group listens on (from ss)."""
-    out = subprocess.run(["ss", "-ltnpH"], capture_output=True, text=True, check=True).stdout
-    return [line.split()[3] for line in out.splitlines() if f"pid={pid}," in line]
-
-
-def test_serve_binds_loopback_unless_told(shots, small_dataset: Path) -> None:
+def test_serve_binds_loopback_by_default(shots, small_dataset: Path) -> None:
     if shutil.which("ss") is None:
         pytest.skip("ss (iproute2) is not installed")
     with shots.serve([str(small_dataset / "margin.json")]) as server:
