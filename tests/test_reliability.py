@@ -227,6 +227,7 @@ def cell(cmd: str, name: str, path: Path, model: Path, code: int, stdout: str, s
     bad = model if path == FACE and model.name != "good.json" else path
     text = text.replace(str(bad), "FILE").replace(str(model), "MODEL").replace("tactool: error: ", "")
     text = re.sub(r"/\S+/(mended\.mcap|features)", r"OUT/\1", text)
+    text = re.sub(r"stops at line \d+", "stops at line L", text)  # where the model file was cut
     return f"{code}: {text}".replace("|", "\\|")
 
 

@@ -197,6 +197,11 @@ def load_model(path: str | Path, *, trust_edited: bool = False) -> tuple[PerClas
         raise ModelError(f"cannot be read: {exc.strerror}", path) from None
     try:
         doc = json.loads(text, parse_constant=lambda c: (_ for _ in ()).throw(ValueError(f"{c} is not allowed")))
+    except json.JSONDecodeError as exc:
+        if exc.pos >= len(text.rstrip()) - 1:  # the text stops inside the document
+            raise ModelError(f"not valid JSON: it stops at line {exc.lineno} in the middle of the document "
+                             "(truncated?)", path) from None  # fmt: skip
+        raise ModelError(f"not valid JSON: {exc}", path) from None
     except ValueError as exc:
         raise ModelError(f"not valid JSON: {exc}", path) from None
     except RecursionError:
