@@ -37,13 +37,13 @@ def main() -> None:
     print(f"{report.cases} cases in {report.seconds:.0f} s ({1000 * report.seconds / max(report.cases, 1):.0f} ms a case)")
     print("mutations:", ", ".join(f"{k} {v}" for k, v in sorted(report.mutations.items())))
     print("outcomes (info and preprocess each):", ", ".join(f"{k} {v}" for k, v in sorted(report.outcomes.items())))
-    print(f"largest peak allocation: {report.peak_ratio:.1%} of its case's budget")
+    print(f"largest peak allocation of the {report.traced} traced cases: {report.peak_ratio:.1%} of its budget")
     print(f"findings: {len(report.findings)}")
     for finding in report.findings:
         print(f"  {finding}")
     if args.json_out:
         doc = {"seed": report.seed, "start": args.start, "cases": report.cases, "seconds": round(report.seconds, 1),
-               "mutations": report.mutations, "outcomes": report.outcomes, "peak_ratio": report.peak_ratio,
+               "mutations": report.mutations, "outcomes": report.outcomes, "peak_ratio": report.peak_ratio, "traced": report.traced,
                "findings": [str(f) for f in report.findings]}  # fmt: skip
         args.json_out.write_text(json.dumps(doc, indent=2) + "\n")
     sys.exit(1 if report.findings else 0)

@@ -5,8 +5,10 @@ truncations, swapped and duplicated chunks, oversized length fields, overwritten
 runs it in-process through what ``tactool info`` and ``tactool preprocess --allow-partial``
 call. A case passes when each either returns or raises a :class:`tactool.errors.TactoolError`;
 it fails on any other exception, on running over its time limit (a hang), or on allocating more
-memory than the file justifies (traced by :mod:`tracemalloc`; a length of 2**63 must not be
-believed). Cases are reproducible from ``(seed, case)``.
+memory than the file justifies: every case runs under an address-space limit (a length of 2**63
+or 2**32 believed is a MemoryError at once), and one case in :data:`TRACE_EVERY` has its peak
+allocation traced by :mod:`tracemalloc` against a budget of the file's size. Cases are
+reproducible from ``(seed, case)``.
 """
 
 from __future__ import annotations
@@ -34,8 +36,14 @@ CORPUS_SOURCES = [
 MUTATIONS = ("bit flips", "truncation", "swapped chunks", "duplicated chunk", "oversized length", "overwritten run")
 #: Peak traced memory allowed for one case: this many times the file's size, plus a floor for
 #: the interpreter's and numpy's working sets (decoded arrays, lowess, the feature file written).
+#: Checked exactly (tracemalloc) on one case in TRACE_EVERY, which makes a case ~7 times slower.
 MEMORY_PER_BYTE = 200
 MEMORY_FLOOR = 48 * 2**20
+TRACE_EVERY = 10
+#: Every case runs under an address-space limit this far above the process's size at the start:
+#: any allocation that believes a huge length (2**32, 2**63 bytes) fails at once as MemoryError,
+#: which is a finding. Cheap, so it guards every case.
+ADDRESS_SPACE_HEADROOM = 1 * 2**30
 TIME_LIMIT_S = 5.0
 HUGE = (2**63, 2**64 - 1, 2**32 - 1, 2**31, 2**40)
 
@@ -62,7 +70,8 @@ class FuzzReport:
     seconds: float = 0.0
     outcomes: dict[str, int] = field(default_factory=dict)  # "ok" / error class name → count
     mutations: dict[str, int] = field(default_factory=dict)
-    peak_ratio: float = 0.0  # the largest peak memory of a case, over its budget
+    peak_ratio: float = 0.0  # the largest peak memory of a traced case, over its budget
+    traced: int = 0  # cases whose allocations were traced (one in TRACE_EVERY)
     findings: list[Finding] = field(default_factory=list)
 
 
@@ -190,6 +199,40 @@ def mutate(data: bytes, rng: np.random.Generator) -> tuple[str, bytes]:
     return kind, bytes(buf)
 
 
+def _address_space() -> int:
+    """The process's virtual size in bytes (Linux /proc), or 0 where unknown."""
+    try:
+        pages = int(Path("/proc/self/statm").read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        return 0
+    import os
+
+    return pages * os.sysconf("SC_PAGE_SIZE")
+
+
+@contextlib.contextmanager
+def address_space_limit(headroom: int) -> Iterator[None]:
+    """RLIMIT_AS at the current size plus ``headroom`` while inside (Linux; a no-op elsewhere)."""
+    try:
+        import resource
+    except ImportError:  # pragma: no cover - not POSIX
+        yield
+        return
+    size = _address_space()
+    previous = resource.getrlimit(resource.RLIMIT_AS)
+    if not size:
+        yield
+        return
+    limit = size + headroom
+    if previous[1] != resource.RLIM_INFINITY:
+        limit = min(limit, previous[1])
+    resource.setrlimit(resource.RLIMIT_AS, (limit, previous[1]))
+    try:
+        yield
+    finally:
+        resource.setrlimit(resource.RLIMIT_AS, previous)
+
+
 @contextlib.contextmanager
 def time_limit(seconds: float) -> Iterator[None]:
     def expire(_signum: int, _frame: object) -> None:
@@ -235,34 +278,36 @@ def fuzz(seed: int, cases: int, corpus: dict[str, bytes] | None = None, time_lim
         folder = Path(tmp)
         corpus = corpus or build_corpus(folder, face_frames)
         names = sorted(corpus)
-        tracemalloc.start()
-        try:
-            for case in range(start, start + cases):
-                rng = np.random.default_rng([seed, case])
-                source = names[int(rng.integers(len(names)))]
-                mutation, data = mutate(corpus[source], rng)
-                report.mutations[mutation] = report.mutations.get(mutation, 0) + 1
-                path = folder / "case.mcap"
-                path.write_bytes(data)
-                budget = MEMORY_FLOOR + MEMORY_PER_BYTE * len(data)
-                tracemalloc.reset_peak()
-                base = tracemalloc.get_traced_memory()[0]
-                try:
-                    with time_limit(time_limit_s):
-                        outcomes = run_case(path, folder / "out")
-                except (Exception, CaseTimeout) as exc:  # noqa: BLE001 - any of them is a finding
-                    report.findings.append(Finding(case, source, mutation, f"{type(exc).__name__}: {exc}"[:300]))
-                    outcomes = ["FINDING"]
-                peak = tracemalloc.get_traced_memory()[1] - base
+        for case in range(start, start + cases):
+            rng = np.random.default_rng([seed, case])
+            source = names[int(rng.integers(len(names)))]
+            mutation, data = mutate(corpus[source], rng)
+            report.mutations[mutation] = report.mutations.get(mutation, 0) + 1
+            path = folder / "case.mcap"
+            path.write_bytes(data)
+            budget = MEMORY_FLOOR + MEMORY_PER_BYTE * len(data)
+            traced = case % TRACE_EVERY == 0
+            if traced:
+                tracemalloc.start()
+            try:
+                with time_limit(time_limit_s), address_space_limit(ADDRESS_SPACE_HEADROOM):
+                    outcomes = run_case(path, folder / "out")
+            except (Exception, CaseTimeout) as exc:  # noqa: BLE001 - any of them is a finding
+                report.findings.append(Finding(case, source, mutation, f"{type(exc).__name__}: {exc}"[:300]))
+                outcomes = ["FINDING"]
+            finally:
+                if traced:
+                    peak = tracemalloc.get_traced_memory()[1]
+                    tracemalloc.stop()
+            if traced:
+                report.traced += 1
                 report.peak_ratio = max(report.peak_ratio, peak / budget)
                 if peak > budget:
                     report.findings.append(Finding(case, source, mutation, f"allocated {peak} bytes for a file of {len(data)}"))
-                for o in outcomes:
-                    report.outcomes[o] = report.outcomes.get(o, 0) + 1
-                report.cases += 1
-                if progress and report.cases % 1000 == 0:
-                    print(f"  {case} cases, {len(report.findings)} findings, {time.perf_counter() - t0:.0f} s", flush=True)
-        finally:
-            tracemalloc.stop()
+            for o in outcomes:
+                report.outcomes[o] = report.outcomes.get(o, 0) + 1
+            report.cases += 1
+            if progress and report.cases % 1000 == 0:
+                print(f"  {report.cases} cases, {len(report.findings)} findings, {time.perf_counter() - t0:.0f} s", flush=True)
     report.seconds = time.perf_counter() - t0
     return report

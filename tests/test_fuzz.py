@@ -15,7 +15,7 @@ import pytest
 from fuzzing import MUTATIONS, fuzz
 
 SEED = int(os.environ.get("TACTOOL_FUZZ_SEED", "0"))
-CASES = int(os.environ.get("TACTOOL_FUZZ_CASES", "500"))
+CASES = int(os.environ.get("TACTOOL_FUZZ_CASES", "1000"))
 
 
 @pytest.mark.slow
@@ -72,3 +72,12 @@ FOUND = [
 def test_what_the_long_fuzz_runs_found_stays_fixed(seed: int, case: int) -> None:
     report = fuzz(seed, 1, face_frames=100, start=case)
     assert report.cases == 1 and not report.findings, report.findings
+
+
+def test_the_address_space_guard_refuses_a_believed_huge_length() -> None:
+    """What every fuzz case runs under: an allocation of 2**32 bytes fails at once."""
+    from fuzzing import ADDRESS_SPACE_HEADROOM, address_space_limit
+
+    with address_space_limit(ADDRESS_SPACE_HEADROOM), pytest.raises(MemoryError):
+        bytearray(2**32)
+    assert len(bytearray(2**20)) == 2**20  # and is lifted afterwards
