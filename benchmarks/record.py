@@ -60,13 +60,13 @@ def bare_physics(simulated_s: float) -> float:
     from tactool.sim.face_scan import PHYSICS_HZ
 
     p = pybullet()
-    hand = hand_model.hand_world()
-    hand.reset([0.0, 0.0, 0.0], {})
-    p.setTimeStep(1.0 / PHYSICS_HZ, physicsClientId=hand.client)
-    start = time.perf_counter()
-    for _ in range(int(simulated_s * PHYSICS_HZ)):
-        p.stepSimulation(physicsClientId=hand.client)
-    return time.perf_counter() - start
+    with hand_model.open_hand() as hand:
+        hand.reset([0.0, 0.0, 0.0], {})
+        p.setTimeStep(1.0 / PHYSICS_HZ, physicsClientId=hand.client)
+        start = time.perf_counter()
+        for _ in range(int(simulated_s * PHYSICS_HZ)):
+            p.stepSimulation(physicsClientId=hand.client)
+        return time.perf_counter() - start
 
 
 def measure(case: Case, repeat: int) -> tuple[float, float, float]:

@@ -29,7 +29,7 @@ from tactool.evaluate.first_tap import DEFAULT_BINS, crossval, localise  # noqa:
 from tactool.preprocess import load_features  # noqa: E402
 from tactool.preprocess.tap import preprocess_tap  # noqa: E402
 from tactool.session import FeatureSet  # noqa: E402
-from tactool.sim.tap import TapModel, scenario_taps, simulate_tap  # noqa: E402
+from tactool.sim.tap import TapModel, TapSimulator, scenario_taps  # noqa: E402
 
 SCENARIOS = ("backward", "lateral")
 SEEDS = (0, 1, 2, 3, 4)
@@ -91,7 +91,8 @@ class Sweeps:
         key = (scenario, seed)
         if key not in self.sessions:
             log(f"simulating {scenario}, seed {seed}")
-            self.sessions[key] = [simulate_tap(scenario, t.index, seed) for t in scenario_taps(scenario)]
+            with TapSimulator() as sim:
+                self.sessions[key] = [sim.tap(scenario, t.index, seed) for t in scenario_taps(scenario)]
         return self.sessions[key]
 
     def get(self, scenario: str, seed: int, variant: str = "before") -> list[FeatureSet]:

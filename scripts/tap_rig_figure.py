@@ -23,7 +23,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from tactool.layout import fingertip_layout  # noqa: E402
+from tactool.sensor import fingertip_layout  # noqa: E402
 from tactool.sim import tap  # noqa: E402
 
 
@@ -47,9 +47,10 @@ def pad_outline() -> np.ndarray:
 def contact(scenario: str) -> np.ndarray:
     """Probes in contact with the flat face at the reference depth, fingertip frame (J', 3) m."""
     model = tap.TapModel()
-    scene = tap._scene(scenario)
-    z = scene.touch_height(-0.03, 0.0)
-    pen = scene.penetrations(-0.03, 0.0, z - model.reference_depth_m)
+    with tap.TapSimulator(model) as sim:
+        scene = sim.scene(scenario)
+        z = scene.touch_height(-0.03, 0.0)
+        pen = scene.penetrations(-0.03, 0.0, z - model.reference_depth_m)
     return tap._pad(fingertip_layout().radius).points[pen > 0]
 
 

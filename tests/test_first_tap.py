@@ -103,14 +103,17 @@ def test_localise_between_training_positions(train_seed: int) -> None:
     odd ones, which no class was trained on: across the edge, the error is under half a uniform
     guess's on every seed pair (the best possible is 1 mm); in backward's edge region it is
     below chance too. docs/results-taps.md reports the numbers."""
-    from tactool.sim.tap import scenario_taps, simulate_tap
+    from tactool.sim.tap import TapSimulator, scenario_taps
+
+    sim = TapSimulator()
 
     def sweep(scenario: str, seed: int, key: str, parity: int) -> list:
         taps = [t for t in scenario_taps(scenario) if round(getattr(t, key)) % 2 == parity]
-        return [preprocess_tap(simulate_tap(scenario, t.index, seed)) for t in taps]
+        return [preprocess_tap(sim.tap(scenario, t.index, seed)) for t in taps]
 
-    result = localise(sweep("across", train_seed, "inside_mm", 0), sweep("across", train_seed + 1, "inside_mm", 1),
-                      key="inside_mm")  # fmt: skip
+    with sim:
+        result = localise(sweep("across", train_seed, "inside_mm", 0), sweep("across", train_seed + 1, "inside_mm", 1),
+                          key="inside_mm")  # fmt: skip
     assert len(result["classes"]) == 5 and len(result["taps"]) == 6  # trained at +4 … −4, tested at +5 … −5
     assert all(t["error_mm"] >= 1.0 for t in result["taps"])  # no test position was trained on
     assert result["mean_abs_error_mm"] < 0.5 * result["chance_any_mm"]

@@ -106,13 +106,15 @@ def test_threshold_decision_at_n_does_not_change_when_later_samples_do(seed: int
     nor the posterior, whether the tap is preprocessed whole or streamed."""
     from tactool.evaluate.active import classify_until_sure, posterior_path
     from tactool.evaluate.first_tap import fit_histograms
-    from tactool.preprocess.tap import DEFAULTS, OnlineTap, to_pressure
-    from tactool.sim.tap import simulate_tap
+    from tactool.preprocess.tap import DEFAULTS, OnlineTap
+    from tactool.sensor import to_pressure
+    from tactool.sim.tap import TapSimulator
 
     rng = np.random.default_rng(seed)
-    model = fit_histograms([preprocess_tap(simulate_tap("backward", i, seed)) for i in (0, 10)], 20, 0)
-    for index in (5, 15, 19):
-        session = simulate_tap("backward", index, seed)
+    with TapSimulator() as sim:
+        model = fit_histograms([preprocess_tap(sim.tap("backward", i, seed)) for i in (0, 10)], 20, 0)
+        sessions = {index: sim.tap("backward", index, seed) for index in (5, 15, 19)}
+    for index, session in sessions.items():
         for threshold in (0.99, 0.999999):
             predicted, posterior, used = classify_until_sure(model, preprocess_tap(session), threshold)
             # Streamed: one raw sample at a time, the decision at the first sure sample.

@@ -6,6 +6,8 @@ Every simulation here is seeded; a scan takes about 0.2 s of CPU.
 from __future__ import annotations
 
 import hashlib
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -16,18 +18,27 @@ from tactool.cli import cli
 from tactool.io import read_session
 from tactool.session import Experiment, Source, TaxelEncoding
 from tactool.sim import hand as hand_model
-from tactool.sim.face_scan import RECORD_HZ, Controller, clearance, record_faces, run_scan, simulate_scan
+from tactool.sim._bullet import pybullet
+from tactool.sim.face_scan import (RECORD_HZ, Controller, FaceSimulator, clearance, record_faces, run_scan,
+                                   simulate_scan)  # fmt: skip
 from tactool.sim.faces import FACE_NAMES, load_face
 
 SEED = 11
 
 
+@pytest.fixture(scope="module")
+def sim():
+    """One simulator (one PyBullet world) for the module's scans."""
+    with FaceSimulator() as simulator:
+        yield simulator
+
+
 @pytest.fixture(scope="module", params=[SEED, SEED + 1])
-def doll1_scan(request):
+def doll1_scan(request, sim):
     """A central Doll1 trajectory: one finger passes over the nose (two seeds: the claims on it
     must not depend on one)."""
     print(f"seed {request.param}")
-    return run_scan("Doll1", 4, seed=request.param)
+    return sim.run("Doll1", 4, seed=request.param)
 
 
 # --- faces ---------------------------------------------------------------------------------
@@ -140,9 +151,9 @@ def test_finger_angles_follow_the_face_profile(doll1_scan):
     assert np.ptp(theta) > 6
 
 
-def test_different_faces_give_different_profiles():
-    a = simulate_scan("Doll1", 5, seed=SEED)
-    b = simulate_scan("HOAP", 5, seed=SEED)
+def test_different_faces_give_different_profiles(sim):
+    a = sim.scan("Doll1", 5, seed=SEED)
+    b = sim.scan("HOAP", 5, seed=SEED)
     assert len(a.joint_t) != len(b.joint_t) or not np.allclose(a.joint_position, b.joint_position)
     # HOAP's visor comes 12 mm towards the hand: the fingers open over it, then close below it.
     hoap = np.degrees(b.joint("l_hand_medium_proximal_joint"))
@@ -151,25 +162,25 @@ def test_different_faces_give_different_profiles():
     assert hoap[len(hoap) // 2 :].mean() > top.min() + 6
 
 
-def test_rest_of_the_hand_stays_off_the_face(doll1_scan):
+def test_rest_of_the_hand_stays_off_the_face(sim, doll1_scan):
     assert clearance("Doll1", doll1_scan.session) > 0.001
-    robota = simulate_scan("Robota", 0, seed=SEED)  # an outer trajectory
-    assert clearance("Robota", robota) > 0.001
+    robota = sim.scan("Robota", 0, seed=SEED)  # an outer trajectory
+    assert sim.clearance("Robota", robota) > 0.001
 
 
-def test_trajectories_span_the_width():
+def test_trajectories_span_the_width(sim):
     face = load_face("Robota")
-    offsets = [simulate_scan("Robota", i, seed=SEED, trajectories=3).meta.params["horizontal_offset_m"] for i in (0, 2)]
+    offsets = [sim.scan("Robota", i, seed=SEED, trajectories=3).meta.params["horizontal_offset_m"] for i in (0, 2)]
     assert offsets[0] < -face.width / 5 and offsets[1] > face.width / 5
 
 
-def test_trajectory_seeds_are_independent():
-    first = simulate_scan("Doll2", 1, seed=SEED)
-    simulate_scan("HOAP", 1, seed=SEED)  # another face in between changes nothing
-    again = simulate_scan("Doll2", 1, seed=SEED)
+def test_trajectory_seeds_are_independent(sim):
+    first = simulate_scan("Doll2", 1, seed=SEED)  # in a world of its own
+    sim.scan("HOAP", 1, seed=SEED)  # another face in between, in the shared world, changes nothing
+    again = sim.scan("Doll2", 1, seed=SEED)
     np.testing.assert_array_equal(first.joint_position, again.joint_position)
     np.testing.assert_array_equal(first.taxels, again.taxels)
-    other = simulate_scan("Doll2", 2, seed=SEED)
+    other = sim.scan("Doll2", 2, seed=SEED)
     assert other.meta.params["hand_face_distance_m"] != first.meta.params["hand_face_distance_m"]
 
 
@@ -190,7 +201,20 @@ def test_same_seed_same_bytes_other_seed_other_bytes(tmp_path):
     assert [p.name for p in b] == [p.name for p in c]
 
 
-def test_file_contents_round_trip(tmp_path):
+def test_the_simulator_owns_its_world_and_closes_it():
+    """No PyBullet at import; the hand's world is the simulator's and is disconnected when its
+    ``with`` block ends."""
+    code = "import sys, tactool.sim.face_scan; print('pybullet' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "False"
+    with FaceSimulator() as simulator:
+        client = simulator.hand.client
+        p = pybullet()
+        assert p.isConnected(client)
+    assert not p.isConnected(client) and simulator.hand.client == -1
+
+
+def test_file_contents_round_trip(tmp_path, sim):
     runner = CliRunner()
     result = runner.invoke(cli, ["record", "sim-face", "--face", "Doll2", "--trajectories", "1",
                                  "--seed", str(SEED), "--out", str(tmp_path)])  # fmt: skip
@@ -204,7 +228,7 @@ def test_file_contents_round_trip(tmp_path):
     assert session.taxel_encoding == TaxelEncoding.PRESSURE_0_255
     assert session.finger_names == ("index", "middle")
     assert session.joint_names == hand_model.JOINT_NAMES
-    expected = simulate_scan("Doll2", 0, seed=SEED, trajectories=1)
+    expected = sim.scan("Doll2", 0, seed=SEED, trajectories=1)
     np.testing.assert_allclose(session.joint_position, expected.joint_position)
     assert session.joint_t[0] == expected.joint_t[0]
 
@@ -284,7 +308,9 @@ def test_recorded_z_carries_the_end_effector_error_and_scans_vary(seed):
     assert 0.5 * face_scan.Z_NOISE_SD < residual.std() < 1.5 * face_scan.Z_NOISE_SD
     assert abs(m.z_offset) < 4 * face_scan.Z_OFFSET_SD and abs(m.z_scale) < 4 * face_scan.Z_SCALE_SD
     assert s.meta.params["z_offset_m"] == round(m.z_offset, 6) and s.meta.params["z_scale"] == round(m.z_scale, 6)
-    others = [face_scan.plan_motion(load_face("Robota"), i, 10, face_scan.trajectory_rng("Robota", i, seed))
+    with FaceSimulator() as sim:
+        pads = sim.nominal_pads
+    others = [face_scan.plan_motion(load_face("Robota"), i, 10, face_scan.trajectory_rng("Robota", i, seed), pads)
               for i in range(10)]  # fmt: skip
     starts = np.array([o.z_start for o in others])
     assert np.ptp(starts) > 0.001 and np.ptp(starts) <= 2 * face_scan.START_STOP_JITTER

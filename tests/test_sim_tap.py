@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -11,7 +13,8 @@ from click.testing import CliRunner
 from tactool.cli import cli
 from tactool.io import read_session
 from tactool.session import SIM_EPOCH_NS, Experiment, Source, TaxelEncoding
-from tactool.sim.tap import NO_CONTACT, TapModel, record_taps, scenario_taps, simulate_tap
+from tactool.sensor import CAPACITIVE_NO_CONTACT as NO_CONTACT
+from tactool.sim.tap import TapModel, TapSimulator, record_taps, scenario_taps, simulate_tap
 
 SEED = 0
 MODEL = TapModel()
@@ -27,15 +30,35 @@ def drop(session) -> np.ndarray:
 
 
 @pytest.fixture(scope="module")
-def backward() -> list:
-    print(f"seed {SEED}")
-    return [simulate_tap("backward", t.index, SEED) for t in scenario_taps("backward")]
+def sim():
+    with TapSimulator() as simulator:
+        yield simulator
 
 
 @pytest.fixture(scope="module")
-def lateral() -> list:
+def backward(sim) -> list:
     print(f"seed {SEED}")
-    return [simulate_tap("lateral", t.index, SEED) for t in scenario_taps("lateral")]
+    return [sim.tap("backward", t.index, SEED) for t in scenario_taps("backward")]
+
+
+@pytest.fixture(scope="module")
+def lateral(sim) -> list:
+    print(f"seed {SEED}")
+    return [sim.tap("lateral", t.index, SEED) for t in scenario_taps("lateral")]
+
+
+def test_the_simulator_owns_its_worlds_and_closes_them():
+    """No PyBullet at import, no world left behind: each scenario's world is the simulator's
+    and is disconnected when its ``with`` block ends; a fresh simulator gives the same tap."""
+    code = "import sys, tactool.sim.tap; print('pybullet' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "False"
+    with TapSimulator() as simulator:
+        first = simulator.tap("across", 3, SEED)
+        scene = simulator.scene("across")
+        assert scene.p.isConnected(scene.client)
+    assert scene.client == -1
+    assert np.array_equal(first.taxels, simulate_tap("across", 3, SEED).taxels)
 
 
 def test_scenarios_labels_and_positions():
@@ -101,24 +124,24 @@ def test_no_contact_reads_244_with_noise_and_a_drift_continuous_over_the_scenari
     assert total.std() > 5
 
 
-def test_drift_is_the_same_whichever_tap_is_simulated():
+def test_drift_is_the_same_whichever_tap_is_simulated(sim):
     """A tap's baseline comes from the scenario's drift, not from the tap's own draw: tap 5
     simulated alone equals tap 5 simulated after the others (same seed, same bytes)."""
     alone = simulate_tap("lateral", 5, SEED + 3)
     for i in range(5):
-        simulate_tap("lateral", i, SEED + 3)
-    assert np.array_equal(alone.taxels, simulate_tap("lateral", 5, SEED + 3).taxels)
+        sim.tap("lateral", i, SEED + 3)
+    assert np.array_equal(alone.taxels, sim.tap("lateral", 5, SEED + 3).taxels)
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_backward_edge_moves_under_the_fingertip(seed):
+def test_backward_edge_moves_under_the_fingertip(sim, seed):
     """Backward follows the xy-table across the edge (docs/tap-rig.md): the plane taps all
     have the whole pad on the wall; across the edge region the edge moves from the tip to
     behind the pad centre, so the tip ring (taxels 9-12) loses its load tap by tap while the
     base ring (1-4) takes more, and the pad sinks deeper. Holds on every seed tried."""
     taps = scenario_taps("backward")
     assert [t.inside_mm for t in taps] == [18.0 - x for x in range(20)]
-    sessions = [simulate_tap("backward", t.index, seed) for t in taps]
+    sessions = [sim.tap("backward", t.index, seed) for t in taps]
     d = np.array([drop(s)[CONTACT].mean(0) for s in sessions])  # (20, 12)
     tip, base = d[:, 8:12].sum(1), d[:, 0:4].sum(1)
     plane_tip = tip[:10]
@@ -130,14 +153,14 @@ def test_backward_edge_moves_under_the_fingertip(seed):
     assert depth[-3:].mean() > depth[:10].mean() + 0.1
 
 
-def test_rig_errors_have_their_documented_sizes():
+def test_rig_errors_have_their_documented_sizes(sim):
     """Per tap, the finger's pose carries σ 0.3° about each axis and the hold depth σ 0.05 mm
     (TapModel.pose_error_deg, depth_error_m): measured over 3 seeds × 3 scenarios."""
     pose, depth = [], []
     for seed in (0, 1, 2):
         for scenario in ("backward", "lateral", "across"):
             for t in scenario_taps(scenario):
-                p = simulate_tap(scenario, t.index, seed).meta.params
+                p = sim.tap(scenario, t.index, seed).meta.params
                 pose.append(p["pose_error_deg"])
                 depth.append(p["depth_error_mm"])
     pose, depth = np.array(pose), np.array(depth)
@@ -148,10 +171,10 @@ def test_rig_errors_have_their_documented_sizes():
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_edge_in_lateral_unloads_the_tip(seed):
+def test_edge_in_lateral_unloads_the_tip(sim, seed):
     tip = [8, 9, 10, 11]  # taxels 9-12, over the void when the tip overhangs the edge
     middle = [4, 5, 6, 7]
-    for s in [simulate_tap("lateral", t.index, seed) for t in scenario_taps("lateral")]:
+    for s in [sim.tap("lateral", t.index, seed) for t in scenario_taps("lateral")]:
         d = drop(s)[CONTACT].mean(0)
         if s.meta.label == "plane":
             assert d[tip].sum() > 2 * d[middle].sum()
@@ -159,10 +182,10 @@ def test_edge_in_lateral_unloads_the_tip(seed):
             assert d[tip].sum() < 0.2 * d[middle].sum()
 
 
-def test_across_the_edge_the_pattern_moves_with_the_pad():
+def test_across_the_edge_the_pattern_moves_with_the_pad(sim):
     """Stepping the pad centre from 5 mm inside to 5 mm beyond the edge (backward mount): the
     column over the void (taxels 3, 7, 11) loses its load and the pad sinks deeper, tap by tap."""
-    taps = [simulate_tap("across", t.index, SEED) for t in scenario_taps("across")]
+    taps = [sim.tap("across", t.index, SEED) for t in scenario_taps("across")]
     void = np.array([drop(s)[CONTACT].mean(0)[[2, 6, 10]].sum() for s in taps])
     depth = np.array([s.meta.params["hold_depth_mm"] for s in taps])
     assert (np.diff(void[2:8]) < 0).all() and void[0] > 100 and void[-1] < 5

@@ -211,7 +211,7 @@ def default_encoding(experiment: Experiment) -> TaxelEncoding:
 def _fingertip_layout(per_finger: int | None) -> dict[str, Any]:
     if per_finger != 12:
         return {}
-    from tactool.layout import fingertip_layout  # the physical iCub fingertip, shared with the simulator
+    from tactool.sensor import fingertip_layout  # the physical iCub fingertip, shared with the simulator
 
     layout = fingertip_layout()
     return {"taxel_layout": layout.positions, "taxel_normals": layout.normals}

@@ -44,12 +44,10 @@ from typing import Any
 import numpy as np
 
 from tactool.errors import FeatureError
-from tactool.session import FeatureSet, Session, TaxelEncoding
+from tactool.sensor import to_pressure
+from tactool.session import FeatureSet, Session
 
 log = logging.getLogger(__name__)
-
-#: Raw capacitive value of a taxel without contact (tap paper, Sec. 2A).
-NO_CONTACT_RAW: float = 244.0
 
 #: Contact window of the paper: 5 s at 50 Hz (Sec. 3A).
 WINDOW_SAMPLES: int = 250
@@ -78,14 +76,6 @@ def taxel_names(finger_names: tuple[str, ...], per_finger: int) -> tuple[str, ..
     if len(finger_names) <= 1:
         return tuple(names)
     return tuple(f"{finger}.{n}" for finger in finger_names for n in names)
-
-
-def to_pressure(raw: np.ndarray, encoding: TaxelEncoding) -> np.ndarray:
-    """Raw taxel values (any shape) to float64 pressure, higher meaning more pressure."""
-    raw = np.asarray(raw, dtype=np.float64)
-    if encoding is TaxelEncoding.CAPACITIVE_0_244:
-        return NO_CONTACT_RAW - raw
-    return raw.copy()
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:

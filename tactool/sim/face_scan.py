@@ -9,6 +9,9 @@ pressure loop of the paper on their mean taxel reading (Eq. (1)); the fingertip 
 hand position are recorded.
 
 Face frame = world frame: x across the face, z up (0 at the chin's bottom), y towards the hand.
+
+:class:`FaceSimulator` owns the PyBullet world (the hand) and closes it; use it as a context
+manager to simulate many scans in one world. The module's functions each use one of their own.
 """
 
 from __future__ import annotations
@@ -25,10 +28,10 @@ import numpy as np
 from tactool.errors import InputError
 from tactool.io._files import check_output
 from tactool.session import SIM_EPOCH_NS, Experiment, Session, SessionMeta, Source, TaxelEncoding
+from tactool.sensor import fingertip_layout
 from tactool.sim import hand as hand_model
 from tactool.sim._bullet import pybullet
 from tactool.sim.faces import FACE_NAMES, FaceModel, load_face
-from tactool.layout import fingertip_layout
 from tactool.sim.taxels import SkinModel, penetration_t, quantise, reading
 
 log = logging.getLogger(__name__)
@@ -143,8 +146,11 @@ def trajectory_rng(face: str, index: int, seed: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence(entropy=seed, spawn_key=(zlib.crc32(face.encode()), index)))
 
 
-def plan_motion(face: FaceModel, index: int, trajectories: int, rng: np.random.Generator) -> Motion:
-    """Where and how fast the hand goes for trajectory ``index`` of ``trajectories``."""
+def plan_motion(face: FaceModel, index: int, trajectories: int, rng: np.random.Generator,
+                nominal_pads: np.ndarray) -> Motion:  # fmt: skip
+    """Where and how fast the hand goes for trajectory ``index`` of ``trajectories``;
+    ``nominal_pads`` (2, 3) m: the pad centres relative to the palm frame at the nominal angle
+    (:attr:`FaceSimulator.nominal_pads`)."""
     span = max(face.width / 2 - EDGE_MARGIN, 0.0)
     nominal = 0.0 if trajectories == 1 else -span + 2 * span * index / (trajectories - 1)
     offset = nominal + rng.normal(0.0, OFFSET_JITTER)
@@ -155,7 +161,7 @@ def plan_motion(face: FaceModel, index: int, trajectories: int, rng: np.random.G
     stop = rng.uniform(-START_STOP_JITTER, START_STOP_JITTER)
     z_offset = rng.normal(0.0, Z_OFFSET_SD)
     z_scale = rng.normal(0.0, Z_SCALE_SD)
-    pad_z = float(hand_model.nominal_pads()[:, 2].mean())  # pads above the palm frame, m
+    pad_z = float(nominal_pads[:, 2].mean())  # pads above the palm frame, m
     return Motion(
         offset=float(offset),
         distance=float(distance),
@@ -193,6 +199,96 @@ class ScanResult:
     true_z: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
+def _check_scan(face: str, trajectories: int, index: int | None = None) -> None:
+    if face not in FACE_NAMES:
+        raise InputError(f"unknown face {face!r}; expected one of {', '.join(FACE_NAMES)}")
+    if trajectories <= 0:
+        raise InputError(f"the number of trajectories must be positive, got {trajectories}")
+    if index is not None and not 0 <= index < trajectories:
+        raise InputError(f"trajectory index {index} is outside 0..{trajectories - 1}")
+
+
+class FaceSimulator:
+    """The face scan in PyBullet: it owns one DIRECT world with the hand loaded (loading the
+    URDF costs more than a tenth of a scan), puts it back into its saved initial state before
+    every scan, and disconnects it on :meth:`close` or at the end of a ``with`` block::
+
+        with FaceSimulator() as sim:
+            sessions = [sim.scan("Doll1", i, seed=0) for i in range(10)]
+
+    A scan depends only on (face, index, seed, trajectories, controller, skin), never on what
+    the simulator did before.
+    """
+
+    def __init__(self) -> None:
+        self.hand = hand_model.open_hand()
+        #: Pad centres (2, 3) relative to the palm frame at the nominal angle, m in face axes.
+        self.nominal_pads = self.hand.pads(hand_model.NOMINAL_ANGLE)
+
+    def __enter__(self) -> FaceSimulator:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Disconnect the PyBullet world; the simulator cannot be used afterwards."""
+        self.hand.close()
+
+    def scan(self, face: str, index: int, seed: int = 0, trajectories: int = 10,
+             controller: Controller | None = None, skin: SkinModel | None = None) -> Session:  # fmt: skip
+        """Simulate trajectory ``index`` of ``trajectories`` on ``face``; see :meth:`run`."""
+        return self.run(face, index, seed, trajectories, controller, skin).session
+
+    def run(self, face: str, index: int, seed: int = 0, trajectories: int = 10,
+            controller: Controller | None = None, skin: SkinModel | None = None) -> ScanResult:  # fmt: skip
+        """Simulate one scan (PyBullet DIRECT mode); deterministic in (face, index, seed).
+
+        Returns the session (50 Hz: joint angles (N, 4) rad, taxels (N, 2, 12) 0..255, hand
+        position (N, 3) m) with timestamps from SIM_EPOCH_NS, and diagnostics.
+        """
+        _check_scan(face, trajectories, index)
+        return _run_scan(self, face, index, seed, trajectories, controller or Controller(), skin or SkinModel())
+
+    def record(self, face: str, out_dir: Path, trajectories: int = 10, seed: int = 0, force: bool = False,
+               advance: Advance | None = None) -> list[Path]:  # fmt: skip
+        """Simulate and write ``trajectories`` scans of ``face``; see :func:`record_faces`."""
+        from tactool.io import write_session
+
+        _check_scan(face, trajectories)
+        paths = [output_path(out_dir, face, i) for i in range(trajectories)]
+        for path in paths:
+            check_output(path, force)
+        written = []
+        for i, path in enumerate(paths):
+            session = self.scan(face, i, seed=seed, trajectories=trajectories)
+            written.append(write_session(path, session, force=force))
+            log.debug("%s: %d samples, %.2f s", path, len(session.joint_t), session.duration_s)
+            if advance is not None:
+                advance(1)
+        return written
+
+    def clearance(self, face: str, session: Session, every: int = 10) -> float:
+        """Smallest gap (m) between the face and the hand parts that must not touch it; see
+        :func:`clearance`."""
+        p = pybullet()
+        model = load_face(face)
+        hand = self.hand
+        names = list(_HELD_LINK_POINTS)
+        links = [hand.links[n] for n in names]
+        gap = np.inf
+        for palm, angles in zip(session.position[::every], session.joint_position[::every], strict=True):
+            hand.reset(palm, dict(zip(session.joint_names, angles.tolist(), strict=True)))
+            points = [palm + hand_model.PALM_ROTATION @ np.array(q) for q in _PALM_POINTS]
+            for name, state in zip(names, p.getLinkStates(hand.body, links, computeForwardKinematics=1,
+                                                          physicsClientId=hand.client), strict=True):  # fmt: skip
+                rot = np.array(p.getMatrixFromQuaternion(state[5])).reshape(3, 3)
+                points += [np.array(state[4]) + rot @ np.array(q) for q in _HELD_LINK_POINTS[name]]
+            pts = np.array(points)
+            gap = min(gap, float((pts[:, 1] - model.depth(pts[:, 0], pts[:, 2])).min()))
+        return gap
+
+
 def simulate_scan(
     face: str,
     index: int,
@@ -213,24 +309,18 @@ def run_scan(
     controller: Controller | None = None,
     skin: SkinModel | None = None,
 ) -> ScanResult:
-    """Simulate one scan in PyBullet (DIRECT mode); deterministic in (face, index, seed).
+    """:meth:`FaceSimulator.run` in a simulator of its own (for several scans, share one)."""
+    _check_scan(face, trajectories, index)
+    with FaceSimulator() as sim:
+        return sim.run(face, index, seed, trajectories, controller, skin)
 
-    Returns the session (50 Hz: joint angles (N, 4) rad, taxels (N, 2, 12) 0..255, hand
-    position (N, 3) m) with timestamps from SIM_EPOCH_NS, and diagnostics.
-    """
+
+def _run_scan(sim: FaceSimulator, face: str, index: int, seed: int, trajectories: int, ctrl: Controller,
+              skin: SkinModel) -> ScanResult:  # fmt: skip
     p = pybullet()
-
-    if face not in FACE_NAMES:
-        raise InputError(f"unknown face {face!r}; expected one of {', '.join(FACE_NAMES)}")
-    if trajectories <= 0:
-        raise InputError(f"the number of trajectories must be positive, got {trajectories}")
-    if not 0 <= index < trajectories:
-        raise InputError(f"trajectory index {index} is outside 0..{trajectories - 1}")
     model = load_face(face)
-    ctrl = controller or Controller()
-    skin = skin or SkinModel()
     rng = trajectory_rng(face, index, seed)
-    motion = plan_motion(model, index, trajectories, rng)
+    motion = plan_motion(model, index, trajectories, rng, sim.nominal_pads)
     layout = fingertip_layout()
 
     n_samples = int(np.floor(motion.duration * RECORD_HZ)) + 1
@@ -241,13 +331,13 @@ def run_scan(
     z_noise = rng.normal(0.0, Z_NOISE_SD, size=n_samples)
 
     # The palm frame's path: x centres the pads on the offset, y keeps the distance.
-    hand_x = motion.offset - float(hand_model.nominal_pads()[:, 0].mean())
+    hand_x = motion.offset - float(sim.nominal_pads[:, 0].mean())
     hand_y = model.apex + motion.distance
     t_motion = (np.arange(n_steps) - n_settle) * DT  # < 0 while settling
     hand_z = motion.z(np.clip(t_motion, 0.0, None))
     hand_vz = np.gradient(hand_z, DT)
 
-    hand = hand_model.hand_world()
+    hand = sim.hand
     hand.reset(np.array([hand_x, hand_y, hand_z[0]]), {
         **{j: INITIAL_ANGLE for j in hand_model.PROXIMAL.values()},
         **{j: INITIAL_ANGLE * hand_model.DISTAL_COUPLING for j in hand_model.DISTAL.values()},
@@ -392,28 +482,15 @@ def record_faces(
     force: bool = False,
     advance: Advance | None = None,
 ) -> list[Path]:
-    """Simulate and write ``trajectories`` scans of ``face`` to ``out_dir/<Face>_<NN>.mcap``.
+    """Simulate and write ``trajectories`` scans of ``face`` to ``out_dir/<Face>_<NN>.mcap``,
+    all in one :class:`FaceSimulator`.
 
     Every output is checked before the first simulation, so that an existing file (without
     ``force``) or an unwritable folder fails at once. ``advance(1)`` is called per trajectory.
     """
-    from tactool.io import write_session
-
-    if face not in FACE_NAMES:
-        raise InputError(f"unknown face {face!r}; expected one of {', '.join(FACE_NAMES)}")
-    if trajectories <= 0:
-        raise InputError(f"the number of trajectories must be positive, got {trajectories}")
-    paths = [output_path(out_dir, face, i) for i in range(trajectories)]
-    for path in paths:
-        check_output(path, force)
-    written = []
-    for i, path in enumerate(paths):
-        session = simulate_scan(face, i, seed=seed, trajectories=trajectories)
-        written.append(write_session(path, session, force=force))
-        log.debug("%s: %d samples, %.2f s", path, len(session.joint_t), session.duration_s)
-        if advance is not None:
-            advance(1)
-    return written
+    _check_scan(face, trajectories)
+    with FaceSimulator() as sim:
+        return sim.record(face, out_dir, trajectories=trajectories, seed=seed, force=force, advance=advance)
 
 
 #: Points that must stay off the face: the held fingers' distal links (origin and tip, in the
@@ -438,19 +515,5 @@ def clearance(face: str, session: Session, every: int = 10) -> float:
     Only the index and middle fingertip pads have a contact model, so this is how the
     simulation shows that the rest of the hand stays clear of the face.
     """
-    p = pybullet()
-    model = load_face(face)
-    hand = hand_model.hand_world()
-    names = list(_HELD_LINK_POINTS)
-    links = [hand.links[n] for n in names]
-    gap = np.inf
-    for palm, angles in zip(session.position[::every], session.joint_position[::every], strict=True):
-        hand.reset(palm, dict(zip(session.joint_names, angles.tolist(), strict=True)))
-        points = [palm + hand_model.PALM_ROTATION @ np.array(q) for q in _PALM_POINTS]
-        for name, state in zip(names, p.getLinkStates(hand.body, links, computeForwardKinematics=1,
-                                                      physicsClientId=hand.client), strict=True):  # fmt: skip
-            rot = np.array(p.getMatrixFromQuaternion(state[5])).reshape(3, 3)
-            points += [np.array(state[4]) + rot @ np.array(q) for q in _HELD_LINK_POINTS[name]]
-        pts = np.array(points)
-        gap = min(gap, float((pts[:, 1] - model.depth(pts[:, 0], pts[:, 2])).min()))
-    return gap
+    with FaceSimulator() as sim:
+        return sim.clearance(face, session, every)

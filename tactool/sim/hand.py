@@ -60,7 +60,7 @@ DISTAL_COUPLING = 1.837831702350029 / 1.6580627893946132
 #: Largest torque the coupling transmits, N m (PyBullet's gear constraint needs a bound).
 COUPLING_MAX_TORQUE = 1.0
 
-#: The fingertip frame of tactool.layout (origin at the pad centre on the surface, x
+#: The fingertip frame of tactool.sensor (origin at the pad centre on the surface, x
 #: towards the tip, z the pad's outward normal) in the URDF's fingertip link frame. The link's
 #: x runs along the finger from the distal joint, +z is the palmar side (the side the finger
 #: flexes towards). The iCub fingertip's skin is centred on the rounded end of the fingertip,
@@ -128,7 +128,10 @@ def hand_urdf() -> Path:
 
 @dataclass
 class Hand:
-    """A loaded hand: PyBullet client and body ids, joint and link indices by name."""
+    """A loaded hand: PyBullet client and body ids, joint and link indices by name.
+
+    A hand from :func:`open_hand` owns its client: :meth:`close` (or the end of a ``with``
+    block) disconnects it."""
 
     client: int
     body: int
@@ -138,6 +141,18 @@ class Hand:
     #: The palm link's centre of mass in its URDF frame, m: PyBullet places a base by its
     #: centre of mass, the session records the palm frame's origin.
     palm_com: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+
+    def __enter__(self) -> Hand:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Disconnect the hand's PyBullet client (once)."""
+        if self.client >= 0:
+            pybullet().disconnect(self.client)
+            self.client = -1
 
     def joint_ids(self, names: tuple[str, ...] | list[str]) -> list[int]:
         return [self.joints[n] for n in names]
@@ -181,11 +196,11 @@ def _set_motors(hand: Hand) -> None:
                                 forces=[5.0] * len(held), physicsClientId=hand.client)  # fmt: skip
 
 
-@functools.cache
-def hand_world() -> Hand:
-    """This process's PyBullet DIRECT world with the hand loaded: created once, and put back
-    into its saved initial state by :meth:`Hand.reset` before each simulation (loading the
-    URDF costs more than a tenth of a scan)."""
+def open_hand() -> Hand:
+    """A new PyBullet DIRECT world with the hand loaded and the finger linkages in place, its
+    state saved so that :meth:`Hand.reset` puts it back before each simulation (loading the
+    URDF costs more than a tenth of a scan, so one world serves many). The caller owns the
+    world: ``with open_hand() as hand: ...`` disconnects it at the end."""
     p = pybullet()
     client = p.connect(p.DIRECT)
     p.setGravity(0, 0, -9.81, physicsClientId=client)
@@ -200,12 +215,6 @@ def hand_world() -> Hand:
                            physicsClientId=client)  # fmt: skip
     hand.state = p.saveState(physicsClientId=client)
     return hand
-
-
-@functools.cache
-def nominal_pads() -> np.ndarray:
-    """Pad centres (2, 3) relative to the palm frame at :data:`NOMINAL_ANGLE`, m in face axes."""
-    return hand_world().pads(NOMINAL_ANGLE)
 
 
 def load_hand(client: int, position: np.ndarray) -> Hand:

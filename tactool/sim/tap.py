@@ -22,6 +22,9 @@ from the table position alone; the readings come from the contact geometry:
    the scenario), minus the pressure term with the dielectric's creep, plus white noise,
    rounded to integers.
 
+:class:`TapSimulator` owns the PyBullet worlds (one per scenario) and closes them; use it as a
+context manager. PyBullet is imported when the first world is built, not with this module.
+
 Every random choice flows from ``np.random.SeedSequence(seed)``: the fingertip's
 per-taxel gains from the first child (shared by all scenarios, as it is the same sensor),
 the scenario's baseline drift from that child's own children (one per scenario), and each
@@ -44,19 +47,15 @@ from scipy.spatial.transform import Rotation
 
 from tactool.errors import InputError, OutputError
 from tactool.io.writer import write_session
+from tactool.sensor import CAPACITIVE_NO_CONTACT, TaxelLayout, fingertip_layout
 from tactool.session import SIM_EPOCH_NS, Experiment, Session, SessionMeta, Source, TaxelEncoding
 from tactool.sim._bullet import pybullet
-from tactool.layout import TaxelLayout, fingertip_layout
-
-pb = pybullet()  # without its banner on stderr
 
 log = logging.getLogger(__name__)
 
 #: In this order: a scenario's position here picks its drift's seed child (append new ones).
 SCENARIOS: tuple[str, ...] = ("backward", "lateral", "across")
 FINGER_NAMES: tuple[str, ...] = ("fingertip",)
-#: Raw value of a taxel with no contact (TaxelEncoding.CAPACITIVE_0_244).
-NO_CONTACT: int = 244
 
 
 @dataclass(frozen=True)
@@ -200,9 +199,11 @@ PROBES_PER_BODY = 120
 
 
 class _Scene:
-    """A PyBullet DIRECT world with the wall and the fingertip of one scenario's mount."""
+    """A PyBullet DIRECT world with the wall and the fingertip of one scenario's mount; it owns
+    its physics client until :meth:`close`."""
 
     def __init__(self, doc: dict[str, Any], layout: TaxelLayout, pad: _Pad) -> None:
+        pb = self.p = pybullet()  # without its banner on stderr
         self.client = pb.connect(pb.DIRECT)
         c = self.client
         wall = rig()["wall"]
@@ -253,14 +254,14 @@ class _Scene:
         else:
             back = tilt.inv()
             pos, quat = back.apply(self.wall_centre - [u, v, z]), back.as_quat()
-        pb.resetBasePositionAndOrientation(self.wall, np.asarray(pos).tolist(), list(quat), physicsClientId=self.client)
+        self.p.resetBasePositionAndOrientation(self.wall, np.asarray(pos).tolist(), list(quat), physicsClientId=self.client)
 
     def penetrations(self, u: float, v: float, z: float, tilt: Rotation | None = None) -> np.ndarray:
         """Each load probe's penetration into the wall, metres, shape (J,); 0 where apart."""
         self.place(u, v, z, tilt)
         out = np.zeros(self.n_probes)
         for body, first in self.probe_bodies:
-            for point in pb.getClosestPoints(body, self.wall, 0.0, physicsClientId=self.client):
+            for point in self.p.getClosestPoints(body, self.wall, 0.0, physicsClientId=self.client):
                 link, distance = point[3], point[8]
                 if link >= 0 and distance < 0:
                     out[first + link] = max(out[first + link], -distance)
@@ -271,7 +272,7 @@ class _Scene:
         self.place(u, v, z, tilt)
         out = np.full(self.n_probes, reach)
         for body, first in self.probe_bodies:
-            for point in pb.getClosestPoints(body, self.wall, reach, physicsClientId=self.client):
+            for point in self.p.getClosestPoints(body, self.wall, reach, physicsClientId=self.client):
                 if point[3] >= 0:
                     out[first + point[3]] = min(out[first + point[3]], point[8])
         return out
@@ -290,15 +291,9 @@ class _Scene:
         return z
 
     def close(self) -> None:
-        pb.disconnect(self.client)
-
-
-@functools.cache
-def _scene(scenario: str) -> _Scene:
-    """One PyBullet world per scenario and process: building the fingertip's probe bodies
-    costs more than simulating a tap, and nothing in the world changes between taps but
-    the wall's placement."""
-    return _Scene(_scenario(scenario), fingertip_layout(), _pad(fingertip_layout().radius))
+        if self.client >= 0:
+            self.p.disconnect(self.client)
+            self.client = -1
 
 
 @functools.cache
@@ -310,7 +305,6 @@ def _kernel(sigma: float) -> np.ndarray:
     return np.exp(-d2 / (2 * sigma**2)) * pad.areas[None, :]
 
 
-@functools.cache
 def _fingertip_gains(seed: int, sd: float) -> np.ndarray:
     """This fingertip's per-taxel gains (P,), the same in every scenario for one seed."""
     child = np.random.SeedSequence(seed).spawn(1)[0]
@@ -345,13 +339,12 @@ class _Profile:
         return out
 
 
-@functools.cache
-def _calibration(scenario: str, model: TapModel) -> tuple[float, float]:
-    """Set force and saturation load of ``scenario``'s mount: on the flat face (edge far behind
-    the pad), the force at ``reference_depth_m``, times the scenario's ``press_scale``, and
-    the load at which the most loaded taxel falls by ``drop_ref``."""
+def _calibration(scene: _Scene, scenario: str, model: TapModel) -> tuple[float, float]:
+    """Set force and saturation load of ``scenario``'s mount (its ``scene``): on the flat face
+    (edge far behind the pad), the force at ``reference_depth_m``, times the scenario's
+    ``press_scale``, and the load at which the most loaded taxel falls by ``drop_ref``."""
     doc = _scenario(scenario)
-    prof = _Profile(_scene(scenario), -0.03, 0.0, model)  # 30 mm inside: the whole pad on the flat face
+    prof = _Profile(scene, -0.03, 0.0, model)  # 30 mm inside: the whole pad on the flat face
     force = float(np.interp(model.reference_depth_m, prof.depths, prof.load))
     top = float(np.interp(model.reference_depth_m, prof.depths, prof.taxel_load.max(1)))
     p_sat = top / -math.log(1.0 - model.drop_ref / model.drop_max)
@@ -370,7 +363,6 @@ def tap_samples(model: TapModel) -> int:
     return model.approach_samples + model.contact_samples + model.release_samples
 
 
-@functools.cache
 def scenario_baseline(scenario: str, seed: int, model: TapModel) -> np.ndarray:
     """Each taxel's no-contact reading over the whole of ``scenario``, shape (K·N, P) raw units.
 
@@ -396,13 +388,89 @@ def scenario_baseline(scenario: str, seed: int, model: TapModel) -> np.ndarray:
     offset = rng.uniform(model.baseline_offset_lo, model.baseline_offset_hi, p)  # (P,)
     rate = model.drift_rate_mean + model.drift_rate_sd * rng.standard_normal(p)  # (P,) units/s
     walk = np.cumsum(model.drift_walk_sd * rng.standard_normal((total, p)), axis=0)  # (K·N, P)
-    baseline = np.minimum(NO_CONTACT - offset[None, :] - rate[None, :] * t[:, None] - walk, NO_CONTACT)
-    baseline.flags.writeable = False  # cached: shared by every tap of the scenario
+    drifted = CAPACITIVE_NO_CONTACT - offset[None, :] - rate[None, :] * t[:, None] - walk
+    baseline = np.minimum(drifted, CAPACITIVE_NO_CONTACT)
+    baseline.flags.writeable = False  # shared by every tap of the scenario (TapSimulator keeps it)
     return baseline
 
 
+class TapSimulator:
+    """The tap rig in PyBullet, for one :class:`TapModel`: it owns one DIRECT world per scenario
+    (built when the scenario is first asked for: building the fingertip's probe bodies costs
+    more than simulating a tap, and nothing in the world changes between taps but the wall's
+    placement), the scenario's calibration and drift, and disconnects its worlds on
+    :meth:`close` or at the end of a ``with`` block::
+
+        with TapSimulator() as sim:
+            sessions = [sim.tap("backward", t.index, seed=0) for t in scenario_taps("backward")]
+
+    A tap's readings depend only on (scenario, index, seed, model), never on what the
+    simulator did before.
+    """
+
+    def __init__(self, model: TapModel | None = None) -> None:
+        self.model = model or TapModel()
+        self._scenes: dict[str, _Scene] = {}
+        self._calibrations: dict[str, tuple[float, float]] = {}
+        self._baselines: dict[tuple[str, int], np.ndarray] = {}
+
+    def __enter__(self) -> TapSimulator:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Disconnect every PyBullet world; the simulator builds new ones if used again."""
+        for scene in self._scenes.values():
+            scene.close()
+        self._scenes.clear()
+
+    def scene(self, scenario: str) -> _Scene:
+        """The PyBullet world of ``scenario``'s mount (the wall and the fingertip)."""
+        if scenario not in self._scenes:
+            self._scenes[scenario] = _Scene(_scenario(scenario), fingertip_layout(), _pad(fingertip_layout().radius))
+        return self._scenes[scenario]
+
+    def _calibration(self, scenario: str) -> tuple[float, float]:
+        if scenario not in self._calibrations:
+            self._calibrations[scenario] = _calibration(self.scene(scenario), scenario, self.model)
+        return self._calibrations[scenario]
+
+    def _baseline(self, scenario: str, seed: int) -> np.ndarray:
+        if (scenario, seed) not in self._baselines:
+            self._baselines[(scenario, seed)] = scenario_baseline(scenario, seed, self.model)
+        return self._baselines[(scenario, seed)]
+
+    def tap(self, scenario: str, index: int, seed: int = 0) -> Session:
+        """Simulate tap ``index`` (from 0, in the order taken) of ``scenario``; see :func:`simulate_tap`."""
+        return _simulate_tap(self, scenario, index, seed)
+
+    def record(self, scenario: str, out_dir: str | Path, seed: int = 0, force: bool = False,
+               advance: Callable[[int], None] | None = None) -> list[Path]:  # fmt: skip
+        """Simulate every tap of ``scenario`` into ``out_dir/tap_NN.mcap``; see :func:`record_taps`."""
+        out_dir = Path(out_dir)
+        taps = scenario_taps(scenario)
+        paths = [tap_path(out_dir, t.index) for t in taps]
+        if out_dir.exists() and not out_dir.is_dir():
+            raise OutputError("is a file, expected a folder", out_dir)
+        if not force:
+            existing = [p for p in paths if p.exists()]
+            if existing:
+                raise OutputError(f"exists already, as do {len(existing) - 1} more taps (use --force to overwrite)"
+                                  if len(existing) > 1 else "exists already (use --force to overwrite)", existing[0])  # fmt: skip
+        for spec, path in zip(taps, paths, strict=True):
+            session = self.tap(scenario, spec.index, seed)
+            write_session(path, session, force=force)
+            log.debug("%s: %s tap at x = %.1f mm", path, spec.region, spec.x_mm)
+            if advance is not None:
+                advance(1)
+        return paths
+
+
 def simulate_tap(scenario: str, index: int, seed: int = 0, model: TapModel | None = None) -> Session:
-    """Simulate tap ``index`` (from 0, in the order taken) of ``scenario``.
+    """Simulate tap ``index`` (from 0, in the order taken) of ``scenario``, in a
+    :class:`TapSimulator` of its own (to simulate several taps, use one simulator for all).
 
     Returns a :class:`Session` with ``approach + contact + release`` samples at 50 Hz:
     taxels (N, 1, 12) raw capacitive units, the table position (N, 3) metres in the table
@@ -411,7 +479,12 @@ def simulate_tap(scenario: str, index: int, seed: int = 0, model: TapModel | Non
     the topic out makes recording a third faster). Timestamps count the scenario's simulated
     time from :data:`SIM_EPOCH_NS`: tap k starts where tap k - 1 ended (k · 7 s by default).
     """
-    model = model or TapModel()
+    with TapSimulator(model) as sim:
+        return sim.tap(scenario, index, seed)
+
+
+def _simulate_tap(sim: TapSimulator, scenario: str, index: int, seed: int) -> Session:
+    model = sim.model
     doc = _scenario(scenario)
     taps = scenario_taps(scenario)
     if not 0 <= index < len(taps):
@@ -419,7 +492,7 @@ def simulate_tap(scenario: str, index: int, seed: int = 0, model: TapModel | Non
     spec = taps[index]
     layout = fingertip_layout()
     rng = np.random.default_rng(_tap_seed(seed, index, scenario))
-    force, p_sat = _calibration(scenario, model)
+    force, p_sat = sim._calibration(scenario)
     gains = _fingertip_gains(seed, model.gain_sd)
 
     # The table's setting (metres, table frame): x along the scan, set to the tap's position
@@ -450,7 +523,7 @@ def simulate_tap(scenario: str, index: int, seed: int = 0, model: TapModel | Non
     wobble = Rotation.from_euler("ZYX", [pose_error[2], -pose_error[0], pose_error[1]], degrees=True)
     tilt = Rotation.from_euler("z", -yaw) * nominal * wobble * nominal.inv()  # in the wall frame
 
-    prof = _Profile(_scene(scenario), u, v, model, tilt=tilt)
+    prof = _Profile(sim.scene(scenario), u, v, model, tilt=tilt)
     hold = min(max(prof.depth_for(force) + depth_error, 0.2 * model.reference_depth_m), model.max_depth_m)
 
     n_pre, n_con, n_post, n_ramp = model.approach_samples, model.contact_samples, model.release_samples, model.ramp_samples
@@ -478,9 +551,9 @@ def simulate_tap(scenario: str, index: int, seed: int = 0, model: TapModel | Non
     creep = 1.0 + model.creep * (1.0 - np.exp(-since / model.creep_tau_s))  # (N,)
     drop = model.drop_max * (1.0 - np.exp(-load / p_sat)) * gains[None, :] * creep[:, None]
 
-    baseline = scenario_baseline(scenario, seed, model)[index * n : (index + 1) * n]  # (N, P)
+    baseline = sim._baseline(scenario, seed)[index * n : (index + 1) * n]  # (N, P)
     noise = model.noise_sd * rng.standard_normal((n, layout.count))
-    raw = np.clip(np.rint(baseline - drop + noise), 0, NO_CONTACT)  # (N, P)
+    raw = np.clip(np.rint(baseline - drop + noise), 0, CAPACITIVE_NO_CONTACT)  # (N, P)
 
     position = np.stack([np.full(n, table_x), np.full(n, table_y), prof.z_touch - depth], 1)  # (N, 3)
     quat = (TABLE_FROM_WALL[doc["scan"]] * tilt * nominal).as_quat()  # the fingertip frame in the table frame
@@ -537,23 +610,8 @@ def record_taps(
     Refuses (OutputError) before simulating anything if an output exists without ``force``
     or the folder cannot be made. ``advance(1)`` is called after each tap.
     """
-    out_dir = Path(out_dir)
-    taps = scenario_taps(scenario)
-    paths = [tap_path(out_dir, t.index) for t in taps]
-    if out_dir.exists() and not out_dir.is_dir():
-        raise OutputError("is a file, expected a folder", out_dir)
-    if not force:
-        existing = [p for p in paths if p.exists()]
-        if existing:
-            raise OutputError(f"exists already, as do {len(existing) - 1} more taps (use --force to overwrite)"
-                              if len(existing) > 1 else "exists already (use --force to overwrite)", existing[0])  # fmt: skip
-    for spec, path in zip(taps, paths, strict=True):
-        session = simulate_tap(scenario, spec.index, seed)
-        write_session(path, session, force=force)
-        log.debug("%s: %s tap at x = %.1f mm", path, spec.region, spec.x_mm)
-        if advance is not None:
-            advance(1)
-    return paths
+    with TapSimulator() as sim:
+        return sim.record(scenario, out_dir, seed=seed, force=force, advance=advance)
 
 
 def recorded_seconds(scenario: str, out_dir: str | Path, seed: int = 0) -> float:

@@ -1,7 +1,7 @@
 """The fingertip skin: contact of the 12 taxel sites with a face, forces and readings 0..255.
 
 Each taxel is a site on the fingertip's outer skin with an outward normal
-(tactool.layout). Against the face surface ``y = depth(x, z)`` a site at depth
+(tactool.sensor). Against the face surface ``y = depth(x, z)`` a site at depth
 ``d`` inside the surface, measured along the surface normal ``N`` (first order:
 ``d = (depth(x, z) - y) / |(-dy/dx, 1, -dy/dz)|``), compresses the skin there by ``d``.
 
@@ -20,6 +20,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from tactool.sensor import PRESSURE_FULL_SCALE
 from tactool.sim.faces import FaceModel
 
 
@@ -41,9 +42,8 @@ class SkinModel:
 
 
 def penetration_t(face: FaceModel, sites: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`penetration` for sites given as columns (F, 3, P); normals come back as (F, 3, P).
-
-    The fast path of the simulation's inner loop."""
+    """Depth (F, P) m of the sites inside the face, along its normals, and those normals
+    (F, 3, P), for sites given as columns (F, 3, P): the simulation's inner loop."""
     f, _, n = sites.shape
     xz = sites[:, 0::2].transpose(1, 0, 2).reshape(2, f * n)  # rows x and z of all sites
     y, gx, gz = face.surface_xz(xz)
@@ -65,9 +65,9 @@ def reading(depth: np.ndarray, site_normals: np.ndarray, face_normals: np.ndarra
     """
     facing = np.clip(-(site_normals * face_normals).sum(axis), 0.0, 1.0)
     c = np.maximum(depth, 0.0) * facing
-    return 255.0 * (1.0 - np.exp(c * (-1.0 / skin.saturation_depth)))
+    return PRESSURE_FULL_SCALE * (1.0 - np.exp(c * (-1.0 / skin.saturation_depth)))
 
 
 def quantise(values: np.ndarray, noise: np.ndarray) -> np.ndarray:
     """Readings as the sensor gives them: add ``noise`` (same shape), round, clip to 0..255."""
-    return np.minimum(np.maximum(np.rint(values + noise), 0.0), 255.0)
+    return np.minimum(np.maximum(np.rint(values + noise), 0.0), float(PRESSURE_FULL_SCALE))

@@ -126,7 +126,7 @@ def layout_2d_mm(session: Session) -> np.ndarray:
     recording carries none (all zeros)."""
     layout = np.asarray(session.taxel_layout, dtype=np.float64)
     if not np.any(layout):
-        from tactool.layout import fingertip_layout
+        from tactool.sensor import fingertip_layout
 
         layout = fingertip_layout().positions
     return np.column_stack([layout[:, 1], -layout[:, 0]]) * 1000.0
