@@ -28,17 +28,15 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 
+from tactool import sensor
 from tactool.session import Experiment, Session, TaxelEncoding
 from tactool.view import surfaces
 from tactool.view.inputs import entity_name, group_path, session_path
 
 log = logging.getLogger(__name__)
 
-#: Raw capacitive value of a taxel without contact (tap paper, Sec. 2A).
-CAPACITIVE_NO_CONTACT = 244.0
-
 #: Full scale of the pressure of each encoding, for the layout's colour map.
-PRESSURE_FULL_SCALE = {TaxelEncoding.PRESSURE_0_255: 255.0, TaxelEncoding.CAPACITIVE_0_244: 244.0}
+PRESSURE_FULL_SCALE = {encoding: sensor.full_scale(encoding) for encoding in TaxelEncoding}
 
 #: Spacing of the pads in the layout view, mm: sessions along x, fingers along y.
 PAD_SPACING_MM = (20.0, 20.0)
@@ -72,10 +70,7 @@ def pressure(session: Session) -> np.ndarray:
     ``pressure-0-255`` is pressure already; ``capacitive-0-244`` falls with pressure (tap
     paper, Sec. 2A), so it becomes ``244 - raw``.
     """
-    values = np.asarray(session.taxels, dtype=np.float64)
-    if session.taxel_encoding is TaxelEncoding.CAPACITIVE_0_244:
-        return CAPACITIVE_NO_CONTACT - values
-    return values
+    return sensor.to_pressure(session.taxels, session.taxel_encoding)
 
 
 def colormap(values: np.ndarray, full_scale: float) -> np.ndarray:
