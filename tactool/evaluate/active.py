@@ -70,13 +70,6 @@ def sample_period_s(fs: FeatureSet) -> float:
     return round(float(np.median(steps)), 9) if len(steps) else float("nan")
 
 
-def crossval_until_sure(features: Sequence[FeatureSet], threshold: float, bins: int = DEFAULT_BINS, seed: int = 0,
-                        protocol: str = "first-tap") -> list[Prediction]:
-    """A tap protocol whose decisions stop when sure; ``info`` adds ``samples_used``, ``time_s``
-    (samples_used × the sample period, s) and ``posterior`` (probability of the predicted class)."""
-    return _sweep_predictions(features, [threshold], bins, seed, protocol)[0]
-
-
 def _sweep_predictions(features: Sequence[FeatureSet], thresholds: Sequence[float], bins: int, seed: int,
                        protocol: str) -> list[list[Prediction]]:
     for th in thresholds:

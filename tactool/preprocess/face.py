@@ -29,7 +29,6 @@ All functions are pure numpy: arrays in, arrays out.
 
 from __future__ import annotations
 
-import hashlib
 from dataclasses import dataclass
 from typing import Any
 
@@ -200,8 +199,3 @@ def preprocess_face(session: Session, *, grid: int = DEFAULT_GRID, frac: float =
             "t0_ns": int(session.joint_t[0]),
         },
     )
-
-
-def features_digest(values: np.ndarray) -> str:
-    """SHA-256 of a feature array's bytes (used by tests to pin determinism)."""
-    return hashlib.sha256(np.ascontiguousarray(values, dtype=np.float64).tobytes()).hexdigest()

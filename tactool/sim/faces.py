@@ -136,38 +136,9 @@ class FaceModel:
         slopes = (dgdq * d * inv_sigma).sum(-1) * factor  # (2, n): d/dx and d/dz of the features
         return y + g.sum(-1), gx + slopes[0], gz + slopes[1]
 
-    def head(self, x: np.ndarray | float, z: np.ndarray | float) -> np.ndarray:
-        """The smooth base shape alone (the head ellipsoid), y in metres, broadcast over x and z."""
-        a, b, c = self.semi_axes
-        u = 1.0 - (np.asarray(x, float) / a) ** 2 - ((np.asarray(z, float) - self.head_center_z) / b) ** 2
-        return c * np.sqrt(np.clip(u, 0.0, None))
-
     def depth(self, x: np.ndarray | float, z: np.ndarray | float) -> np.ndarray:
         """Surface y (metres, towards the hand) at face coordinates x, z (metres), broadcast."""
         return self.surface(x, z)[0]
-
-    def feature_depth(self, name: str, x: np.ndarray | float, z: np.ndarray | float) -> np.ndarray:
-        """The height (m) that the feature ``name`` adds to the surface at x, z."""
-        for feature in self.features:
-            if feature.name == name:
-                return feature.height(np.asarray(x, float), np.asarray(z, float))
-        raise KeyError(name)
-
-    def gradient(self, x: np.ndarray | float, z: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
-        """Slopes (dy/dx, dy/dz), dimensionless, same shape as the broadcast x and z."""
-        _, gx, gz = self.surface(x, z)
-        return gx, gz
-
-    def normal(self, x: np.ndarray | float, z: np.ndarray | float) -> np.ndarray:
-        """Outward unit normals (towards the hand) in the face frame, shape (*x.shape, 3)."""
-        gx, gz = self.gradient(x, z)
-        n = np.stack([-gx, np.ones_like(gx), -gz], axis=-1)
-        return n / np.linalg.norm(n, axis=-1, keepdims=True)
-
-    def profile(self, x: float, n: int = 140) -> tuple[np.ndarray, np.ndarray]:
-        """A vertical section at x: z (n,) from 0 to ``height`` and the surface y (n,), metres."""
-        z = np.linspace(0.0, self.height, n)
-        return z, self.depth(np.full_like(z, x), z)
 
     def mesh(self, nx: int = 60, nz: int = 80, margin: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
         """A triangle mesh of the surface for display.
