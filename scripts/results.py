@@ -27,6 +27,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from tactool.evaluate.render import markdown_table as table  # noqa: E402
 from tactool import __version__  # noqa: E402
 from tactool.evaluate.crossval import CrossvalSpec, crossval, window_curve  # noqa: E402
 from tactool.evaluate.margin import margins  # noqa: E402
@@ -39,11 +40,6 @@ PAPER_ACC = {"HOAP": 100, "Robota": 99, "Doll1": 77, "Doll2": 88}
 PAPER_MARGIN = {"Doll1": "8.77 ± 1.59", "Doll2": "6.23 ± 0.82", "Robota": "14.25 ± 1.19", "HOAP": "564.16 ± 40.16"}
 FRACTIONS = (0.25, 0.5, 0.75, 1.0)
 
-
-def table(headers: list[str], rows: list[list[object]]) -> str:
-    out = ["| " + " | ".join(headers) + " |", "|" + "|".join("---" for _ in headers) + "|"]
-    out += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
-    return "\n".join(out)
 
 
 def pct(x: float) -> str:

@@ -29,6 +29,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from tactool.evaluate.render import markdown_table as table  # noqa: E402
 from tactool import __version__  # noqa: E402
 from tactool.evaluate.crossval import CrossvalSpec, crossval  # noqa: E402
 from tactool.preprocess import load_features  # noqa: E402
@@ -38,10 +39,6 @@ AGREE_BEGIN, AGREE_END = "<!-- agreement:begin -->", "<!-- agreement:end -->"
 FACES = ("HOAP", "Robota", "Doll1", "Doll2")
 RUNS = 10
 
-
-def table(headers: list[str], rows: list[list[object]]) -> str:
-    out = ["| " + " | ".join(headers) + " |", "|" + "|".join("---" for _ in headers) + "|"]
-    return "\n".join(out + ["| " + " | ".join(str(c) for c in row) + " |" for row in rows])
 
 
 def per_run(summary: dict, predictions: list) -> list[float]:

@@ -24,6 +24,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from tactool.evaluate.render import markdown_table as md_table  # noqa: E402
 from tactool.evaluate.active import threshold_sweep  # noqa: E402
 from tactool.evaluate.first_tap import DEFAULT_BINS, crossval, localise  # noqa: E402
 from tactool.preprocess import load_features  # noqa: E402
@@ -47,11 +48,6 @@ BEGIN, END = "<!-- taps:begin -->", "<!-- taps:end -->"
 def log(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
-
-def md_table(headers: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
-    out = ["| " + " | ".join(headers) + " |", "|" + "|".join("---" for _ in headers) + "|"]
-    out += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
-    return "\n".join(out)
 
 
 def pct(x: float) -> str:

@@ -147,3 +147,9 @@ class FeatureSet:
     @property
     def label(self) -> str:
         return self.meta.label
+
+    @property
+    def name(self) -> str:
+        """How reports name this sequence: the file it came from (as given by the user), or
+        ``label_NN`` for features that never were a file."""
+        return str(self.provenance.get("file") or self.provenance.get("source_file") or f"{self.label}_{self.meta.index:02d}")

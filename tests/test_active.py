@@ -91,7 +91,7 @@ def test_bad_threshold_and_models_that_cannot_accumulate() -> None:
 
 
 def test_sweep_table_prints_thresholds_in_full() -> None:
-    from tactool.evaluate.active import format_threshold_sweep
+    from tactool.evaluate.render import format_threshold_sweep
 
     rows = threshold_sweep(_taps(SEED), [0.9, 0.999999], bins=20, seed=0)
     text = format_threshold_sweep(rows)

@@ -10,10 +10,10 @@ from tactool.evaluate.first_tap import (
     crossval_first_tap,
     crossval_leave_one_out,
     first_taps,
-    format_tap_report,
     localise,
     per_tap_rows,
 )
+from tactool.evaluate.render import format_tap_report
 from tactool.evaluate.report import summarize
 from tactool.preprocess.tap import preprocess_tap
 from tap_synth import PATTERNS, make_tap_session

@@ -6,8 +6,6 @@ prints a table, or with --json one JSON document. Progress bars go to stderr.
 
 from __future__ import annotations
 
-import csv
-import io
 import sys
 from pathlib import Path
 from typing import Any
@@ -21,7 +19,6 @@ from tactool.cli._shared import (
     check_outputs,
     emit_json,
     force_option,
-    format_table,
     json_option,
     paths_argument,
     positive,
@@ -32,7 +29,6 @@ from tactool.cli._shared import (
     trust_edited_option,
     write_json,
 )
-from tactool.errors import TactoolError
 from tactool.models.hmm import DEFAULT_ENGINE, ENGINE_CHOICES
 
 
@@ -173,25 +169,16 @@ def export(ctx: click.Context, paths: tuple[Path, ...], fmt: str, out: Path | No
       tactool export recordings/faces --out faces.csv
       tactool export features/faces/Doll1 | head
     """
+    from tactool.io.export import features_csv, write_text
+
     check_outputs(out, force=force)
     features, _report = _load(ctx, paths, batch_policy(allow_partial, skip_invalid), analyse=False, grid=grid, frac=frac,
                               lowess_robust=lowess_robust or None, baseline=baseline)  # fmt: skip
-    from tactool.evaluate.algorithm1 import sequence_name
-
-    buf = io.StringIO()
-    writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(["file", "label", "finger", "g", "z", "value"])
-    for fs in features:
-        name = sequence_name(fs)
-        for c, channel in enumerate(fs.channel_names):
-            for g in range(len(fs.coordinate)):
-                writer.writerow([name, fs.label, channel, g, repr(float(fs.coordinate[g])), repr(float(fs.values[g, c]))])
+    text = features_csv(features)
     if out is None:
-        sys.stdout.write(buf.getvalue())
+        sys.stdout.write(text)
         return
-    from tactool.io._files import atomic_write_text
-
-    atomic_write_text(out, buf.getvalue(), force=force)
+    write_text(out, text, force=force)
     click.echo(f"{out}: {sum(f.values.size for f in features)} values from {len(features)} sessions", err=True)
 
 
@@ -225,28 +212,19 @@ def train(ctx: click.Context, paths: tuple[Path, ...], out: Path, classifier: st
       tactool train recordings/taps/backward --out taps.model.json --bins 20
     """
     from tactool.evaluate.classify import train as do_train
-    from tactool.evaluate.crossval import infer_classifier
+    from tactool.evaluate.render import format_train
     from tactool.models.persist import save_model
 
     n_states, n_mix = _single(states, "--states"), _single(mix, "--mix")
     check_outputs(out, force=force)
     features, report = _load(ctx, paths, batch_policy(allow_partial, skip_invalid))
-    from tactool.evaluate.checks import check_labels, check_samples
-
-    check_labels(features)
-    if infer_classifier(features, classifier) == "hmm":
-        check_samples(features, n_states, n_mix)
     clf, finfo, training = do_train(features, classifier=classifier, n_states=n_states, n_mix=n_mix, engine=engine,
                                     restarts=restarts, bins=bins, seed=seed)  # fmt: skip
     save_model(out, clf, features=finfo, training=training, force=force)
     if as_json:
         emit_json({"model": str(out), "kind": clf.kind, "params": clf.get_params(), **training, **report.to_dict()})
         return
-    rows = [[label, n] for label, n in training["sequences"].items()]
-    click.echo(format_table(["label", "sessions"], rows, title=f"{clf.kind} model written to {out}"))
-    degenerate = training.get("degenerate")
-    if degenerate:
-        click.echo("degenerate fits handled: " + ", ".join(f"{k} {v}" for k, v in sorted(degenerate.items())))
+    click.echo(format_train(clf.kind, out, training))
 
 
 @cli.command()
@@ -277,113 +255,29 @@ def classify(ctx: click.Context, model_path: Path, paths: tuple[Path, ...], wind
       tactool classify --model faces.model.json recordings/faces --window 0:0.5 --json
       tactool classify --model taps.model.json recordings/taps/lateral --threshold 0.99
     """
-    from tactool.evaluate.classify import ScoreWindow, classify as do_classify
+    from tactool.evaluate.classify import ScoreWindow, preprocess_params
+    from tactool.evaluate.classify import classify as do_classify
+    from tactool.evaluate.render import format_classify
+    from tactool.io.batch import annotate
     from tactool.models.persist import load_model
 
     clf, doc = load_model(model_path, trust_edited=trust_edited)
     win = ScoreWindow.parse(window) if window else None
-    pre = (doc.get("features") or {}).get("preprocess") or {}
-    features, report = _load(ctx, paths, batch_policy(allow_partial, skip_invalid),
-                             **{k: v for k, v in pre.items() if k in ("grid", "frac", "lowess_robust", "baseline")})  # fmt: skip
+    features, report = _load(ctx, paths, batch_policy(allow_partial, skip_invalid), **preprocess_params(doc))
     results = do_classify(clf, doc, features, window=win, threshold=threshold)
     if as_json:
-        from tactool.io.batch import annotate
-
         emit_json(annotate(results, report, skipped_as_items=True))
         return
-    labels = list(clf.labels_)
-    headers = ["file", "label", "predicted", *(f"loglik {lab}" for lab in labels), "margin"]
-    if threshold is not None:
-        headers.append("samples_used")
-    rows = []
-    for r in results:
-        row = [r["file"], r["label"], r["predicted"], *(round(r["loglik"][lab], 2) for lab in labels), round(r["margin"], 2)]
-        if threshold is not None:
-            row.append(r["samples_used"])
-        rows.append(row)
-    click.echo(format_table(headers, rows))
-    known = [r for r in results if r["label"] in labels]
-    if known:
-        ok = sum(r["predicted"] == r["label"] for r in known)
-        click.echo(f"\n{ok} of {len(known)} correct ({100 * ok / len(known):.1f}%)")
+    click.echo(format_classify(results, clf.labels_, threshold))
 
 
 # -- crossval / margin ---------------------------------------------------------------------------
-def crossval_spec(**kw: Any) -> Any:
-    from tactool.evaluate.crossval import CrossvalSpec, parse_range
-
-    def option_range(name: str, default: str) -> list[int]:
-        try:
-            return parse_range(kw.get(name, default))
-        except TactoolError as exc:
-            raise click.BadParameter(exc.problem, param_hint=f"'--{name}'") from None
-
-    return CrossvalSpec(
-        classifier=kw.get("classifier"), protocol=kw.get("protocol"), runs=kw.get("runs"),
-        states=option_range("states", "7"), mixes=option_range("mix", "2"),
-        engine=kw.get("engine", DEFAULT_ENGINE), restarts=kw.get("restarts", 1), bins=kw.get("bins"),
-        seed=kw.get("seed", 0), jobs=kw.get("jobs", 1), scheduler=kw.get("scheduler"),
-    )  # fmt: skip
-
-
 def run_crossval(ctx: click.Context, features: list[Any], spec: Any) -> Any:
-    from tactool.evaluate.checks import check_samples
     from tactool.evaluate.crossval import crossval as do_crossval
-    from tactool.evaluate.crossval import infer_classifier, total_fits
-
-    if infer_classifier(features, spec.classifier) == "hmm":
-        check_samples(features, max(spec.states), max(spec.mixes), leave_one_out=True)
+    from tactool.evaluate.crossval import total_fits
 
     with progress(ctx, total_fits(features, spec), "fitting models") as advance:
         return do_crossval(features, spec, advance=advance)
-
-
-def _pct(x: float) -> float:
-    return round(100 * x, 1)
-
-
-def format_crossval(summary: dict[str, Any]) -> str:
-    """The readable crossval report: per label, misclassified, confusion, trajectories, grid."""
-    p = summary.get("params", {})
-    model = f"{p.get('n_states')} states x {p.get('n_mix')} Gaussians" if summary["classifier"] == "hmm" else f"{p.get('bins')} bins"
-    title = (f"{summary['classifier']} ({model}), {summary['protocol']}, {summary['runs']} run(s): "
-             f"accuracy {_pct(summary['accuracy'])}%")  # fmt: skip
-    rows = [[lab, _pct(v["accuracy"]), _pct(v["median"]), _pct(v["q1"]), _pct(v["q3"]), _pct(v["min"]), _pct(v["max"])]
-            for lab, v in summary["per_label"].items()]  # fmt: skip
-    parts = [format_table(["label", "accuracy %", "median", "q1", "q3", "min", "max"], rows, title=title)]
-    mis = summary["misclassified"]
-    parts.append(f"misclassified per run: {mis['mean']:.1f} ± {mis['std']:.1f} of {mis['out_of']}, best run {mis['best_run']}")
-    labels = summary["confusion"]["labels"]
-    conf = [[lab, *row] for lab, row in zip(labels, summary["confusion"]["counts"], strict=True)]
-    parts.append(format_table(["true \\ predicted", *labels], conf, title="confusion (summed over runs)"))
-    wrong = [t for t in summary["trajectories"] if t["correct_runs"] < t["runs"]]
-    if wrong:
-        trows = [[t["file"], t["label"], f"{t['runs'] - t['correct_runs']}/{t['runs']}",
-                  ", ".join(f"{k} {v}" for k, v in t["predicted"].items())] for t in wrong]  # fmt: skip
-        parts.append(format_table(["file", "label", "wrong runs", "predicted as"], trows, title="misclassified sessions"))
-    else:
-        parts.append("no session was misclassified")
-    if summary.get("grid"):
-        grows = [[c["states"], c["mix"], _pct(c["accuracy"]), _pct(c["std"]), c["degenerate"]] for c in summary["grid"]]
-        parts.append(format_table(["states", "mix", "accuracy %", "std", "degenerate"], grows,
-                                  title="grid (ranked by mean leave-one-out accuracy)"))  # fmt: skip
-    if summary.get("degenerate"):
-        parts.append("degenerate fits handled: " + ", ".join(f"{k} {v}" for k, v in sorted(summary["degenerate"].items())))
-    if "seconds" in summary:
-        parts.append(f"took {summary['seconds']:.1f} s")
-    return "\n\n".join(parts)
-
-
-def _thresholds(text: str | None) -> list[float] | None:
-    if text is None:
-        return None
-    try:
-        values = [float(v) for v in text.split(",") if v.strip()]
-    except ValueError:
-        raise click.BadParameter(f"expected P[,P...], got {text!r}", param_hint="--threshold") from None
-    if not values:
-        raise click.BadParameter("no threshold given", param_hint="--threshold")
-    return values
 
 
 @cli.command()
@@ -428,50 +322,21 @@ def crossval(ctx: click.Context, paths: tuple[Path, ...], runs: int | None, clas
       tactool crossval recordings/taps/lateral --threshold 0.9,0.99,0.999
       tactool crossval recordings/faces --runs 3 --save-json crossval.json && tactool view crossval.json
     """
-    spec = crossval_spec(classifier=classifier, protocol=protocol, runs=runs, states=states, mix=mix, engine=engine,
-                 restarts=restarts, bins=bins, seed=seed, jobs=jobs, scheduler=scheduler)  # fmt: skip
-    check_outputs(save_json, force=force)
-    features, report = _load(ctx, paths, batch_policy(allow_partial, skip_invalid))
-    result = run_crossval(ctx, features, spec)
+    from tactool.evaluate.crossval import CrossvalSpec
+    from tactool.evaluate.render import format_crossval_report
     from tactool.io.batch import annotate
 
-    summary = annotate(result.summary, report)
-    sweep = None
-    levels = _thresholds(threshold)
-    if levels is not None:
-        from tactool.evaluate.active import threshold_sweep
-        from tactool.evaluate.crossval import histogram_bins
-
-        if summary["classifier"] != "histogram":
-            raise click.UsageError("--threshold needs the histogram classifier (tap sessions)")
-        sweep = threshold_sweep(features, levels, bins=histogram_bins(bins), seed=seed, protocol=summary["protocol"])
-        summary["threshold_sweep"] = sweep
+    spec = CrossvalSpec.from_options(classifier=classifier, protocol=protocol, runs=runs, states=states, mix=mix,
+                                     engine=engine, restarts=restarts, bins=bins, seed=seed, jobs=jobs,
+                                     scheduler=scheduler, thresholds=threshold)  # fmt: skip
+    check_outputs(save_json, force=force)
+    features, report = _load(ctx, paths, batch_policy(allow_partial, skip_invalid))
+    summary = annotate(run_crossval(ctx, features, spec).summary, report)
     write_json(save_json, summary, force)
     if as_json:
         emit_json(summary)
         return
-    if summary["classifier"] == "histogram":
-        try:
-            from tactool.evaluate.first_tap import format_tap_report
-        except ImportError:
-            click.echo(format_crossval(summary))
-        else:
-            click.echo(format_tap_report(summary, features))
-    else:
-        click.echo(format_crossval(summary))
-    if sweep:
-        from tactool.evaluate.active import format_threshold_sweep
-
-        click.echo("")
-        click.echo(format_threshold_sweep(sweep))
-
-
-def format_margins(doc: dict[str, Any], runs: int) -> str:
-    rows = [[lab, f"{v['mean']:.2f} ± {v['std']:.2f}", f"{v['std_of_run_means']:.2f}", v["n"], v["negative"]]
-            for lab, v in doc["per_label"].items()]  # fmt: skip
-    return format_table(["label", "margin of log-likelihood (mean ± std)", "std of run means", "scored", "negative"], rows,
-                        title=f"margin = log-likelihood of the true label minus the best other, over {runs} run(s) "
-                              "(face paper, Table I)")  # fmt: skip
+    click.echo(format_crossval_report(summary, features))
 
 
 @cli.command()
@@ -502,15 +367,16 @@ def margin(ctx: click.Context, paths: tuple[Path, ...], runs: int | None, classi
       tactool margin recordings/faces --runs 10 --jobs 2
       tactool margin features/faces --runs 2 --json
     """
+    from tactool.evaluate.crossval import CrossvalSpec
     from tactool.evaluate.margin import margins
+    from tactool.evaluate.render import format_margins
+    from tactool.io.batch import annotate
 
-    spec = crossval_spec(classifier=classifier, runs=runs, states=states, mix=mix, engine=engine, restarts=restarts,
-                 bins=bins, seed=seed, jobs=jobs, scheduler=scheduler)  # fmt: skip
+    spec = CrossvalSpec.from_options(classifier=classifier, runs=runs, states=states, mix=mix, engine=engine,
+                                     restarts=restarts, bins=bins, seed=seed, jobs=jobs, scheduler=scheduler)  # fmt: skip
     check_outputs(save_json, force=force)
     features, report = _load(ctx, paths, batch_policy(allow_partial, skip_invalid))
     result = run_crossval(ctx, features, spec)
-    from tactool.io.batch import annotate
-
     doc = annotate(margins(result.predictions), report)
     write_json(save_json, doc, force)
     if as_json:

@@ -27,18 +27,37 @@ def _run(args: list[str]) -> None:
 def _faces(ctx: click.Context, faces: Path, results: Path, runs: int, jobs: int, seed: int, force: bool) -> None:
     """`crossval` and `margin` on the face scans from a single run of Algorithm 1."""
     from tactool.cli._shared import write_json
-    from tactool.cli.analysis import crossval_spec, run_crossval, format_crossval, format_margins
+    from tactool.cli.analysis import run_crossval
+    from tactool.evaluate.crossval import CrossvalSpec
     from tactool.evaluate.margin import margins
+    from tactool.evaluate.render import format_crossval, format_margins
     from tactool.preprocess import load_features
 
     features = load_features([faces])
-    result = run_crossval(ctx, features, crossval_spec(runs=runs, jobs=jobs, seed=seed))
+    result = run_crossval(ctx, features, CrossvalSpec(runs=runs, jobs=jobs, seed=seed))
     table = margins(result.predictions)
     write_json(results / "crossval_faces.json", result.summary, force)
     write_json(results / "margin_faces.json", table, force)
     click.echo(format_crossval(result.summary))
     click.echo("")
     click.echo(format_margins(table, runs))
+
+
+def _record(out: Path, seed: int, force: bool) -> None:
+    common = ["--seed", str(seed)] + (["--force"] if force else [])
+    _step("Recording simulated face scans (PyBullet, iCub hand)")
+    for face in FACES:
+        _run(["record", "sim-face", "--face", face, "--out", str(out / "faces" / face), *common])
+    _step("Recording simulated taps (fingertip on an xy-table)")
+    for scenario in SCENARIOS:
+        _run(["record", "sim-tap", "--scenario", scenario, "--out", str(out / "taps" / scenario), *common])
+
+
+def _taps(out: Path, results: Path, seed: int, overwrite: list[str]) -> None:
+    for scenario in SCENARIOS:
+        _step(f"Edge or plane, {scenario} scenario: first-tap protocol")
+        _run(["crossval", str(out / "taps" / scenario), "--classifier", "histogram", "--seed", str(seed),
+              "--save-json", str(results / f"crossval_taps_{scenario}.json"), *overwrite])  # fmt: skip
 
 
 @cli.command()
@@ -64,13 +83,7 @@ def demo(out: Path, runs: int, jobs: int, seed: int, force: bool) -> None:
       tactool demo --out demo --runs 10 --force
     """
     start = time.monotonic()
-    common = ["--seed", str(seed)] + (["--force"] if force else [])
-    _step("Recording simulated face scans (PyBullet, iCub hand)")
-    for face in FACES:
-        _run(["record", "sim-face", "--face", face, "--out", str(out / "faces" / face), *common])
-    _step("Recording simulated taps (fingertip on an xy-table)")
-    for scenario in SCENARIOS:
-        _run(["record", "sim-tap", "--scenario", scenario, "--out", str(out / "taps" / scenario), *common])
+    _record(out, seed, force)
     results = out / "results"
     overwrite = ["--force"] if force else []
     faces = [str(out / "faces"), "--runs", str(runs), "--jobs", str(jobs), "--seed", str(seed), *overwrite]
@@ -79,10 +92,7 @@ def demo(out: Path, runs: int, jobs: int, seed: int, force: bool) -> None:
     click.echo(click.style(f"$ tactool crossval {' '.join(faces)} --save-json {results / 'crossval_faces.json'}", dim=True))
     click.echo(click.style(f"$ tactool margin {' '.join(faces)} --save-json {results / 'margin_faces.json'}", dim=True))
     _faces(click.get_current_context(), out / "faces", results, runs, jobs, seed, force)
-    for scenario in SCENARIOS:
-        _step(f"Edge or plane, {scenario} scenario: first-tap protocol")
-        _run(["crossval", str(out / "taps" / scenario), "--classifier", "histogram", "--seed", str(seed),
-              "--save-json", str(results / f"crossval_taps_{scenario}.json"), *overwrite])  # fmt: skip
+    _taps(out, results, seed, overwrite)
     _step("Everything in Rerun")
     rrd = out / "demo.rrd"
     _run(["view", str(out / "faces"), str(out / "taps"), str(results), "--save", str(rrd), *overwrite])

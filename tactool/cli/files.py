@@ -7,11 +7,11 @@ from pathlib import Path
 import click
 
 from tactool.cli import cli, common_options
+from tactool.evaluate import render
 from tactool.cli._shared import (
     batch_policy,
     emit_json,
     force_option,
-    format_table,
     json_option,
     paths_argument,
     skip_invalid_option,
@@ -52,7 +52,7 @@ def info(paths: tuple[Path, ...], skip_invalid: bool, as_json: bool) -> None:
          "yes" if r["partial"] else "no"]
         for r in rows
     ]  # fmt: skip
-    click.echo(format_table(headers, table))
+    click.echo(render.table(headers, table))
     for r in rows:
         if r["partial"]:
             click.echo(f"{r['file']}: partial: {r['partial_reason']}")

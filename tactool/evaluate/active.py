@@ -107,13 +107,3 @@ def threshold_sweep(features: Sequence[FeatureSet], thresholds: Sequence[float],
             "taps": len(preds),
         })
     return rows
-
-
-def format_threshold_sweep(rows: Sequence[dict[str, float]]) -> str:
-    """The sweep as a readable table; thresholds printed in full (0.999999, not 1)."""
-    from tactool.evaluate.first_tap import _table
-
-    body = [[f"{r['threshold']:.15g}", f"{100 * r['accuracy']:.1f}", f"{r['mean_samples']:.2f}",
-             f"{r['mean_time_s']:.3f}", str(r["max_samples"]), str(r["taps"])] for r in rows]
-    return "decide when sure: speed vs accuracy\n" + _table(
-        ["threshold", "accuracy %", "mean samples", "mean time (s)", "max samples", "taps"], body)

@@ -44,7 +44,7 @@ Window = tuple[float, float]
 
 def sequence_name(fs: FeatureSet) -> str:
     """The file a feature sequence came from (as given by the user), or a label_index fallback."""
-    return str(fs.provenance.get("file") or fs.provenance.get("source_file") or f"{fs.label}_{fs.meta.index:02d}")
+    return fs.name
 
 
 def window_rows(n: int, window: Window) -> slice:

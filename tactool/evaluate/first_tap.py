@@ -144,30 +144,6 @@ def crossval_leave_one_out(features: list[FeatureSet], bins: int = DEFAULT_BINS,
 
 
 # -- report --------------------------------------------------------------------------------
-def _table(headers: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
-    widths = [max(len(str(h)), *(len(str(r[i])) for r in rows)) for i, h in enumerate(headers)]
-    line = lambda vals: "  ".join(str(v).ljust(w) if i == 0 else str(v).rjust(w)  # noqa: E731
-                                  for i, (v, w) in enumerate(zip(vals, widths, strict=True))).rstrip()
-    return "\n".join([line(headers), "  ".join("-" * w for w in widths), *(line(r) for r in rows)])
-
-
-def _percent(x: float) -> str:
-    return f"{100 * x:.0f}%" if x in (0.0, 1.0) else f"{100 * x:.1f}%"
-
-
-def confusion_table(summary: dict[str, Any]) -> str:
-    """The confusion matrix as the paper's Tables 1–2: rows true class, % of that class's test taps."""
-    labels = summary["confusion"]["labels"]
-    counts = np.asarray(summary["confusion"]["counts"], dtype=float)
-    rows = []
-    for i, lab in enumerate(labels):
-        n = counts[i].sum()
-        if n == 0:
-            continue
-        rows.append([lab, *(_percent(c / n) for c in counts[i]), str(int(n))])
-    return _table(["class", *labels, "taps"], rows)
-
-
 def _predicted(entry: dict[str, Any]) -> str:
     """The label a tap was given in a single-run summary (its wrong labels, else its true one)."""
     wrong = entry.get("predicted") or {}
@@ -188,21 +164,6 @@ def per_tap_rows(summary: dict[str, Any], features: Sequence[FeatureSet]) -> lis
                      "predicted": predicted, "correct": None if entry is None else predicted == fs.label,
                      "file": feature_file(fs)})
     return rows
-
-
-def format_tap_report(summary: dict[str, Any], features: Sequence[FeatureSet]) -> str:
-    """Readable crossval report for taps: accuracy, Tables 1–2, and the per-tap list (Fig. 5)."""
-    n_test = sum(sum(r) for r in summary["confusion"]["counts"])
-    head = (f"{summary.get('classifier', 'histogram')} classifier, {summary.get('protocol', 'first-tap')} protocol: "
-            f"accuracy {100 * summary['accuracy']:.1f}% over {n_test} test taps")
-    taps = per_tap_rows(summary, features)
-    tap_rows = [[str(r["index"]), "" if r["x_mm"] is None else f"{float(r['x_mm']):g}", r["label"], r["predicted"],
-                 "" if r["correct"] is None else ("yes" if r["correct"] else "NO")] for r in taps]
-    return "\n\n".join([
-        head,
-        "Confusion (rows: true class, % of its test taps; the tap paper's Tables 1-2)\n" + confusion_table(summary),
-        "Per tap (the tap paper's Fig. 5)\n" + _table(["tap", "x (mm)", "true", "predicted", "correct"], tap_rows),
-    ])
 
 
 # -- where as well as what -------------------------------------------------------------------

@@ -52,6 +52,13 @@ def table(headers: Sequence[str], rows: Sequence[Sequence[Any]], title: str | No
     return "\n".join(out)
 
 
+def markdown_table(headers: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
+    """A GitHub-flavoured Markdown table (the docs' results pages)."""
+    out = ["| " + " | ".join(headers) + " |", "|" + "|".join("---" for _ in headers) + "|"]
+    out += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return "\n".join(out)
+
+
 def to_json(doc: Any) -> str:
     """One JSON document as the CLI prints it (``--json``), with a trailing newline."""
     return json.dumps(doc, indent=2, allow_nan=False) + "\n"
