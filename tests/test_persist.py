@@ -85,7 +85,9 @@ def test_non_json_and_nan_are_refused(tmp_path) -> None:
 
 def test_registry_serves_both_classifiers(tmp_path) -> None:
     assert classifier_class("hmm") is GMMHMMClassifier
-    hist = make_classifier("histogram", bins=8, n_states=7)  # parameters a kind does not take are dropped
+    with pytest.raises(ModelError, match="takes no parameter 'n_states'"):
+        make_classifier("histogram", bins=8, n_states=7)  # a typo or another kind's parameter is not dropped
+    hist = make_classifier("histogram", bins=8)
     assert hist.kind == "histogram" and hist.bins == 8
     rng = np.random.default_rng(SEED)
     hist.fit([rng.normal(0, 1, (50, 3)), rng.normal(3, 1, (50, 3))], ["plane", "edge"])

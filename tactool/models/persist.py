@@ -25,6 +25,8 @@ from __future__ import annotations
 
 import hashlib
 import importlib
+from collections.abc import Mapping
+from types import MappingProxyType
 import json
 import logging
 import math
@@ -45,15 +47,10 @@ FORMAT_VERSION = 1
 CHECKSUM_ALGORITHM = "sha256"
 
 #: kind → "module:Class". The histogram classifier is the tap side's (tactool/models/histogram.py).
-REGISTRY: dict[str, str] = {
+REGISTRY: Mapping[str, str] = MappingProxyType({
     "hmm": "tactool.models.hmm:GMMHMMClassifier",
     "histogram": "tactool.models.histogram:HistogramClassifier",
-}
-
-
-def register(kind: str, target: str) -> None:
-    """Add a classifier kind: ``target`` is ``"package.module:ClassName"``."""
-    REGISTRY[kind] = target
+})
 
 
 def classifier_class(kind: str) -> type[PerClassClassifier]:
@@ -69,14 +66,19 @@ def classifier_class(kind: str) -> type[PerClassClassifier]:
 
 
 def make_classifier(kind: str, **params: Any) -> PerClassClassifier:
-    """A new, unfitted classifier of ``kind``; parameters it does not take are dropped."""
+    """A new, unfitted classifier of ``kind``; a parameter it does not take is a ModelError
+    (``None`` values mean "the default"; ``seed`` is read as ``random_state``, as older files say)."""
     import inspect
 
     cls = classifier_class(kind)
     if "seed" in params and "random_state" not in params:  # model files before tactool's estimators took random_state
         params = {**{k: v for k, v in params.items() if k != "seed"}, "random_state": params["seed"]}
     accepted = set(inspect.signature(cls.__init__).parameters) - {"self"}
-    return cls(**{k: v for k, v in params.items() if k in accepted and v is not None})
+    unknown = sorted(set(params) - accepted)
+    if unknown:  # a typo in a model file must not disappear
+        raise ModelError(f"the {kind} classifier takes no parameter {', '.join(map(repr, unknown))} "
+                         f"(it takes {', '.join(sorted(accepted))})")  # fmt: skip
+    return cls(**{k: v for k, v in params.items() if v is not None})
 
 
 def _finite_json(obj: Any) -> Any:
@@ -123,6 +125,15 @@ def verify_checksum(doc: dict[str, Any], trust_edited: bool = False) -> None:
     log.warning("model file %s; loaded anyway (--trust-edited)", problem)
 
 
+def _json_params(params: dict[str, Any]) -> dict[str, Any]:
+    """Constructor parameters as JSON: a ``random_state`` that is a Generator (state, not a
+    setting) is stored as null; it only mattered for the fit, which the file holds."""
+    rs = params.get("random_state")
+    if rs is not None and not isinstance(rs, int):
+        params = {**params, "random_state": None}
+    return params
+
+
 def to_document(clf: PerClassClassifier, features: dict[str, Any] | None = None,
                 training: dict[str, Any] | None = None) -> dict[str, Any]:  # fmt: skip
     """The JSON-serialisable document of a fitted classifier."""
@@ -132,7 +143,7 @@ def to_document(clf: PerClassClassifier, features: dict[str, Any] | None = None,
         "format_version": FORMAT_VERSION,
         "kind": clf.kind,
         "tactool_version": __version__,
-        "params": clf.get_params(),
+        "params": _json_params(clf.get_params()),
         "labels": list(clf.labels_),
         "models": {label: clf.models_[label].to_state() for label in clf.labels_},
         "features": features or {},
