@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from tactool.errors import InputError, ModelError
-from tactool.evaluate.first_tap import DEFAULT_BINS, check_taps, feature_file, fit_histograms, splits, tap_info
+from tactool.evaluate.first_tap import DEFAULT_BINS, feature_file, scored_taps, tap_info
 from tactool.evaluate.report import Prediction
 from tactool.session import FeatureSet
 
@@ -74,19 +74,14 @@ def _sweep_predictions(features: Sequence[FeatureSet], thresholds: Sequence[floa
                        protocol: str) -> list[list[Prediction]]:
     for th in thresholds:
         _check_threshold(th)
-    check_taps(features)
     out: list[list[Prediction]] = [[] for _ in thresholds]
-    for train, test in splits(features, protocol):
-        model = fit_histograms([features[i] for i in train], bins, seed)
-        for i in test:
-            fs = features[i]
-            scores = model.loglik(fs.values)
-            for k, th in enumerate(thresholds):
-                predicted, posterior, used = classify_until_sure(model, fs, th)
-                info = {**tap_info(fs), "samples_used": used, "time_s": used * sample_period_s(fs),
-                        "posterior": posterior[predicted]}
-                out[k].append(Prediction(file=feature_file(fs), label=fs.label, predicted=predicted,
-                                         loglik=scores, run=0, info=info))
+    for model, fs, scores in scored_taps(features, bins, seed, protocol):
+        for k, th in enumerate(thresholds):
+            predicted, posterior, used = classify_until_sure(model, fs, th)
+            info = {**tap_info(fs), "samples_used": used, "time_s": used * sample_period_s(fs),
+                    "posterior": posterior[predicted]}
+            out[k].append(Prediction(file=feature_file(fs), label=fs.label, predicted=predicted,
+                                     loglik=scores, run=0, info=info))
     return out
 
 
@@ -111,9 +106,9 @@ def threshold_sweep(features: Sequence[FeatureSet], thresholds: Sequence[float],
 
 def format_threshold_sweep(rows: Sequence[dict[str, float]]) -> str:
     """The sweep as a readable table; thresholds printed in full (0.999999, not 1)."""
-    from tactool.evaluate.first_tap import _table
+    from tactool.evaluate.first_tap import report_table
 
     body = [[f"{r['threshold']:.15g}", f"{100 * r['accuracy']:.1f}", f"{r['mean_samples']:.2f}",
              f"{r['mean_time_s']:.3f}", str(r["max_samples"]), str(r["taps"])] for r in rows]
-    return "decide when sure: speed vs accuracy\n" + _table(
+    return "decide when sure: speed vs accuracy\n" + report_table(
         ["threshold", "accuracy %", "mean samples", "mean time (s)", "max samples", "taps"], body)

@@ -26,6 +26,7 @@ from tactool.evaluate.algorithm1 import sequence_name
 from tactool.evaluate.report import Prediction, predicted_label
 from tactool.models.histogram import HistogramClassifier
 from tactool.session import FeatureSet
+from tactool.table import format_table
 
 log = logging.getLogger(__name__)
 
@@ -116,19 +117,23 @@ def fit_histograms(features: Sequence[FeatureSet], bins: int, seed: int, labels:
     return HistogramClassifier(bins=bins, seed=seed).fit([fs.values for fs in features], labels)
 
 
+def scored_taps(features: Sequence[FeatureSet], bins: int = DEFAULT_BINS, seed: int = 0,
+                protocol: str = "first-tap", k: int = 1) -> Iterator[tuple[HistogramClassifier, FeatureSet, dict[str, float]]]:  # fmt: skip
+    """Run ``protocol``'s splits: for each test tap in turn, the classifier fitted on its
+    split's training taps, the tap, and the tap's log-likelihood per class (Eq. 1)."""
+    check_taps(features)
+    for train, test in splits(features, protocol, k):
+        model = fit_histograms([features[i] for i in train], bins, seed)
+        for i in test:
+            yield model, features[i], model.loglik(features[i].values)
+
+
 def crossval(features: Sequence[FeatureSet], bins: int = DEFAULT_BINS, seed: int = 0,
              protocol: str = "first-tap", k: int = 1) -> list[Prediction]:
     """Run ``protocol`` on the taps: one Prediction per test tap, ``info`` = :func:`tap_info`.
     ``k``: with ``first-tap``, train each class on its first k taps."""
-    check_taps(features)
-    out = []
-    for train, test in splits(features, protocol, k):
-        model = fit_histograms([features[i] for i in train], bins, seed)
-        for i in test:
-            fs = features[i]
-            scores = model.loglik(fs.values)
-            out.append(Prediction(file=feature_file(fs), label=fs.label, predicted=predicted_label(scores),
-                                  loglik=scores, run=0, info=tap_info(fs)))
+    out = [Prediction(file=feature_file(fs), label=fs.label, predicted=predicted_label(scores), loglik=scores,
+                      run=0, info=tap_info(fs)) for _, fs, scores in scored_taps(features, bins, seed, protocol, k)]  # fmt: skip
     log.debug("%s: %d taps scored", protocol, len(out))
     return out
 
@@ -144,11 +149,9 @@ def crossval_leave_one_out(features: list[FeatureSet], bins: int = DEFAULT_BINS,
 
 
 # -- report --------------------------------------------------------------------------------
-def _table(headers: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
-    widths = [max(len(str(h)), *(len(str(r[i])) for r in rows)) for i, h in enumerate(headers)]
-    line = lambda vals: "  ".join(str(v).ljust(w) if i == 0 else str(v).rjust(w)  # noqa: E731
-                                  for i, (v, w) in enumerate(zip(vals, widths, strict=True))).rstrip()
-    return "\n".join([line(headers), "  ".join("-" * w for w in widths), *(line(r) for r in rows)])
+def report_table(headers: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    """The reports' tables: the first column (the row's name) left-aligned, the others right."""
+    return format_table(headers, rows, align="l" + "r" * (len(headers) - 1))
 
 
 def _percent(x: float) -> str:
@@ -165,7 +168,7 @@ def confusion_table(summary: dict[str, Any]) -> str:
         if n == 0:
             continue
         rows.append([lab, *(_percent(c / n) for c in counts[i]), str(int(n))])
-    return _table(["class", *labels, "taps"], rows)
+    return report_table(["class", *labels, "taps"], rows)
 
 
 def _predicted(entry: dict[str, Any]) -> str:
@@ -201,7 +204,7 @@ def format_tap_report(summary: dict[str, Any], features: Sequence[FeatureSet]) -
     return "\n\n".join([
         head,
         "Confusion (rows: true class, % of its test taps; the tap paper's Tables 1-2)\n" + confusion_table(summary),
-        "Per tap (the tap paper's Fig. 5)\n" + _table(["tap", "x (mm)", "true", "predicted", "correct"], tap_rows),
+        "Per tap (the tap paper's Fig. 5)\n" + report_table(["tap", "x (mm)", "true", "predicted", "correct"], tap_rows),
     ])
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 import sys
 from types import ModuleType
+from typing import Self
 
 
 def pybullet() -> ModuleType:
@@ -22,3 +23,28 @@ def pybullet() -> ModuleType:
         os.dup2(saved, 2)
         os.close(saved)
     return module
+
+
+class Closing:
+    """An object that holds something to release: ``with obj:`` calls ``obj.close()`` at the end."""
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        raise NotImplementedError
+
+
+class OwnsClient(Closing):
+    """An object that owns the PyBullet physics client ``self.client``: :meth:`close`
+    disconnects it, once (the id becomes -1)."""
+
+    client: int
+
+    def close(self) -> None:
+        if self.client >= 0:
+            pybullet().disconnect(self.client)
+            self.client = -1

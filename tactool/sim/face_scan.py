@@ -30,7 +30,7 @@ from tactool.io._files import check_output
 from tactool.session import SIM_EPOCH_NS, Experiment, Session, SessionMeta, Source, TaxelEncoding
 from tactool.sensor import fingertip_layout
 from tactool.sim import hand as hand_model
-from tactool.sim._bullet import pybullet
+from tactool.sim._bullet import Closing, pybullet
 from tactool.sim.faces import FACE_NAMES, FaceModel, load_face
 from tactool.sim.taxels import SkinModel, penetration_t, quantise, reading
 
@@ -208,7 +208,7 @@ def _check_scan(face: str, trajectories: int, index: int | None = None) -> None:
         raise InputError(f"trajectory index {index} is outside 0..{trajectories - 1}")
 
 
-class FaceSimulator:
+class FaceSimulator(Closing):
     """The face scan in PyBullet: it owns one DIRECT world with the hand loaded (loading the
     URDF costs more than a tenth of a scan), puts it back into its saved initial state before
     every scan, and disconnects it on :meth:`close` or at the end of a ``with`` block::
@@ -224,12 +224,6 @@ class FaceSimulator:
         self.hand = hand_model.open_hand()
         #: Pad centres (2, 3) relative to the palm frame at the nominal angle, m in face axes.
         self.nominal_pads = self.hand.pads(hand_model.NOMINAL_ANGLE)
-
-    def __enter__(self) -> FaceSimulator:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
     def close(self) -> None:
         """Disconnect the PyBullet world; the simulator cannot be used afterwards."""

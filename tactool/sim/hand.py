@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from tactool.errors import TactoolError
-from tactool.sim._bullet import pybullet
+from tactool.sim._bullet import OwnsClient, pybullet
 
 MODEL = "left_hand_mk3"
 
@@ -127,7 +127,7 @@ def hand_urdf() -> Path:
 
 
 @dataclass
-class Hand:
+class Hand(OwnsClient):
     """A loaded hand: PyBullet client and body ids, joint and link indices by name.
 
     A hand from :func:`open_hand` owns its client: :meth:`close` (or the end of a ``with``
@@ -141,18 +141,6 @@ class Hand:
     #: The palm link's centre of mass in its URDF frame, m: PyBullet places a base by its
     #: centre of mass, the session records the palm frame's origin.
     palm_com: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
-
-    def __enter__(self) -> Hand:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-    def close(self) -> None:
-        """Disconnect the hand's PyBullet client (once)."""
-        if self.client >= 0:
-            pybullet().disconnect(self.client)
-            self.client = -1
 
     def joint_ids(self, names: tuple[str, ...] | list[str]) -> list[int]:
         return [self.joints[n] for n in names]

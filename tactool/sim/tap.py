@@ -49,7 +49,7 @@ from tactool.errors import InputError, OutputError
 from tactool.io.writer import write_session
 from tactool.sensor import CAPACITIVE_NO_CONTACT, TaxelLayout, fingertip_layout
 from tactool.session import SIM_EPOCH_NS, Experiment, Session, SessionMeta, Source, TaxelEncoding
-from tactool.sim._bullet import pybullet
+from tactool.sim._bullet import Closing, OwnsClient, pybullet
 
 log = logging.getLogger(__name__)
 
@@ -198,7 +198,7 @@ PROBE_RADIUS_M = 0.0005
 PROBES_PER_BODY = 120
 
 
-class _Scene:
+class _Scene(OwnsClient):
     """A PyBullet DIRECT world with the wall and the fingertip of one scenario's mount; it owns
     its physics client until :meth:`close`."""
 
@@ -289,11 +289,6 @@ class _Scene:
                 break
             z -= gap
         return z
-
-    def close(self) -> None:
-        if self.client >= 0:
-            self.p.disconnect(self.client)
-            self.client = -1
 
 
 @functools.cache
@@ -394,7 +389,7 @@ def scenario_baseline(scenario: str, seed: int, model: TapModel) -> np.ndarray:
     return baseline
 
 
-class TapSimulator:
+class TapSimulator(Closing):
     """The tap rig in PyBullet, for one :class:`TapModel`: it owns one DIRECT world per scenario
     (built when the scenario is first asked for: building the fingertip's probe bodies costs
     more than simulating a tap, and nothing in the world changes between taps but the wall's
@@ -413,12 +408,6 @@ class TapSimulator:
         self._scenes: dict[str, _Scene] = {}
         self._calibrations: dict[str, tuple[float, float]] = {}
         self._baselines: dict[tuple[str, int], np.ndarray] = {}
-
-    def __enter__(self) -> TapSimulator:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
     def close(self) -> None:
         """Disconnect every PyBullet world; the simulator builds new ones if used again."""
