@@ -15,7 +15,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import hashlib
-import os
 import re
 import tempfile
 from dataclasses import dataclass
@@ -24,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from tactool.errors import TactoolError
+from tactool.io._files import atomic_write_text
 from tactool.sim._bullet import OwnsClient, pybullet
 
 MODEL = "left_hand_mk3"
@@ -117,12 +117,8 @@ def hand_urdf() -> Path:
     digest = hashlib.sha256(text.encode()).hexdigest()[:16]
     folder = Path(tempfile.gettempdir()) / f"tactool-{MODEL}-{digest}"
     path = folder / "model.urdf"
-    if not path.exists():
-        folder.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
+    if not path.exists():  # atomic: another process may be writing the same copy
+        atomic_write_text(path, text, force=True)
     return path
 
 
