@@ -3,8 +3,10 @@ process's standard error when first imported, an extra line in every command's s
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
+from collections.abc import Iterator
 from types import ModuleType
 from typing import Self
 
@@ -36,6 +38,15 @@ class Closing:
 
     def close(self) -> None:
         raise NotImplementedError
+
+    @contextlib.contextmanager
+    def closed_on_error(self) -> Iterator[None]:
+        """Close this object if the block raises (a half-built object is not left holding anything)."""
+        try:
+            yield
+        except BaseException:
+            self.close()
+            raise
 
 
 class OwnsClient(Closing):

@@ -222,8 +222,9 @@ class FaceSimulator(Closing):
 
     def __init__(self) -> None:
         self.hand = hand_model.open_hand()
-        #: Pad centres (2, 3) relative to the palm frame at the nominal angle, m in face axes.
-        self.nominal_pads = self.hand.pads(hand_model.NOMINAL_ANGLE)
+        with self.hand.closed_on_error():
+            #: Pad centres (2, 3) relative to the palm frame at the nominal angle, m in face axes.
+            self.nominal_pads = self.hand.pads(hand_model.NOMINAL_ANGLE)
 
     def close(self) -> None:
         """Disconnect the PyBullet world; the simulator cannot be used afterwards."""

@@ -187,17 +187,21 @@ def open_hand() -> Hand:
     world: ``with open_hand() as hand: ...`` disconnects it at the end."""
     p = pybullet()
     client = p.connect(p.DIRECT)
-    p.setGravity(0, 0, -9.81, physicsClientId=client)
-    # 20 solver iterations instead of 50 change the angles by less than 0.001 deg (measured).
-    p.setPhysicsEngineParameter(deterministicOverlappingPairs=1, numSolverIterations=20, physicsClientId=client)
-    hand = load_hand(client, np.zeros(3))
-    for finger in FINGERS:
-        # The linkage as a gear constraint, solved with the joint limits: distal = coupling * proximal.
-        gear = p.createConstraint(hand.body, hand.joints[PROXIMAL[finger]], hand.body, hand.joints[DISTAL[finger]],
-                                  p.JOINT_GEAR, [0, 1, 0], [0, 0, 0], [0, 0, 0], physicsClientId=client)  # fmt: skip
-        p.changeConstraint(gear, gearRatio=-1.0 / DISTAL_COUPLING, maxForce=COUPLING_MAX_TORQUE, erp=0.2,
-                           physicsClientId=client)  # fmt: skip
-    hand.state = p.saveState(physicsClientId=client)
+    try:
+        p.setGravity(0, 0, -9.81, physicsClientId=client)
+        # 20 solver iterations instead of 50 change the angles by less than 0.001 deg (measured).
+        p.setPhysicsEngineParameter(deterministicOverlappingPairs=1, numSolverIterations=20, physicsClientId=client)
+        hand = load_hand(client, np.zeros(3))
+        for finger in FINGERS:
+            # The linkage as a gear constraint, solved with the joint limits: distal = coupling * proximal.
+            gear = p.createConstraint(hand.body, hand.joints[PROXIMAL[finger]], hand.body, hand.joints[DISTAL[finger]],
+                                      p.JOINT_GEAR, [0, 1, 0], [0, 0, 0], [0, 0, 0], physicsClientId=client)  # fmt: skip
+            p.changeConstraint(gear, gearRatio=-1.0 / DISTAL_COUPLING, maxForce=COUPLING_MAX_TORQUE, erp=0.2,
+                               physicsClientId=client)  # fmt: skip
+        hand.state = p.saveState(physicsClientId=client)
+    except BaseException:  # nothing to hand back: the world is not left behind either
+        p.disconnect(client)
+        raise
     return hand
 
 

@@ -205,6 +205,11 @@ class _Scene(OwnsClient):
     def __init__(self, doc: dict[str, Any], layout: TaxelLayout, pad: _Pad) -> None:
         pb = self.p = pybullet()  # without its banner on stderr
         self.client = pb.connect(pb.DIRECT)
+        with self.closed_on_error():
+            self._build(doc, layout, pad)
+
+    def _build(self, doc: dict[str, Any], layout: TaxelLayout, pad: _Pad) -> None:
+        pb = self.p
         c = self.client
         wall = rig()["wall"]
         half = [wall["depth_from_edge_m"] / 2, wall["length_along_edge_m"] / 2, wall["thickness_m"] / 2]
