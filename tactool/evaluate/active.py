@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from tactool.errors import InputError, ModelError
-from tactool.evaluate.first_tap import DEFAULT_BINS, check_taps, feature_file, fit_histograms, splits, tap_info
+from tactool.evaluate.first_tap import DEFAULT_BINS, feature_file, scored_taps, tap_info
 from tactool.evaluate.report import Prediction
 from tactool.session import FeatureSet
 
@@ -74,19 +74,14 @@ def _sweep_predictions(features: Sequence[FeatureSet], thresholds: Sequence[floa
                        protocol: str) -> list[list[Prediction]]:
     for th in thresholds:
         _check_threshold(th)
-    check_taps(features)
     out: list[list[Prediction]] = [[] for _ in thresholds]
-    for train, test in splits(features, protocol):
-        model = fit_histograms([features[i] for i in train], bins, seed)
-        for i in test:
-            fs = features[i]
-            scores = model.loglik_by_label(fs.values)
-            for k, th in enumerate(thresholds):
-                predicted, posterior, used = classify_until_sure(model, fs, th)
-                info = {**tap_info(fs), "samples_used": used, "time_s": used * sample_period_s(fs),
-                        "posterior": posterior[predicted]}
-                out[k].append(Prediction(file=feature_file(fs), label=fs.label, predicted=predicted,
-                                         loglik=scores, run=0, info=info))
+    for model, fs, scores in scored_taps(features, bins, seed, protocol):
+        for k, th in enumerate(thresholds):
+            predicted, posterior, used = classify_until_sure(model, fs, th)
+            info = {**tap_info(fs), "samples_used": used, "time_s": used * sample_period_s(fs),
+                    "posterior": posterior[predicted]}
+            out[k].append(Prediction(file=feature_file(fs), label=fs.label, predicted=predicted,
+                                     loglik=scores, run=0, info=info))
     return out
 
 

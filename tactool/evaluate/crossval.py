@@ -22,7 +22,6 @@ from tactool.evaluate.algorithm1 import Window, algorithm1, grid_search, n_fits
 from tactool.evaluate.report import Prediction, summarize
 from tactool.session import Experiment, FeatureSet
 
-PROTOCOLS = ("leave-one-out", "first-tap")
 DEFAULT_CLASSIFIER = {Experiment.FACE_SCAN: "hmm", Experiment.TAP: "histogram"}
 DEFAULT_PROTOCOL = {"hmm": "leave-one-out", "histogram": "first-tap"}
 #: Runs when --runs is not given: the paper's 10 for the HMM; 1 for the deterministic histograms.

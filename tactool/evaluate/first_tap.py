@@ -116,19 +116,23 @@ def fit_histograms(features: Sequence[FeatureSet], bins: int, seed: int, labels:
     return HistogramClassifier(bins=bins, random_state=seed).fit([fs.values for fs in features], labels)
 
 
+def scored_taps(features: Sequence[FeatureSet], bins: int = DEFAULT_BINS, seed: int = 0,
+                protocol: str = "first-tap", k: int = 1) -> Iterator[tuple[HistogramClassifier, FeatureSet, dict[str, float]]]:  # fmt: skip
+    """Run ``protocol``'s splits: for each test tap in turn, the classifier fitted on its
+    split's training taps, the tap, and the tap's log-likelihood per class (Eq. 1)."""
+    check_taps(features)
+    for train, test in splits(features, protocol, k):
+        model = fit_histograms([features[i] for i in train], bins, seed)
+        for i in test:
+            yield model, features[i], model.loglik_by_label(features[i].values)
+
+
 def crossval(features: Sequence[FeatureSet], bins: int = DEFAULT_BINS, seed: int = 0,
              protocol: str = "first-tap", k: int = 1) -> list[Prediction]:
     """Run ``protocol`` on the taps: one Prediction per test tap, ``info`` = :func:`tap_info`.
     ``k``: with ``first-tap``, train each class on its first k taps."""
-    check_taps(features)
-    out = []
-    for train, test in splits(features, protocol, k):
-        model = fit_histograms([features[i] for i in train], bins, seed)
-        for i in test:
-            fs = features[i]
-            scores = model.loglik_by_label(fs.values)
-            out.append(Prediction(file=feature_file(fs), label=fs.label, predicted=predicted_label(scores),
-                                  loglik=scores, run=0, info=tap_info(fs)))
+    out = [Prediction(file=feature_file(fs), label=fs.label, predicted=predicted_label(scores), loglik=scores,
+                      run=0, info=tap_info(fs)) for _, fs, scores in scored_taps(features, bins, seed, protocol, k)]  # fmt: skip
     log.debug("%s: %d taps scored", protocol, len(out))
     return out
 

@@ -20,11 +20,9 @@ log = logging.getLogger(__name__)
 
 def single_threaded(fn: Callable[..., Any], *args: Any) -> Any:
     """Call ``fn(*args)`` with native thread pools limited to 1 (a task body in a worker)."""
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover - threadpoolctl comes with scikit-learn
-        return fn(*args)
-    with threadpool_limits(limits=1):
+    from tactool.models.hmm import one_thread
+
+    with one_thread():
         return fn(*args)
 
 

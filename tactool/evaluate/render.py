@@ -14,42 +14,18 @@ from typing import Any
 import numpy as np
 
 from tactool.session import FeatureSet
+from tactool.table import format_table
 
 
 # -- tables ---------------------------------------------------------------------------------
-def _is_number(v: Any) -> bool:
-    return isinstance(v, int | float | np.integer | np.floating) and not isinstance(v, bool)
-
-
-def _cell(v: Any) -> str:
-    if isinstance(v, float | np.floating):
-        v = float(v)
-        if abs(v) < 1e-3 and v != 0:
-            return f"{v:.3g}"
-        return f"{v:.3f}".rstrip("0").rstrip(".") if abs(v) < 1000 else f"{v:.1f}"
-    return str(v)
-
-
 def table(headers: Sequence[str], rows: Sequence[Sequence[Any]], title: str | None = None,
           align: str = "numbers") -> str:  # fmt: skip
-    """A plain-text table with a rule under the header.
+    """A plain-text table (:func:`tactool.table.format_table`, the one renderer).
 
     ``align="numbers"``: numeric columns right-aligned, text left; ``"first"``: the first column
     left-aligned and every other right-aligned (the tap paper's tables).
     """
-    cells = [[_cell(v) for v in row] for row in rows]
-    widths = [max([len(h), *(len(r[i]) for r in cells)]) for i, h in enumerate(headers)]
-    if align == "first":
-        right = [i > 0 for i in range(len(headers))]
-    else:
-        right = [bool(rows) and all(_is_number(row[i]) for row in rows) for i in range(len(headers))]
-
-    def line(values: Sequence[str]) -> str:
-        return "  ".join(v.rjust(w) if r else v.ljust(w) for v, w, r in zip(values, widths, right, strict=True)).rstrip()
-
-    out = [title] if title else []
-    out += [line(list(headers)), "  ".join("-" * w for w in widths), *(line(r) for r in cells)]
-    return "\n".join(out)
+    return format_table(headers, rows, title=title, align="l" + "r" * (len(headers) - 1) if align == "first" else None)
 
 
 def markdown_table(headers: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:

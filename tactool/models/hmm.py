@@ -139,15 +139,11 @@ class HMMEngine(Protocol):
         ...
 
 
-def _one_thread() -> Any:
+def one_thread() -> Any:
     """Native thread pools limited to 1 during a fit: K-means' OpenMP threads on ~1000 samples
     cost more in contention than they gain (5× slower measured on a loaded 2-core machine)."""
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover - threadpoolctl comes with scikit-learn
-        import contextlib
+    from threadpoolctl import threadpool_limits
 
-        return contextlib.nullcontext()
     return threadpool_limits(limits=1)
 
 
@@ -184,7 +180,7 @@ class HmmlearnEngine:
         logger = logging.getLogger("hmmlearn")
         quiet, logger.disabled = logger.disabled, True  # "not converging" is counted, not printed
         try:
-            with warnings.catch_warnings(), _one_thread(), _global_numpy_seed(p.seed):
+            with warnings.catch_warnings(), one_thread(), _global_numpy_seed(p.seed):
                 warnings.simplefilter("ignore")  # sklearn/hmmlearn chatter; problems are counted instead
                 model.fit(X, lengths)
                 params = GMMHMMParams(model.startprob_.copy(), model.transmat_.copy(), model.weights_.copy(),
@@ -237,7 +233,7 @@ class FastEngine:
 
         out: list[FitResult | None] = [None] * len(problems)
         for group in hmm_fast.shape_groups(problems, self.kernel):
-            with _one_thread():  # BLAS threads on small matrices only contend (see _one_thread)
+            with one_thread():  # BLAS threads on small matrices only contend (see one_thread)
                 fitted = hmm_fast.fit_piece([problems[i] for i in group], kernel=self.kernel, advance=advance)
             for i, r in zip(group, fitted, strict=True):
                 ok = r.iterations >= 0 and np.isfinite(r.train_loglik) and np.isfinite(r.means).all()

@@ -15,7 +15,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import hashlib
-import os
 import re
 import tempfile
 from dataclasses import dataclass
@@ -24,7 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from tactool.errors import TactoolError
-from tactool.sim._bullet import pybullet
+from tactool.io._files import atomic_write_text
+from tactool.sim._bullet import OwnsClient, pybullet
 
 MODEL = "left_hand_mk3"
 
@@ -117,17 +117,13 @@ def hand_urdf() -> Path:
     digest = hashlib.sha256(text.encode()).hexdigest()[:16]
     folder = Path(tempfile.gettempdir()) / f"tactool-{MODEL}-{digest}"
     path = folder / "model.urdf"
-    if not path.exists():
-        folder.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
+    if not path.exists():  # atomic: another process may be writing the same copy
+        atomic_write_text(path, text, force=True)
     return path
 
 
 @dataclass
-class Hand:
+class Hand(OwnsClient):
     """A loaded hand: PyBullet client and body ids, joint and link indices by name.
 
     A hand from :func:`open_hand` owns its client: :meth:`close` (or the end of a ``with``
@@ -141,18 +137,6 @@ class Hand:
     #: The palm link's centre of mass in its URDF frame, m: PyBullet places a base by its
     #: centre of mass, the session records the palm frame's origin.
     palm_com: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
-
-    def __enter__(self) -> Hand:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-    def close(self) -> None:
-        """Disconnect the hand's PyBullet client (once)."""
-        if self.client >= 0:
-            pybullet().disconnect(self.client)
-            self.client = -1
 
     def joint_ids(self, names: tuple[str, ...] | list[str]) -> list[int]:
         return [self.joints[n] for n in names]
@@ -203,17 +187,21 @@ def open_hand() -> Hand:
     world: ``with open_hand() as hand: ...`` disconnects it at the end."""
     p = pybullet()
     client = p.connect(p.DIRECT)
-    p.setGravity(0, 0, -9.81, physicsClientId=client)
-    # 20 solver iterations instead of 50 change the angles by less than 0.001 deg (measured).
-    p.setPhysicsEngineParameter(deterministicOverlappingPairs=1, numSolverIterations=20, physicsClientId=client)
-    hand = load_hand(client, np.zeros(3))
-    for finger in FINGERS:
-        # The linkage as a gear constraint, solved with the joint limits: distal = coupling * proximal.
-        gear = p.createConstraint(hand.body, hand.joints[PROXIMAL[finger]], hand.body, hand.joints[DISTAL[finger]],
-                                  p.JOINT_GEAR, [0, 1, 0], [0, 0, 0], [0, 0, 0], physicsClientId=client)  # fmt: skip
-        p.changeConstraint(gear, gearRatio=-1.0 / DISTAL_COUPLING, maxForce=COUPLING_MAX_TORQUE, erp=0.2,
-                           physicsClientId=client)  # fmt: skip
-    hand.state = p.saveState(physicsClientId=client)
+    try:
+        p.setGravity(0, 0, -9.81, physicsClientId=client)
+        # 20 solver iterations instead of 50 change the angles by less than 0.001 deg (measured).
+        p.setPhysicsEngineParameter(deterministicOverlappingPairs=1, numSolverIterations=20, physicsClientId=client)
+        hand = load_hand(client, np.zeros(3))
+        for finger in FINGERS:
+            # The linkage as a gear constraint, solved with the joint limits: distal = coupling * proximal.
+            gear = p.createConstraint(hand.body, hand.joints[PROXIMAL[finger]], hand.body, hand.joints[DISTAL[finger]],
+                                      p.JOINT_GEAR, [0, 1, 0], [0, 0, 0], [0, 0, 0], physicsClientId=client)  # fmt: skip
+            p.changeConstraint(gear, gearRatio=-1.0 / DISTAL_COUPLING, maxForce=COUPLING_MAX_TORQUE, erp=0.2,
+                               physicsClientId=client)  # fmt: skip
+        hand.state = p.saveState(physicsClientId=client)
+    except BaseException:  # nothing to hand back: the world is not left behind either
+        p.disconnect(client)
+        raise
     return hand
 
 
