@@ -206,14 +206,14 @@ def file_name(tab: tuple[str, ...]) -> str:
     return re.sub(r"[^a-z0-9]+", "-", "-".join(tab).lower()).strip("-") + ".png"
 
 
-def shoot(paths: list[str], out: Path, *, only: str | None = None, load_timeout_s: float = 240.0
+def shoot(paths: list[str], out: Path, *, only: list[str] | None = None, load_timeout_s: float = 240.0
           ) -> tuple[list[Path], Browser]:  # fmt: skip
     """Screenshot every tab of ``tactool view PATHS`` into ``out``; returns the files and the browser's log."""
     from tactool.view.blueprint import tab_names
 
     out.mkdir(parents=True, exist_ok=True)
     contents = contents_of(paths)
-    tabs = [t for t in tab_names(contents) if only is None or only.lower() in " / ".join(t).lower()]
+    tabs = [t for t in tab_names(contents) if not only or any(o.lower() in " / ".join(t).lower() for o in only)]
     files = []
     with serve(paths) as server, browser() as b:
         b.page.goto(server.page_url)
@@ -233,7 +233,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("paths", nargs="+")
     parser.add_argument("--out", type=Path, default=Path("docs/img"))
-    parser.add_argument("--only", help="Only the tabs whose name contains this text.")
+    parser.add_argument("--only", action="append", help="Only the tabs whose name contains this text (repeatable).")
     args = parser.parse_args()
     _files, b = shoot(args.paths, args.out, only=args.only)
     for e in b.console_errors:

@@ -16,7 +16,7 @@ from tactool.session import Experiment
 from tactool.view import plot
 from tactool.view.features import FeatureEntry, FeatureFigure, group_of
 from tactool.view.inputs import ResultKind
-from tactool.view.recordings import PAD_SPACING_MM, SessionEntry
+from tactool.view.recordings import LAYOUT_COLUMNS, PAD_SPACING_MM, SessionEntry, pad_centre
 from tactool.view.results import ResultEntry
 
 #: Time-series views with more series than this have no legend (it would cover the plot).
@@ -126,10 +126,12 @@ def recording_tabs(contents: Contents) -> list[rrb.Container]:
                                            contents=[f"{e.path}/hand_z" for e in entries if e.has_pose],
                                            plot_legend=_legend(entries, 1)))  # fmt: skip
         if fingers:
-            cols = max(e.slot for e in entries) + 1
+            slots = max(e.slot for e in entries) + 1
+            corner = pad_centre(min(slots, LAYOUT_COLUMNS) - 1, len(fingers) - 1, len(fingers))
+            far = pad_centre(slots - 1, len(fingers) - 1, len(fingers))
             w, h = PAD_SPACING_MM
-            bounds = rrb.VisualBounds2D(x_range=[-w / 2 - 48.0, (cols - 0.5) * w + 4.0],
-                                        y_range=[-h / 2 - 4.0, (len(fingers) - 0.5) * h + 12.0])  # fmt: skip
+            bounds = rrb.VisualBounds2D(x_range=[-w / 2 - 48.0, float(corner[0]) + w / 2 + 4.0],
+                                        y_range=[-h / 2 - 4.0, float(far[1]) + h / 2 + 12.0])  # fmt: skip
             row3.append(rrb.Spatial2DView(name=f"{title}: taxels now (colour = pressure; columns: {every})",
                                           contents=[f"{e.path}/layout/**" for e in entries] + [f"{key}/layout_labels"],
                                           background=[255, 255, 255], visual_bounds=bounds))  # fmt: skip
@@ -143,7 +145,8 @@ def recording_tabs(contents: Contents) -> list[rrb.Container]:
             row3.append(rrb.Spatial2DView(
                 name=f"{title}: tap paper Fig. 4, mean taxel pressure, first tap of each class",
                 contents=[f"{key}/first_tap_plot/**"], background=[255, 255, 255],
-                visual_bounds=rrb.VisualBounds2D(x_range=[-30.0, 120.0], y_range=[-20.0, 102.0])))  # fmt: skip
+                visual_bounds=rrb.VisualBounds2D(x_range=[-plot.MARGIN[0], 110.0 + plot.MARGIN[2]],
+                                                 y_range=[-plot.MARGIN[1], 80.0 + plot.MARGIN[3]])))  # fmt: skip
         rows = [rrb.Horizontal(*row) for row in (row1, row2, row3) if row]
         tabs.append(rrb.Vertical(*rows, name=title))
     return tabs

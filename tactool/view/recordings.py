@@ -182,7 +182,7 @@ def _log_taxels(rec: rr.RecordingStream, entry: SessionEntry, session: Session, 
         rec.log(mean, rr.SeriesLines(names=[f"{entry.name} {finger}"]), static=True)
         rec.send_columns(mean, indexes=indexes, columns=rr.Scalars.columns(scalars=p[:, f, :].mean(axis=1)))
 
-        centre = np.array([slot * PAD_SPACING_MM[0], f * PAD_SPACING_MM[1]])
+        centre = pad_centre(slot, f, n_fingers)
         centres.append(centre)
         layout = f"{entry.path}/layout/{finger}"
         rec.log(layout, rr.Points2D(xy + centre, radii=1.6, labels=[str(k + 1) for k in range(n_taxels)],
@@ -303,13 +303,20 @@ def _label_color(label: str) -> list[int]:
     return {"plane": [70, 130, 220], "edge": [230, 120, 40]}.get(label, [150, 150, 150])
 
 
-#: At most this many column names under the taxel layout (more would overlap).
-MAX_COLUMN_LABELS = 12
+#: Sessions per row of the taxel layout; more wrap onto further rows (20 taps would be a thin strip).
+LAYOUT_COLUMNS = 10
+
+
+def pad_centre(slot: int, finger: int, n_fingers: int) -> np.ndarray:
+    """Where a session's pad goes in the layout view, mm: sessions along x (``LAYOUT_COLUMNS`` per
+    row), each session's fingers one above the other."""
+    row = (slot // LAYOUT_COLUMNS) * n_fingers + finger
+    return np.array([(slot % LAYOUT_COLUMNS) * PAD_SPACING_MM[0], row * PAD_SPACING_MM[1] + (slot // LAYOUT_COLUMNS) * 12.0])  # room for the numbers
 
 
 def _log_layout_labels(rec: rr.RecordingStream, entries: list[SessionEntry], sessions: list[tuple[Path, Session]]) -> None:
-    """Names of the taxel layout's rows (fingers, at the left) and columns (sessions, below),
-    once per recording tab, at ``<tab>/layout_labels``; every k-th column when there are many."""
+    """Names in the taxel layout, once per recording tab at ``<tab>/layout_labels``: the fingers at
+    the left of each row, and each session's number under its pads."""
     by_scene: dict[str, list[SessionEntry]] = {}
     for entry in entries:
         if entry.fingers:
@@ -317,13 +324,20 @@ def _log_layout_labels(rec: rr.RecordingStream, entries: list[SessionEntry], ses
             by_scene.setdefault(scene, []).append(entry)
     for scene, mine in by_scene.items():
         fingers = list(dict.fromkeys(f for e in mine for f in e.fingers))
+        n = len(fingers)
         half = PAD_SPACING_MM[1] / 2
-        rows = [[-PAD_SPACING_MM[0] * 0.5 - 20.0, f * PAD_SPACING_MM[1] - 3.0] for f in range(len(fingers))]
-        k = -(-len(mine) // MAX_COLUMN_LABELS)
-        cols = [[e.slot * PAD_SPACING_MM[0], (len(fingers) - 1) * PAD_SPACING_MM[1] + half] for e in mine[::k]]
-        names = [e.name.rsplit("_", 1)[-1] for e in mine[::k]]
-        rec.log(f"{scene}/layout_labels", rr.Points2D(rows + cols, labels=fingers + names, radii=0.01,
-                                                      colors=[[40, 40, 40]], show_labels=True), static=True)  # fmt: skip
+        positions, names = [], []
+        for block in range(-(-(max(e.slot for e in mine) + 1) // LAYOUT_COLUMNS)):
+            for f, finger in enumerate(fingers):
+                x, y = pad_centre(block * LAYOUT_COLUMNS, f, n)
+                positions.append([x - PAD_SPACING_MM[0] * 0.5 - 20.0, y - 3.0])
+                names.append(finger)
+        for e in mine:
+            x, y = pad_centre(e.slot, n - 1, n)
+            positions.append([x, y + half - 1.0])
+            names.append(e.name.rsplit("_", 1)[-1])
+        rec.log(f"{scene}/layout_labels", rr.Points2D(positions, labels=names, radii=0.01, colors=[[40, 40, 40]],
+                                                      show_labels=True), static=True)  # fmt: skip
 
 
 def log_recordings(rec: rr.RecordingStream, sessions: list[tuple[Path, Session]]
