@@ -311,7 +311,8 @@ def pad_centre(slot: int, finger: int, n_fingers: int) -> np.ndarray:
     """Where a session's pad goes in the layout view, mm: sessions along x (``LAYOUT_COLUMNS`` per
     row), each session's fingers one above the other."""
     row = (slot // LAYOUT_COLUMNS) * n_fingers + finger
-    return np.array([(slot % LAYOUT_COLUMNS) * PAD_SPACING_MM[0], row * PAD_SPACING_MM[1] + (slot // LAYOUT_COLUMNS) * 12.0])  # room for the numbers
+    gap = (slot // LAYOUT_COLUMNS) * 12.0  # room for the numbers under each row of sessions
+    return np.array([(slot % LAYOUT_COLUMNS) * PAD_SPACING_MM[0], row * PAD_SPACING_MM[1] + gap])
 
 
 def _log_layout_labels(rec: rr.RecordingStream, entries: list[SessionEntry], sessions: list[tuple[Path, Session]]) -> None:
