@@ -159,6 +159,19 @@ def _global_numpy_seed(seed: int) -> Iterator[None]:
         np.random.set_state(state)
 
 
+@contextmanager
+def _hmmlearn_quiet() -> Iterator[None]:
+    """hmmlearn's "not converging" and "null eigenvalue" warnings (loggers hmmlearn.base and
+    hmmlearn.hmm) are counted, not printed: their parent's level is raised for the call only."""
+    logger = logging.getLogger("hmmlearn")
+    level = logger.level
+    logger.setLevel(logging.ERROR)
+    try:
+        yield
+    finally:
+        logger.setLevel(level)
+
+
 class HmmlearnEngine:
     """hmmlearn's GMMHMM: full covariance, K-means initialisation (its ``_init``), Baum-Welch.
 
@@ -177,20 +190,15 @@ class HmmlearnEngine:
         X = np.concatenate(p.sequences)  # (sum T_n, D)
         lengths = [len(s) for s in p.sequences]
         model = self._model(p.n_states, p.n_mix, p.seed, p.min_covar, p.n_iter, p.tol)
-        logger = logging.getLogger("hmmlearn")
-        quiet, logger.disabled = logger.disabled, True  # "not converging" is counted, not printed
-        try:
-            with warnings.catch_warnings(), one_thread(), _global_numpy_seed(p.seed):
-                warnings.simplefilter("ignore")  # sklearn/hmmlearn chatter; problems are counted instead
-                model.fit(X, lengths)
-                params = GMMHMMParams(model.startprob_.copy(), model.transmat_.copy(), model.weights_.copy(),
-                                      model.means_.copy(), model.covars_.copy())  # fmt: skip
-                try:
-                    train = float(model.score(X, lengths))
-                except (ValueError, np.linalg.LinAlgError):
-                    train = float("-inf")
-        finally:
-            logger.disabled = quiet
+        with warnings.catch_warnings(), one_thread(), _global_numpy_seed(p.seed), _hmmlearn_quiet():
+            warnings.simplefilter("ignore")  # sklearn/hmmlearn chatter; problems are counted instead
+            model.fit(X, lengths)
+            params = GMMHMMParams(model.startprob_.copy(), model.transmat_.copy(), model.weights_.copy(),
+                                  model.means_.copy(), model.covars_.copy())  # fmt: skip
+            try:
+                train = float(model.score(X, lengths))
+            except (ValueError, np.linalg.LinAlgError):
+                train = float("-inf")
         h = list(model.monitor_.history)
         return FitResult(params, train, len(h) >= 2 and h[-1] - h[-2] < p.tol, int(model.monitor_.iter))
 
@@ -212,7 +220,8 @@ class HmmlearnEngine:
         model.n_features = params.means.shape[2]
         model.startprob_, model.transmat_ = params.startprob, params.transmat
         model.weights_, model.means_, model.covars_ = params.weights, params.means, params.covars
-        return float(model.score(np.asarray(X, dtype=np.float64)))
+        with _hmmlearn_quiet():
+            return float(model.score(np.asarray(X, dtype=np.float64)))
 
     def score_piece(self, models: Sequence[GMMHMMParams], groups: Sequence[Sequence[np.ndarray]]) -> list[np.ndarray]:
         return [np.array([self.score(p, x) for x in g]) for p, g in zip(models, groups, strict=True)]
