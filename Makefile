@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test quick venv recordings results bench clean screenshots
+.PHONY: demo test quick lint venv recordings results bench clean screenshots
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -25,6 +25,13 @@ test: $(STAMP)
 # The quick loop: everything but the tests marked slow.
 quick: $(STAMP)
 	$(BIN)/python -m pytest -m "not slow" -x -q
+
+# Lint, format check and strict type check (configuration in pyproject.toml).
+LINTED := tactool tests benchmarks scripts
+lint: $(STAMP)
+	$(BIN)/ruff check $(LINTED)
+	$(BIN)/ruff format --check $(LINTED)
+	$(BIN)/mypy tactool
 
 # Regenerate the sample dataset in recordings/ (see recordings/README.md).
 recordings: $(STAMP)
