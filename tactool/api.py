@@ -40,9 +40,8 @@ def read_features(paths: PathLike | Iterable[PathLike], *, allow_partial: bool =
     """Features of every file under ``paths``: feature files as they are, raw recordings
     preprocessed with ``params`` (``grid``, ``frac``, ``lowess_robust``, ``baseline``; defaults
     are the papers')."""
-    from tactool.preprocess import load_features_batch
-
     from tactool.io.batch import BatchPolicy
+    from tactool.preprocess import load_features_batch
 
     features, _ = load_features_batch(_paths(paths), None, BatchPolicy(allow_partial=allow_partial), **params)
     return features

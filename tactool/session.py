@@ -62,7 +62,7 @@ class SessionMeta:
     params: dict[str, Any] = field(default_factory=dict)
     tactool_version: str = __version__
 
-    def replace(self, **changes: Any) -> "SessionMeta":
+    def replace(self, **changes: Any) -> SessionMeta:
         return dataclasses.replace(self, **changes)
 
 

@@ -27,7 +27,7 @@ def _run(args: list[str]) -> None:
 def _faces(ctx: click.Context, faces: Path, results: Path, runs: int, jobs: int, seed: int, force: bool) -> None:
     """`crossval` and `margin` on the face scans from a single run of Algorithm 1."""
     from tactool.cli._shared import write_json
-    from tactool.cli.analysis import crossval_spec, run_crossval, format_crossval, format_margins
+    from tactool.cli.analysis import crossval_spec, format_crossval, format_margins, run_crossval
     from tactool.evaluate.margin import margins
     from tactool.preprocess import load_features
 

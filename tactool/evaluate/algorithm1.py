@@ -32,8 +32,8 @@ from sklearn.base import clone
 
 from tactool.errors import InputError
 from tactool.evaluate.parallel import piece_runner, run_tasks
-from tactool.models.hmm import score_models
 from tactool.evaluate.report import Prediction, predicted_label
+from tactool.models.hmm import score_models
 from tactool.session import FeatureSet
 
 log = logging.getLogger(__name__)

@@ -61,7 +61,7 @@ class ScoreWindow:
     unit: str = "fraction"
 
     @classmethod
-    def parse(cls, text: str) -> "ScoreWindow":
+    def parse(cls, text: str) -> ScoreWindow:
         """``"0:0.5"`` (fractions of the scan, 0 = where it starts) or ``"0.20m:0.25m"`` (coordinate values)."""
         try:
             a, b = text.split(":", 1)

@@ -78,7 +78,7 @@ class CrossvalSpec:
     scheduler: str | None = None
     windows: list[Window] = field(default_factory=list)
 
-    def resolved(self, features: Sequence[FeatureSet]) -> "CrossvalSpec":
+    def resolved(self, features: Sequence[FeatureSet]) -> CrossvalSpec:
         classifier = infer_classifier(features, self.classifier)
         protocol = self.protocol or DEFAULT_PROTOCOL[classifier]
         if classifier == "hmm" and protocol != "leave-one-out":

@@ -50,7 +50,7 @@ class Prediction:
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "Prediction":
+    def from_dict(cls, d: dict[str, Any]) -> Prediction:
         return cls(file=d["file"], label=d["label"], predicted=d["predicted"],
                    loglik={k: float(v) for k, v in d["loglik"].items()}, run=int(d.get("run", 0)),
                    info=dict(d.get("info", {})))  # fmt: skip

@@ -66,7 +66,7 @@ class GMMHMMParams:
         return {k: getattr(self, k).tolist() for k in ("startprob", "transmat", "weights", "means", "covars")}
 
     @classmethod
-    def from_state(cls, state: dict[str, Any]) -> "GMMHMMParams":
+    def from_state(cls, state: dict[str, Any]) -> GMMHMMParams:
         try:
             return cls(**{k: np.asarray(state[k], dtype=np.float64)
                           for k in ("startprob", "transmat", "weights", "means", "covars")})  # fmt: skip
@@ -390,7 +390,7 @@ class GMMHMMClassifier(PerClassClassifier):
         """Fit one label's model from its sequences, each (T_n, D); never raises on degenerate data."""
         return self.fit_classes([(sequences, seed)])[0]
 
-    def fit(self, X: Sequence[np.ndarray], y: Sequence[str]) -> "GMMHMMClassifier":
+    def fit(self, X: Sequence[np.ndarray], y: Sequence[str]) -> GMMHMMClassifier:
         """Fit one model per distinct label, all labels in one batch (seeds as the base class)."""
         if len(X) != len(y):
             raise ValueError(f"{len(X)} sequences but {len(y)} labels")

@@ -260,7 +260,7 @@ def kmeans(X: np.ndarray, w: np.ndarray, k: int, u: np.ndarray, tol: np.ndarray,
     padding). ``kernel="numba"`` runs the Lloyd iterations compiled, one problem at a time.
     """
     B, P, D = X.shape
-    _, I, _, L = u.shape
+    _, I, _, L = u.shape  # noqa: E741 - I restarts, as in the docstring's shapes
     x2 = np.einsum("bpd,bpd->bp", X, X)  # (B, P)
     best_c = np.zeros((B, k, D))
     best_in = np.full(B, np.inf)
@@ -402,7 +402,7 @@ class _Batch:
     means: np.ndarray
     covars: np.ndarray
 
-    def take(self, keep: np.ndarray) -> "_Batch":
+    def take(self, keep: np.ndarray) -> _Batch:
         return _Batch(*(a[keep] for a in (self.idx, self.Xf, self.XXf, self.valid, self.startprob, self.transmat,
                                           self.weights, self.means, self.covars)))  # fmt: skip
 
