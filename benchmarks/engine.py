@@ -17,6 +17,7 @@ Gaussians, medians of --repeat measurements, every ratio against a baseline meas
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import statistics
 import subprocess
@@ -86,8 +87,8 @@ def main() -> None:
         rows = [["hmmlearn GMMHMM, one model per call", t_ref * 1000, 1.0]]
         for kernel in ("numpy", "numba"):
             Xp, valid = F.pad([p.sequences for p in probs])
-            t_init = median_time(lambda: F.initialise(probs, Xp, valid, F.KMEANS_N_INIT, kernel), args.repeat)
-            t_all = median_time(lambda: F.fit_piece(probs, kernel=kernel), args.repeat)
+            t_init = median_time(functools.partial(F.initialise, probs, Xp, valid, F.KMEANS_N_INIT, kernel), args.repeat)
+            t_all = median_time(functools.partial(F.fit_piece, probs, kernel=kernel), args.repeat)
             per = (t_all - t_init) / (20 * MODELS)
             rows.append([f"fast, {kernel} kernel, {MODELS} models per call", per * 1000, t_ref / per])
         print(f"{'EM iteration, per model':48s} {'ms':>8s} {'ratio':>8s}")

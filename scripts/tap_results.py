@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -269,7 +268,6 @@ the drift is confounded with the label (results-taps.md, "Drift compensation").
 
 
 def render(progress: Callable[[str], None] = log) -> str:
-    started = time.perf_counter()
     sw = Sweeps()
     rec = {s: load_features([ROOT / "recordings" / "taps" / s]) for s in SCENARIOS}
     rec_after = {s: load_features([ROOT / "recordings" / "taps" / s], baseline="after") for s in SCENARIOS}

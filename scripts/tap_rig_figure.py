@@ -64,7 +64,7 @@ def draw(out: Path) -> None:
     ax = axes[0, 0]
     outline = pad_outline()
     ax.plot(outline[:, 0] * 1000, outline[:, 1] * 1000, "k-", lw=1)
-    for i, (x, y, z) in enumerate(layout.positions * 1000):
+    for i, (x, y, _z) in enumerate(layout.positions * 1000):
         ax.add_patch(plt.Circle((x, y), 1.6, color="tab:orange" if abs(y) < 4 else "tab:gray", alpha=0.7))
         ax.text(x, y, str(i + 1), ha="center", va="center", fontsize=9)
     ax.set_title("(a) fingertip frame, from the pad side: 12 taxels\n"
