@@ -7,10 +7,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from face_synth import hmm_features
 from sklearn.base import clone
 
 import tactool as tt
+from face_synth import hmm_features
 
 ROOT = Path(__file__).resolve().parent.parent
 API = ROOT / "docs" / "api.md"

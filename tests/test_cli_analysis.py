@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
-from face_synth import raw_scan, write_hmm_features
 
+from face_synth import raw_scan, write_hmm_features
 from tactool.cli import cli
 from tactool.io import read_features, write_session
 from tactool.models.persist import load_model

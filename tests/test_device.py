@@ -92,7 +92,7 @@ class LineServer:
 
     def __init__(self, payload: bytes, pause_s: float = 0.0) -> None:
         self.server = socket.create_server(("127.0.0.1", 0))
-        self.url = "socket://127.0.0.1:%d" % self.server.getsockname()[1]
+        self.url = f"socket://127.0.0.1:{self.server.getsockname()[1]}"
         self.payload, self.pause_s = payload, pause_s
         self.sent_ns: tuple[int, int] | None = None
         self.thread = threading.Thread(target=self._serve, daemon=True)
@@ -338,10 +338,10 @@ def test_port_that_cannot_be_opened_is_one_line_exit_2(url: str, tmp_path: Path)
 
 def test_existing_output_is_refused_before_the_port_is_opened(original: Path, tmp_path: Path) -> None:
     with pytest.raises(OutputError, match="exists already"):
-        record_device("socket://127.0.0.1:%d" % closed_port(), original, "x")
+        record_device(f"socket://127.0.0.1:{closed_port()}", original, "x")
     (tmp_path / "crashed.mcap.part").write_bytes(b"what a killed recorder left")
     with pytest.raises(OutputError, match="crashed.mcap.part: exists, left by an interrupted recording"):
-        record_device("socket://127.0.0.1:%d" % closed_port(), tmp_path / "crashed.mcap", "x")
+        record_device(f"socket://127.0.0.1:{closed_port()}", tmp_path / "crashed.mcap", "x")
     assert (tmp_path / "crashed.mcap.part").read_bytes() == b"what a killed recorder left"
 
 

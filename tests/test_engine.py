@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from face_synth import hmm_features
 
+from face_synth import hmm_features
 from tactool.models import hmm_fast as F
 from tactool.models.hmm import FastEngine, GMMHMMClassifier, GMMHMMParams, HmmlearnEngine
 

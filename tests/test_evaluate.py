@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from face_synth import hmm_features, write_hmm_features
 
+from face_synth import hmm_features, write_hmm_features
 from tactool.errors import InputError
 from tactool.evaluate.algorithm1 import algorithm1, check_features, grid_search, n_fits, task_seed, window_rows
 from tactool.evaluate.crossval import CrossvalSpec, crossval, parse_range

@@ -13,8 +13,7 @@ from mcap_ros2._dynamic import generate_dynamic
 
 from conftest import make_session
 from tactool.errors import OutputError, PartialSessionError, RecordingError
-from tactool.io import expand_paths, file_info, read_features, read_session, write_features, write_session
-from tactool.io import schemas
+from tactool.io import expand_paths, file_info, read_features, read_session, schemas, write_features, write_session
 from tactool.io.reader import scan
 from tactool.io.recover import recover
 from tactool.io.writer import SESSION_METADATA
@@ -233,7 +232,7 @@ def test_fast_cdr_encoders_match_mcap_ros2_bytes() -> None:
     xyz, q = rng.normal(size=3), rng.normal(size=4)
     assert cdr.encode_pose_stamped(t, "world", xyz, q) == reference(schemas.POSE_STAMPED, {
         "header": {"stamp": stamp, "frame_id": "world"},
-        "pose": {"position": dict(zip("xyz", xyz.tolist())), "orientation": dict(zip("xyzw", q.tolist()))}})  # fmt: skip
+        "pose": {"position": dict(zip("xyz", xyz.tolist(), strict=True)), "orientation": dict(zip("xyzw", q.tolist(), strict=True))}})  # fmt: skip
 
 
 def test_fresh_simulated_recordings_pass_rerun_checks(tmp_path: Path) -> None:

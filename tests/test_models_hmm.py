@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from face_synth import hmm_features
 
+from face_synth import hmm_features
 from tactool.errors import ModelError
 from tactool.models.hmm import GMMHMMClassifier, get_engine, validate_params
 

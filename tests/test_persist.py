@@ -6,8 +6,8 @@ import json
 
 import numpy as np
 import pytest
-from face_synth import hmm_features
 
+from face_synth import hmm_features
 from tactool.errors import ModelError, OutputError
 from tactool.models.hmm import GMMHMMClassifier
 from tactool.models.persist import FORMAT_VERSION, classifier_class, load_model, make_classifier, save_model

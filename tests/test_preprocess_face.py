@@ -6,8 +6,8 @@ import dataclasses
 
 import numpy as np
 import pytest
-from face_synth import profile, raw_scan
 
+from face_synth import profile, raw_scan
 from tactool.errors import FeatureError, OutputError
 from tactool.io import read_features, write_session
 from tactool.preprocess import load_features, preprocess_files, preprocess_session

@@ -9,11 +9,9 @@ import numpy as np
 import pytest
 
 from tactool.errors import FeatureError
+from tactool.evaluate.first_tap import crossval
 from tactool.io import read_session, write_session
 from tactool.preprocess.tap import WINDOW_SAMPLES, preprocess_tap, taxel_names
-from conftest import RECORDINGS
-from tactool.evaluate.first_tap import crossval
-from tactool.preprocess import load_features
 from tactool.session import TaxelEncoding
 from tap_synth import PATTERNS, make_tap_session
 

@@ -251,10 +251,10 @@ def test_result_plots_name_classes_and_write_counts(dataset: dict, tmp_path: Pat
 
 
 def test_margin_error_bars_use_the_std_of_run_means_when_given(dataset: dict, tmp_path: Path) -> None:
+    import rerun as rr
+
     from tactool.view import plot
     from tactool.view.results import _log_table1
-
-    import rerun as rr
 
     rec = rr.RecordingStream("tactool-test")
     rec.memory_recording()
