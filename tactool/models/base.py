@@ -16,10 +16,11 @@ from __future__ import annotations
 
 import abc
 from collections.abc import Sequence
-from typing import Any, ClassVar, Protocol, Self
+from typing import Any, ClassVar, Generic, Protocol, Self
 
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
+from typing_extensions import TypeVar
 
 from tactool.errors import ModelError
 
@@ -34,6 +35,10 @@ class ClassModel(Protocol):
     def to_state(self) -> dict[str, Any]:
         """JSON-serialisable parameters (lists, numbers, strings), enough to rebuild the model."""
         ...
+
+
+#: The class-model type of a classifier (a bare ``PerClassClassifier`` means any ClassModel).
+M = TypeVar("M", bound=ClassModel, default=ClassModel)
 
 
 def seed_of(random_state: int | np.random.Generator | None) -> int:
@@ -51,7 +56,8 @@ def seed_of(random_state: int | np.random.Generator | None) -> int:
     raise ModelError(f"random_state must be an int, a numpy Generator or None, got {random_state!r}")
 
 
-class PerClassClassifier(ClassifierMixin, BaseEstimator, abc.ABC):  # type: ignore[misc]
+# scikit-learn ships no type information, so its base classes are Any to mypy.
+class PerClassClassifier(ClassifierMixin, BaseEstimator, abc.ABC, Generic[M]):  # type: ignore[misc]
     """Winner-take-all over per-label log-likelihoods: a scikit-learn classifier of sequences.
 
     ``X`` is a list of sequences, each (T_i, D) (they may differ in length); ``y`` their labels.
@@ -64,14 +70,19 @@ class PerClassClassifier(ClassifierMixin, BaseEstimator, abc.ABC):  # type: igno
     #: Name used by ``--classifier`` and in model files.
     kind: ClassVar[str]
 
+    random_state: int | np.random.Generator | None
+    #: Fitted: the sorted labels (n_classes,) and each label's model.
+    classes_: np.ndarray
+    models_: dict[str, M]
+
     # -- to implement -------------------------------------------------------------------
     @abc.abstractmethod
-    def fit_class(self, sequences: Sequence[np.ndarray], seed: int) -> ClassModel:
+    def fit_class(self, sequences: Sequence[np.ndarray], seed: int) -> M:
         """Fit the model of one label from its sequences, each (T_n, D)."""
 
     @classmethod
     @abc.abstractmethod
-    def class_model_from_state(cls, state: dict[str, Any], params: dict[str, Any]) -> ClassModel:
+    def class_model_from_state(cls, state: dict[str, Any], params: dict[str, Any]) -> M:
         """Rebuild and validate one label's model; raise ModelError naming what is wrong."""
 
     def prepare(self, sequences: Sequence[np.ndarray]) -> None:
@@ -86,7 +97,7 @@ class PerClassClassifier(ClassifierMixin, BaseEstimator, abc.ABC):  # type: igno
     # -- shared -------------------------------------------------------------------------
     def label_seeds(self, labels: Sequence[str]) -> list[int]:
         """The seed of each label's fit, from ``random_state`` (one child seed per sorted label)."""
-        root = np.random.SeedSequence(seed_of(self.random_state))  # type: ignore[attr-defined]
+        root = np.random.SeedSequence(seed_of(self.random_state))
         return [int(s.generate_state(1)[0]) for s in root.spawn(len(labels))]
 
     def fit(self, X: Sequence[np.ndarray], y: Sequence[str]) -> Self:
@@ -128,7 +139,8 @@ class PerClassClassifier(ClassifierMixin, BaseEstimator, abc.ABC):  # type: igno
         """Eq. (2) of the tap paper / the face paper's winner-take-all: the argmax over labels of
         each sequence (ties go to the first label in ``classes_``)."""
         scores = self.loglik(X)  # refuses an unfitted model
-        return self.classes_[np.argmax(scores, axis=1)]
+        labels: np.ndarray = self.classes_[np.argmax(scores, axis=1)]
+        return labels
 
 
 def margin(scores: dict[str, float], true_label: str) -> float:

@@ -67,7 +67,7 @@ class TaxelHistograms:
 
     @property
     def n_channels(self) -> int:
-        return self.prob.shape[0]
+        return int(self.prob.shape[0])
 
     def sample_loglik(self, X: np.ndarray) -> np.ndarray:
         """``log P(x_t | C) = Σ_d log P(x_td | C)`` for each sample (row) of ``X`` (T, D): (T,)."""
@@ -75,7 +75,8 @@ class TaxelHistograms:
         if X.ndim != 2 or X.shape[1] != self.n_channels:
             raise ModelError(f"the model has {self.n_channels} taxels, the data has shape {X.shape}")
         idx = bin_index(X, self.edges)  # (T, D)
-        return self.log_prob[np.arange(self.n_channels)[None, :], idx].sum(axis=1)
+        out: np.ndarray = self.log_prob[np.arange(self.n_channels)[None, :], idx].sum(axis=1)
+        return out
 
     def cumulative_loglik(self, X: np.ndarray) -> np.ndarray:
         """Eq. (1) after each sample: ``Σ_{i≤t} log P(x_i | C)``, shape (T,)."""
@@ -91,10 +92,11 @@ class TaxelHistograms:
 
 def _smoothed(counts: np.ndarray, alpha: float) -> np.ndarray:
     """Additive smoothing of ``counts`` (D, B): (n_b + α) / (N + α B) per channel."""
-    return (counts + alpha) / (counts.sum(axis=1, keepdims=True) + alpha * counts.shape[1])
+    out: np.ndarray = (counts + alpha) / (counts.sum(axis=1, keepdims=True) + alpha * counts.shape[1])
+    return out
 
 
-class HistogramClassifier(PerClassClassifier):
+class HistogramClassifier(PerClassClassifier[TaxelHistograms]):
     """Histogram naive Bayes (tap paper, Eq. 1–2). ``bins`` per taxel, smoothing ``alpha`` > 0.
 
     :meth:`prepare` (called by :meth:`fit`, and by protocols that fit classes one at a time) sets
@@ -114,7 +116,9 @@ class HistogramClassifier(PerClassClassifier):
         if not isinstance(self.bins, int | np.integer) or self.bins < 1:
             raise ModelError(f"bins must be a positive integer, got {self.bins!r}")
         if not (np.isfinite(self.alpha) and self.alpha > 0):
-            raise ModelError(f"alpha (the additive smoothing) must be > 0 so that no likelihood is 0, got {self.alpha!r}")
+            raise ModelError(
+                f"alpha (the additive smoothing) must be > 0 so that no likelihood is 0, got {self.alpha!r}"
+            )
 
     def prepare(self, sequences: Sequence[np.ndarray]) -> None:
         """Set the bin edges shared by every class, ``edges_`` (D, B + 1), from all training

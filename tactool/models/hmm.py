@@ -60,7 +60,7 @@ class GMMHMMParams:
     @property
     def shape(self) -> tuple[int, int, int]:
         """(n_states S, n_mix M, n_features D)."""
-        return self.means.shape  # type: ignore[return-value]
+        return self.means.shape
 
     def to_state(self) -> dict[str, Any]:
         return {k: getattr(self, k).tolist() for k in ("startprob", "transmat", "weights", "means", "covars")}
@@ -136,6 +136,10 @@ class HMMEngine(Protocol):
 
     def score_piece(self, models: Sequence[GMMHMMParams], groups: Sequence[Sequence[np.ndarray]]) -> list[np.ndarray]:
         """``groups[b]`` scored under ``models[b]``: one (N_b,) array of log-likelihoods per model."""
+        ...
+
+    def score(self, params: GMMHMMParams, X: np.ndarray) -> float:
+        """Log-likelihood of one sequence ``X`` (T, D) under ``params``, natural log."""
         ...
 
 
@@ -256,7 +260,7 @@ class FastEngine:
         return hmm_fast.score_piece(arrays, seqs, kernel=self.kernel)
 
 
-ENGINES: dict[str, type] = {"fast": FastEngine, "hmmlearn": HmmlearnEngine}
+ENGINES: dict[str, Callable[[], HMMEngine]] = {"fast": FastEngine, "hmmlearn": HmmlearnEngine}
 #: Names accepted by --engine; the first is the default.
 ENGINE_CHOICES = ("fast", "hmmlearn")
 DEFAULT_ENGINE = "fast"
@@ -264,7 +268,7 @@ DEFAULT_ENGINE = "fast"
 
 def get_engine(name: str) -> HMMEngine:
     if name in ENGINES:
-        return ENGINES[name]()  # type: ignore[no-any-return]
+        return ENGINES[name]()
     raise ModelError(f"unknown engine {name!r}; choose one of {', '.join(ENGINE_CHOICES)}")
 
 
@@ -346,7 +350,7 @@ def score_models(models: Sequence[Any], groups: Sequence[Sequence[np.ndarray]]) 
     Any other class model (histograms, a user's own) is scored one sequence at a time through
     its ``score``. Returns one (N_b,) array per model.
     """
-    out: list[np.ndarray | None] = [None] * len(models)
+    out: dict[int, np.ndarray] = {}
     by_engine: dict[str, list[int]] = {}
     for b, m in enumerate(models):
         if isinstance(m, GMMHMMClassModel):
@@ -357,10 +361,10 @@ def score_models(models: Sequence[Any], groups: Sequence[Sequence[np.ndarray]]) 
         scores = get_engine(name).score_piece([models[b].params for b in idx], [groups[b] for b in idx])
         for b, v in zip(idx, scores, strict=True):
             out[b] = v
-    return out  # type: ignore[return-value]
+    return [out[b] for b in range(len(models))]
 
 
-class GMMHMMClassifier(PerClassClassifier):
+class GMMHMMClassifier(PerClassClassifier[GMMHMMClassModel]):
     """One GMM-HMM per label, winner-take-all on log-likelihood (face paper Sec. III-B).
 
     ``n_states`` and ``n_mix`` are the same for every label (the paper fixes this so that the
@@ -407,9 +411,10 @@ class GMMHMMClassifier(PerClassClassifier):
 
         This is the batched seam of Algorithm 1: every fit of a run (or of every run, restart and
         grid cell) goes to the engine together. ``runner(problems, advance)`` executes a list of
-        problems (default: the engine in this process); ``advance(n)`` reports first attempts done. Restart k of job i, attempt
-        a, uses the seed and floor that ``fit_class`` would give it alone, so batching changes no
-        result. Failed attempts are retried in a next round with a new seed and 10× the floor.
+        problems (default: the engine in this process); ``advance(n)`` reports first attempts done.
+        Restart k of job i, attempt a, uses the seed and floor that ``fit_class`` would give it
+        alone, so batching changes no result. Failed attempts are retried in a next round with a
+        new seed and 10× the floor.
         """
         engine = get_engine(self.engine)
         run: Runner = runner or engine.fit_piece
@@ -451,7 +456,8 @@ class GMMHMMClassifier(PerClassClassifier):
         for i, result in enumerate(best):
             if result is None:
                 counts[i]["fallback"] += 1
-                result = FitResult(background_params(seqs[i], self.n_states, self.n_mix, self.min_covar), float("nan"), False)
+                background = background_params(seqs[i], self.n_states, self.n_mix, self.min_covar)
+                result = FitResult(background, float("nan"), False)
             elif not result.converged:
                 counts[i]["not_converged"] += 1
             models.append(GMMHMMClassModel(result.params, self.engine, result.train_loglik, dict(counts[i])))

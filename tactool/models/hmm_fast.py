@@ -71,6 +71,10 @@ class FitProblem:
         return sum(len(s) for s in self.sequences) * self.n_states * self.n_mix
 
 
+#: One model's parameters (π, A, w, μ, Σ), or the same stacked over a batch.
+ModelArrays = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+
+
 @dataclass
 class FitArrays:
     """A fitted model as arrays (shapes as :class:`tactool.models.hmm.GMMHMMParams`)."""
@@ -109,7 +113,8 @@ def pad(groups: Sequence[Sequence[np.ndarray]]) -> tuple[np.ndarray, np.ndarray]
 
 
 def _sym(c: np.ndarray) -> np.ndarray:
-    return 0.5 * (c + np.swapaxes(c, -1, -2))
+    out: np.ndarray = 0.5 * (c + np.swapaxes(c, -1, -2))
+    return out
 
 
 def floor_eigenvalues(covars: np.ndarray, floor: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
@@ -141,7 +146,8 @@ def floor_eigenvalues(covars: np.ndarray, floor: np.ndarray | float) -> tuple[np
 
 def _outer_flat(X: np.ndarray) -> np.ndarray:
     """(..., D) → (..., D·D): x xᵀ flattened, for quadratic forms by matrix products."""
-    return (X[..., :, None] * X[..., None, :]).reshape(*X.shape[:-1], -1)
+    out: np.ndarray = (X[..., :, None] * X[..., None, :]).reshape(*X.shape[:-1], -1)
+    return out
 
 
 def log_gaussians(Xf: np.ndarray, XXf: np.ndarray, means: np.ndarray, covars: np.ndarray) -> np.ndarray:
@@ -160,14 +166,16 @@ def log_gaussians(Xf: np.ndarray, XXf: np.ndarray, means: np.ndarray, covars: np
     quad = XXf @ prec.reshape(B, K, D * D).transpose(0, 2, 1)  # (B, P, K)
     quad -= 2.0 * (Xf @ Pmu.transpose(0, 2, 1))
     quad += const[:, None, :]
-    return -0.5 * quad
+    out: np.ndarray = -0.5 * quad
+    return out
 
 
 def _logsumexp(a: np.ndarray, axis: int) -> np.ndarray:
     m = np.max(a, axis=axis, keepdims=True)
     m = np.where(np.isfinite(m), m, 0.0)
     with np.errstate(divide="ignore"):
-        return np.log(np.sum(np.exp(a - m), axis=axis)) + np.squeeze(m, axis=axis)
+        out: np.ndarray = np.log(np.sum(np.exp(a - m), axis=axis)) + np.squeeze(m, axis=axis)
+    return out
 
 
 # -- forward-backward -----------------------------------------------------------------------
@@ -188,14 +196,14 @@ def forward(logB: np.ndarray, valid: np.ndarray, startprob: np.ndarray, transmat
     shift = np.where(np.isfinite(shift), shift, 0.0)
     e = np.exp(logB - shift[..., None])
     c = np.ones((B, N, T))
-    alphas = np.empty((B, N, T, S)) if keep else None
+    alphas: np.ndarray | None = np.empty((B, N, T, S)) if keep else None
     with np.errstate(invalid="ignore", divide="ignore"):
         a = startprob[:, None, :] * e[:, :, 0]
         c0 = a.sum(-1)
         v0 = valid[:, :, 0]
         c[:, :, 0] = np.where(v0, c0, 1.0)
         a = np.where(v0[..., None], a / c0[..., None], startprob[:, None, :])
-        if keep:
+        if alphas is not None:
             alphas[:, :, 0] = a
         for t in range(1, T):
             nxt = np.matmul(a, transmat)
@@ -209,7 +217,7 @@ def forward(logB: np.ndarray, valid: np.ndarray, startprob: np.ndarray, transmat
             else:
                 a = np.where(vt[..., None], nxt, a)
                 c[:, :, t] = np.where(vt, ct, 1.0)
-            if keep:
+            if alphas is not None:
                 alphas[:, :, t] = a
         loglik = np.where(valid, np.log(c) + shift, 0.0).sum(-1)  # (B, N)
     return loglik, e, alphas, c
@@ -246,7 +254,8 @@ def backward_stats(e: np.ndarray, c: np.ndarray, alphas: np.ndarray, valid: np.n
 
 def _sq_dist(X: np.ndarray, centres: np.ndarray) -> np.ndarray:
     """Squared distances (B, P, k) of points (B, P, D) to centres (B, k, D), as Σ_d (x_d − c_d)²."""
-    return ((X[:, :, None, :] - centres[:, None, :, :]) ** 2).sum(-1)
+    out: np.ndarray = ((X[:, :, None, :] - centres[:, None, :, :]) ** 2).sum(-1)
+    return out
 
 
 def kmeans(X: np.ndarray, w: np.ndarray, k: int, u: np.ndarray, tol: np.ndarray, kernel: str = "numpy",
@@ -295,7 +304,8 @@ def _lloyd_numpy(X: np.ndarray, w: np.ndarray, centres: np.ndarray, tol: np.ndar
         active &= shift > tol
         if not active.any():
             break
-    return (_sq_dist(X, centres).min(-1) * w).sum(-1)
+    inertia: np.ndarray = (_sq_dist(X, centres).min(-1) * w).sum(-1)
+    return inertia
 
 
 def _sample(weights: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -303,7 +313,8 @@ def _sample(weights: np.ndarray, u: np.ndarray) -> np.ndarray:
     cdf = np.cumsum(weights, axis=-1)
     target = u * cdf[:, -1:]
     idx = (cdf[:, None, :] <= target[..., None]).sum(-1)
-    return np.minimum(idx, weights.shape[1] - 1)
+    out: np.ndarray = np.minimum(idx, weights.shape[1] - 1)
+    return out
 
 
 def _seed(X: np.ndarray, w: np.ndarray, x2: np.ndarray, k: int, u: np.ndarray) -> np.ndarray:
@@ -334,7 +345,7 @@ def _local_trials(k: int) -> int:
 
 
 def initialise(problems: Sequence[FitProblem], X: np.ndarray, valid: np.ndarray, n_init: int,
-               kernel: str = "numpy") -> tuple[np.ndarray, ...]:  # fmt: skip
+               kernel: str = "numpy") -> ModelArrays:  # fmt: skip
     """hmmlearn's GMMHMM initialisation for every problem; returns (π, A, w, μ, Σ) stacked."""
     B, N, T, D = X.shape
     S, M = problems[0].n_states, problems[0].n_mix
@@ -424,6 +435,7 @@ def e_step(b: _Batch) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     S, M = b.weights.shape[1:]
     logB, lg = emissions(b.Xf, b.XXf, b.weights, b.means, b.covars)
     ll, e, alphas, c = forward(logB.reshape(B, N, T, S), b.valid, b.startprob, b.transmat)
+    assert alphas is not None  # keep=True
     gamma, xi = backward_stats(e, c, alphas, b.valid, b.transmat)
     gf = gamma.reshape(B, N * T, S)
     with np.errstate(invalid="ignore", under="ignore"):
@@ -444,7 +456,8 @@ def e_step(b: _Batch) -> tuple[np.ndarray, dict[str, np.ndarray]]:
 def _normalise_rows(a: np.ndarray) -> np.ndarray:
     """hmmlearn's ``normalize``: rows that sum to 0 stay 0."""
     s = a.sum(-1, keepdims=True)
-    return a / np.where(s == 0, 1.0, s)
+    out: np.ndarray = a / np.where(s == 0, 1.0, s)
+    return out
 
 
 def m_step(b: _Batch, stats: dict[str, np.ndarray], floor: np.ndarray) -> np.ndarray:
@@ -486,12 +499,12 @@ def fit_piece(problems: Sequence[FitProblem], n_init: int = KMEANS_N_INIT, kerne
     if any(p.shape_key != (S, M, D) for p in problems):
         raise ValueError("a piece holds problems of one shape (states, components, features)")
     if kernel == "numba":
-        out = []
+        fitted = []
         for p in problems:
-            out.append(_fit_numba(p, n_init))
+            fitted.append(_fit_numba(p, n_init))
             if advance:
                 advance(1)
-        return out
+        return fitted
     X, valid = pad([p.sequences for p in problems])
     B, N, T, _ = X.shape
     pi, A, w, mu, cov = initialise(problems, X, valid, n_init, kernel)
@@ -508,7 +521,7 @@ def fit_piece(problems: Sequence[FitProblem], n_init: int = KMEANS_N_INIT, kerne
     history: list[list[float]] = [[] for _ in problems]
     out: dict[int, tuple[tuple[np.ndarray, ...], bool, int]] = {}
     none = n_iter <= 0  # no EM at all: the initialisation is the result
-    for i in np.flatnonzero(none):
+    for i in np.flatnonzero(none).tolist():
         out[int(i)] = ((pi[i], A[i], w[i], mu[i], cov[i], np.zeros((S, M), dtype=bool)), False, 0)
     batch = batch.take(~none)
     it = 0
@@ -527,7 +540,7 @@ def fit_piece(problems: Sequence[FitProblem], n_init: int = KMEANS_N_INIT, kerne
                 done[j] = converged[j] = True
             elif it >= n_iter[i]:
                 done[j] = True
-        for j in np.flatnonzero(done):
+        for j in np.flatnonzero(done).tolist():
             arrays = (batch.startprob[j], batch.transmat[j], batch.weights[j], batch.means[j], batch.covars[j],
                       floored[j])  # fmt: skip
             out[int(batch.idx[j])] = (tuple(a.copy() for a in arrays), bool(converged[j]), it)
@@ -537,7 +550,8 @@ def fit_piece(problems: Sequence[FitProblem], n_init: int = KMEANS_N_INIT, kerne
                 advance(int(done.sum()))
     # The training log-likelihood of the returned parameters: one more forward pass for all.
     order = sorted(out)
-    final = _Batch(np.arange(B), Xf, _outer_flat(Xf), valid, *(np.stack([out[i][0][k] for i in order]) for k in range(5)))
+    stacked = (np.stack([out[i][0][k] for i in order]) for k in range(5))
+    final = _Batch(np.arange(B), Xf, _outer_flat(Xf), valid, *stacked)
     logB, _ = emissions(final.Xf, final.XXf, final.weights, final.means, final.covars)
     train, _, _, _ = forward(logB.reshape(B, N, T, S), valid, final.startprob, final.transmat, keep=False)
     train = train.sum(-1)
@@ -566,19 +580,21 @@ def _fit_numba(p: FitProblem, n_init: int) -> FitArrays:
     X, starts, lengths = _concat(p.sequences)
     centre = X.mean(0)
     X = np.ascontiguousarray(X - centre)
-    params = [np.ascontiguousarray(a[0]) for a in init]
-    params[3] = params[3] - centre
+    startprob, transmat, weights, means, covars = (np.ascontiguousarray(a[0]) for a in init)
+    means = means - centre
     history = np.full(max(p.n_iter, 1), np.nan)
     try:
-        iters, converged, floored = K.fit_one(X, starts, lengths, *params, float(p.min_covar), int(p.n_iter),
-                                              float(p.tol), history)  # fmt: skip
+        iters, converged, floored = K.fit_one(X, starts, lengths, startprob, transmat, weights, means, covars,
+                                              float(p.min_covar), int(p.n_iter), float(p.tol), history)  # fmt: skip
     except (ValueError, np.linalg.LinAlgError, ZeroDivisionError) as exc:
         log.info("fit failed (seed %d): %s", p.seed, exc)
         iters, converged, floored = -1, False, 0
     done = iters if iters >= 0 else int(np.sum(np.isfinite(history)))
-    train = float(K.score_many(X, starts, lengths, *params).sum()) if iters >= 0 else float("-inf")
-    params[3] = params[3] + centre
-    return FitArrays(*params, train, bool(converged), done if iters >= 0 else -1, history[:done].tolist(), int(floored))
+    train = (float(K.score_many(X, starts, lengths, startprob, transmat, weights, means, covars).sum())
+             if iters >= 0 else float("-inf"))  # fmt: skip
+    means = means + centre
+    return FitArrays(startprob, transmat, weights, means, covars, train, bool(converged), done if iters >= 0 else -1,
+                     history[:done].tolist(), int(floored))  # fmt: skip
 
 
 def shape_groups(problems: Sequence[FitProblem], kernel: str | None = None) -> list[list[int]]:
