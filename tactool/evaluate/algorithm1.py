@@ -132,7 +132,7 @@ Key = tuple[int, str, int | None]  # (run, label, held-out sequence index or Non
 def _jobs(features: Sequence[FeatureSet], by_label: dict[str, list[int]], runs: int,
           seed: int) -> list[tuple[Key, list[int], int]]:  # fmt: skip
     """Every fit of ``runs`` runs: (key, indices of its training sequences, seed)."""
-    jobs = []
+    jobs: list[tuple[Key, list[int], int]] = []
     for run in range(runs):
         for li, (label, idx) in enumerate(by_label.items()):
             jobs.append(((run, label, None), list(idx), task_seed(seed, run, li, None)))
@@ -192,6 +192,12 @@ def _score(features: Sequence[FeatureSet], by_label: dict[str, list[int]], model
     return preds
 
 
+def _window_key(w: Window) -> Window:
+    """A window as a tuple (a dictionary key), whatever sequence it came as."""
+    a, b = w
+    return a, b
+
+
 def _estimator(estimator: Any, kind: str, params: dict[str, Any] | None) -> Any:
     if estimator is not None:
         return estimator
@@ -223,7 +229,7 @@ def algorithm1(features: Sequence[FeatureSet], *, estimator: Any = None, kind: s
     for m in models.values():
         degenerate.update(getattr(m, "degenerate", {}) or {})
     preds = _score(features, by_label, models, runs, None, leave_one_out)
-    windowed = {tuple(w): _score(features, by_label, models, runs, tuple(w), leave_one_out) for w in windows}
+    windowed = {_window_key(w): _score(features, by_label, models, runs, _window_key(w), leave_one_out) for w in windows}
     return Algorithm1Result(preds, dict(degenerate), time.perf_counter() - started, len(models), windowed)
 
 
@@ -251,7 +257,7 @@ def grid_search(features: Sequence[FeatureSet], states: Sequence[int], mixes: Se
             degenerate.update(getattr(f, "degenerate", {}) or {})
         preds = _score(features, by_label, models, runs, None)
         results[(s, m)] = Algorithm1Result(preds, dict(degenerate), 0.0, len(models))
-    grid = []
+    grid: list[dict[str, Any]] = []
     for (s, m), res in results.items():
         per_run = [np.mean([p.correct for p in res.predictions if p.run == r]) for r in range(runs)]
         grid.append({"states": s, "mix": m, "accuracy": float(np.mean(per_run)), "std": float(np.std(per_run)),

@@ -145,6 +145,7 @@ def crossval(features: Sequence[FeatureSet], spec: CrossvalSpec,
         from tactool.evaluate import first_tap
 
         bins = histogram_bins(spec.bins)
+        assert spec.protocol is not None  # resolved() sets it
         predictions = first_tap.crossval(list(features), bins=bins, seed=spec.seed, protocol=spec.protocol)
         described = {"bins": bins, "seed": spec.seed}
     summary = summarize(predictions, classifier=spec.classifier or "", protocol=spec.protocol or "", grid=grid,

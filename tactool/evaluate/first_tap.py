@@ -17,7 +17,7 @@ from __future__ import annotations
 import logging
 from collections import defaultdict
 from collections.abc import Iterator, Sequence
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
 
@@ -90,7 +90,7 @@ def splits(features: Sequence[FeatureSet], protocol: str = "first-tap", k: int =
             raise InputError("first-tap protocol: every class has a single tap, nothing is left to test")
         yield train, test
         return
-    counts = defaultdict(int)
+    counts: dict[str, int] = defaultdict(int)
     for fs in features:
         counts[fs.label] += 1
     for i in range(len(features)):
@@ -146,8 +146,11 @@ def crossval_leave_one_out(features: list[FeatureSet], bins: int = DEFAULT_BINS,
 # -- report --------------------------------------------------------------------------------
 def _table(headers: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
     widths = [max(len(str(h)), *(len(str(r[i])) for r in rows)) for i, h in enumerate(headers)]
-    line = lambda vals: "  ".join(str(v).ljust(w) if i == 0 else str(v).rjust(w)  # noqa: E731
-                                  for i, (v, w) in enumerate(zip(vals, widths, strict=True))).rstrip()
+
+    def line(vals: Sequence[str]) -> str:
+        return "  ".join(str(v).ljust(w) if i == 0 else str(v).rjust(w)
+                         for i, (v, w) in enumerate(zip(vals, widths, strict=True))).rstrip()  # fmt: skip
+
     return "\n".join([line(headers), "  ".join("-" * w for w in widths), *(line(r) for r in rows)])
 
 
@@ -170,9 +173,10 @@ def confusion_table(summary: dict[str, Any]) -> str:
 
 def _predicted(entry: dict[str, Any]) -> str:
     """The label a tap was given in a single-run summary (its wrong labels, else its true one)."""
-    wrong = entry.get("predicted") or {}
+    wrong: dict[str, int] = entry.get("predicted") or {}
     if entry.get("correct_runs", 0) >= entry.get("runs", 1) or not wrong:
-        return entry["label"]
+        label: str = entry["label"]
+        return label
     return max(wrong, key=wrong.__getitem__)
 
 
@@ -220,6 +224,17 @@ def _parse_position(cls: str) -> tuple[str, float]:
     return label, float(x)
 
 
+class TapLocation(TypedDict):
+    """One test tap of :func:`localise`: its true surface and position, and the estimates (mm)."""
+
+    file: str
+    label: str
+    x_mm: float
+    predicted_label: str
+    x_hat_mm: float
+    error_mm: float
+
+
 def localise(train: Sequence[FeatureSet], test: Sequence[FeatureSet], bins: int = DEFAULT_BINS,
              seed: int = 0, key: str = "x_mm") -> dict[str, Any]:
     """Perceive where as well as what: one histogram class per (surface, position) of ``train``.
@@ -237,7 +252,7 @@ def localise(train: Sequence[FeatureSet], test: Sequence[FeatureSet], bins: int 
     """
     check_taps([*train, *test])
     model = fit_histograms(train, bins, seed, labels=[position_class(fs, key) for fs in train])
-    taps = []
+    taps: list[TapLocation] = []
     for fs in test:
         predicted = predicted_label(model.loglik_by_label(fs.values))
         label, x_hat = _parse_position(predicted)

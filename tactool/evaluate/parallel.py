@@ -28,6 +28,10 @@ def single_threaded(fn: Callable[..., Any], *args: Any) -> Any:
         return fn(*args)
 
 
+def _no_progress(n: int = 1) -> None:
+    """The progress callback when the caller gives none."""
+
+
 def run_tasks(fn: Callable[..., Any], tasks: Sequence[tuple[Any, ...]], *, jobs: int = 1,
               scheduler: str | None = None, advance: Callable[[int], None] | None = None,
               sizes: Sequence[int] | None = None) -> list[Any]:  # fmt: skip
@@ -37,7 +41,7 @@ def run_tasks(fn: Callable[..., Any], tasks: Sequence[tuple[Any, ...]], *, jobs:
     (default 1) is called as task i finishes. ``scheduler`` is a Dask distributed address, e.g.
     ``tcp://127.0.0.1:8786``; it needs the optional ``dask`` extra.
     """
-    step = advance or (lambda n=1: None)
+    step = advance or _no_progress
     size = list(sizes) if sizes is not None else [1] * len(tasks)
 
     def done(i: int) -> None:
