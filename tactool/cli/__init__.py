@@ -11,7 +11,8 @@ from __future__ import annotations
 import logging
 import sys
 import traceback
-from typing import Any
+from collections.abc import Callable
+from typing import Any, TypeVar
 
 import click
 
@@ -19,6 +20,8 @@ from tactool import __version__
 from tactool.errors import TactoolError
 
 EXAMPLES_HEADER = "Examples:"
+
+F = TypeVar("F", bound=Callable[..., Any])
 
 
 class CommandError(click.ClickException):
@@ -29,7 +32,9 @@ class CommandError(click.ClickException):
 
     def __init__(self, message: str, exit_code: int, details: tuple[str, ...] = ()) -> None:
         super().__init__(message)
-        self.exit_code = exit_code
+        # click declares exit_code a ClassVar (one code per exception class) but exits with the
+        # instance's value, so one class can carry every code.
+        self.exit_code = exit_code  # type: ignore[misc]
         self.details = details
 
     def show(self, file: Any = None) -> None:
@@ -76,7 +81,12 @@ def _set_quiet(ctx: click.Context, _param: click.Parameter, value: bool) -> bool
 
 
 def _configure_logging(ctx: click.Context) -> None:
-    level = logging.DEBUG if ctx.meta.get("tactool.debug") else logging.ERROR if ctx.meta.get("tactool.quiet") else logging.WARNING
+    if ctx.meta.get("tactool.debug"):
+        level = logging.DEBUG
+    elif ctx.meta.get("tactool.quiet"):
+        level = logging.ERROR
+    else:
+        level = logging.WARNING
     logger = logging.getLogger("tactool")
     logger.setLevel(level)
     if not logger.handlers:
@@ -86,12 +96,12 @@ def _configure_logging(ctx: click.Context) -> None:
     logger.propagate = False
 
 
-def common_options(fn: Any) -> Any:
+def common_options(fn: F) -> F:
     """--debug and --quiet, accepted by every command as well as by the group."""
     fn = click.option("--quiet", "-q", is_flag=True, expose_value=False, is_eager=True, callback=_set_quiet,
-                      help="No progress bars or warnings on stderr.")(fn)  # fmt: skip
+                      help="No progress bars or warnings on stderr.")(fn)
     fn = click.option("--debug", is_flag=True, expose_value=False, is_eager=True, callback=_set_debug,
-                      help="Show debug logs, and a traceback on errors.")(fn)  # fmt: skip
+                      help="Show debug logs, and a traceback on errors.")(fn)
     return fn
 
 
