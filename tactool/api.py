@@ -77,12 +77,12 @@ def as_feature_sets(X: Sequence[np.ndarray], y: Sequence[str], names: Sequence[s
         x = np.asarray(x, dtype=np.float64)
         meta = SessionMeta(label=str(label), experiment=Experiment.FACE_SCAN, index=k)
         out.append(FeatureSet(meta, "row", np.arange(len(x), dtype=np.float64), tuple(f"x{d}" for d in range(x.shape[1])),
-                              x, {"file": name}))  # fmt: skip
+                              x, {"file": name}))
     return out
 
 
 def algorithm1(estimator: Any, X: Sequence[np.ndarray], y: Sequence[str], *, runs: int = 10, seed: int = 0,
-               jobs: int = 1, scheduler: str | None = None, names: Sequence[str] | None = None) -> CrossvalReport:  # fmt: skip
+               jobs: int = 1, scheduler: str | None = None, names: Sequence[str] | None = None) -> CrossvalReport:
     """Algorithm 1 of the face paper: leave-one-out cross-validation over ``runs`` runs.
 
     ``estimator`` is cloned for every fit (a :class:`GMMHMMClassifier` gets all of a run's fits
@@ -97,7 +97,7 @@ def algorithm1(estimator: Any, X: Sequence[np.ndarray], y: Sequence[str], *, run
     params = {**estimator.get_params(), "runs": runs, "seed": seed}
     return CrossvalReport.from_predictions(result.predictions, classifier=getattr(estimator, "kind", type(estimator).__name__),
                                            protocol="leave-one-out", seconds=result.seconds,
-                                           degenerate=result.degenerate, params=params)  # fmt: skip
+                                           degenerate=result.degenerate, params=params)
 
 
 def first_tap(taps: Sequence[FeatureSet], *, bins: int = 20, k: int = 1, protocol: str = "first-tap") -> CrossvalReport:

@@ -43,9 +43,9 @@ def _faces(ctx: click.Context, faces: Path, results: Path, runs: int, jobs: int,
 
 @cli.command()
 @click.option("--out", "out", type=click.Path(path_type=Path), default=Path("demo"), show_default=True,
-              help="Folder for the recordings, the results and demo.rrd.")  # fmt: skip
+              help="Folder for the recordings, the results and demo.rrd.")
 @click.option("--runs", type=int, default=1, show_default=True,
-              help="Cross-validation runs (the paper's protocol uses 10; see docs/results.md).")  # fmt: skip
+              help="Cross-validation runs (the paper's protocol uses 10; see docs/results.md).")
 @click.option("--jobs", type=int, default=2, show_default=True, help="Worker processes for cross-validation.")
 @seed_option
 @force_option
@@ -82,7 +82,7 @@ def demo(out: Path, runs: int, jobs: int, seed: int, force: bool) -> None:
     for scenario in SCENARIOS:
         _step(f"Edge or plane, {scenario} scenario: first-tap protocol")
         _run(["crossval", str(out / "taps" / scenario), "--classifier", "histogram", "--seed", str(seed),
-              "--save-json", str(results / f"crossval_taps_{scenario}.json"), *overwrite])  # fmt: skip
+              "--save-json", str(results / f"crossval_taps_{scenario}.json"), *overwrite])
     _step("Everything in Rerun")
     rrd = out / "demo.rrd"
     _run(["view", str(out / "faces"), str(out / "taps"), str(results), "--save", str(rrd), *overwrite])

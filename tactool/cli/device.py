@@ -41,7 +41,7 @@ def _speed(_ctx: click.Context, param: click.Parameter, value: float) -> float:
 @allow_partial_option
 @common_options
 def emulate_device(session_path: Path, listen: tuple[str, int], speed: float, fmt: str, loop: bool,
-                   clients: int | None, drop_end: bool, allow_partial: bool) -> None:  # fmt: skip
+                   clients: int | None, drop_end: bool, allow_partial: bool) -> None:
     """Serve a recording over TCP in the device line format, like a real device would stream it.
 
     One client at a time receives the session's frames at the recorded rate times --speed,
@@ -67,5 +67,5 @@ def emulate_device(session_path: Path, listen: tuple[str, int], speed: float, fm
 
     with stop_on_signals() as stop:
         report = serve_session(session, *listen, speed, fmt, loop=loop, clients=clients, stop=stop,
-                               on_listening=listening, name=str(session_path), drop_end=drop_end)  # fmt: skip
+                               on_listening=listening, name=str(session_path), drop_end=drop_end)
     click.echo(f"served {report.frames_sent} frames to {report.clients} clients", err=True)

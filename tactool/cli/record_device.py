@@ -35,7 +35,7 @@ from tactool.session import Experiment, TaxelEncoding
 @common_options
 @click.pass_context
 def record_device(ctx: click.Context, url: str, label: str, fmt: str, duration: float | None, baud: int,
-                  experiment: str, index: int, encoding: str | None, out: Path, force: bool) -> None:  # fmt: skip
+                  experiment: str, index: int, encoding: str | None, out: Path, force: bool) -> None:
     """Record frames streamed by a device, one per line, into an MCAP session file.
 
     Frames are written as they arrive and flushed every second: a killed recorder leaves
@@ -61,10 +61,10 @@ def record_device(ctx: click.Context, url: str, label: str, fmt: str, duration: 
     try:
         with stop_on_signals() as stop:
             report = run(url, out, label, fmt, duration, baud=baud, experiment=experiment, index=index,
-                         encoding=encoding, force=force, stop=stop, progress=progress if tty else None)  # fmt: skip
+                         encoding=encoding, force=force, stop=stop, progress=progress if tty else None)
     finally:
         if tty:
             click.echo(file=sys.stderr)
     skipped = f", {report.malformed} malformed lines skipped" if report.malformed else ""
     click.echo(f"{report.path}: {report.frames} frames in {report.seconds:.1f} s ({report.rate_hz:.1f} Hz) "
-               f"from {url}, ended by {report.ending.value}{skipped}")  # fmt: skip
+               f"from {url}, ended by {report.ending.value}{skipped}")

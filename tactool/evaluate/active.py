@@ -28,7 +28,7 @@ def posterior_path(model: Any, X: np.ndarray) -> tuple[list[str], np.ndarray]:
     """Labels and the posterior after every sample of ``X`` (T, D): array (T, n_labels), rows sum to 1."""
     if not hasattr(model, "cumulative_loglik"):
         raise ModelError(f"a {type(model).__name__} cannot accumulate evidence sample by sample "
-                         "(only the histogram classifier can)")  # fmt: skip
+                         "(only the histogram classifier can)")
     cum = model.cumulative_loglik(X)  # label -> (T,)
     labels = sorted(cum)
     L = np.stack([cum[lab] for lab in labels], axis=1)  # (T, n_labels)

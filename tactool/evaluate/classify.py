@@ -35,7 +35,7 @@ def features_description(features: Sequence[FeatureSet]) -> dict[str, Any]:
 
 def train(features: Sequence[FeatureSet], *, classifier: str | None = None, n_states: int = 7, n_mix: int = 2,
           engine: str = "fast", restarts: int = 1, bins: int | None = None,
-          seed: int = 0) -> tuple[PerClassClassifier, dict[str, Any], dict[str, Any]]:  # fmt: skip
+          seed: int = 0) -> tuple[PerClassClassifier, dict[str, Any], dict[str, Any]]:
     """Fit one model per label on all ``features``. Returns (classifier, features info, training info)."""
     from tactool.models.persist import make_classifier
 
@@ -87,7 +87,7 @@ class ScoreWindow:
         idx = np.flatnonzero((fs.coordinate >= lo) & (fs.coordinate <= hi))
         if idx.size == 0:
             raise InputError(f"no rows with {fs.coordinate_name} in [{lo}, {hi}] m "
-                             f"(the scan covers {fs.coordinate.min():.4f}..{fs.coordinate.max():.4f})", sequence_name(fs))  # fmt: skip
+                             f"(the scan covers {fs.coordinate.min():.4f}..{fs.coordinate.max():.4f})", sequence_name(fs))
         return idx
 
 
@@ -97,7 +97,7 @@ def check_compatible(doc: dict[str, Any], fs: FeatureSet) -> None:
     channels = info.get("channels")
     if channels and list(fs.channel_names) != list(channels):
         raise ModelError(f"features have channels {list(fs.channel_names)}, the model was trained on {channels}",
-                         sequence_name(fs))  # fmt: skip
+                         sequence_name(fs))
     trained = info.get("preprocess") or {}
     given = fs.provenance.get("params", {})
     differ = sorted(k for k in trained.keys() & given.keys() if trained[k] != given[k])
@@ -107,7 +107,7 @@ def check_compatible(doc: dict[str, Any], fs: FeatureSet) -> None:
 
 
 def classify(clf: PerClassClassifier, doc: dict[str, Any], features: Sequence[FeatureSet], *,
-             window: ScoreWindow | None = None, threshold: float | None = None) -> list[dict[str, Any]]:  # fmt: skip
+             window: ScoreWindow | None = None, threshold: float | None = None) -> list[dict[str, Any]]:
     """The ``classify --json`` list of ../shared/CLI.md: one object per session.
 
     ``margin`` is footnote 4's (true label minus best other) when the session's label is one of

@@ -36,7 +36,7 @@ def infer_classifier(features: Sequence[FeatureSet], classifier: str | None = No
     experiments = {fs.meta.experiment for fs in features}
     if len(experiments) != 1:
         raise InputError(f"the sessions mix experiments ({', '.join(sorted(e.value for e in experiments))}); "
-                         "give --classifier or pass one experiment's files")  # fmt: skip
+                         "give --classifier or pass one experiment's files")
     return DEFAULT_CLASSIFIER[experiments.pop()]
 
 
@@ -89,7 +89,7 @@ class CrossvalSpec:
         if runs < 1:
             raise InputError(f"--runs must be positive, got {runs}")
         return CrossvalSpec(classifier, protocol, runs, self.states, self.mixes, self.engine, self.restarts,
-                            self.bins, self.seed, self.jobs, self.scheduler, self.windows)  # fmt: skip
+                            self.bins, self.seed, self.jobs, self.scheduler, self.windows)
 
     def hmm_params(self) -> dict[str, Any]:
         return {"n_states": self.states[0], "n_mix": self.mixes[0], "engine": self.engine, "restarts": self.restarts}
@@ -119,7 +119,7 @@ def histogram_bins(bins: int | None) -> int:
 
 
 def crossval(features: Sequence[FeatureSet], spec: CrossvalSpec,
-             advance: Callable[[int], None] | None = None) -> CrossvalResult:  # fmt: skip
+             advance: Callable[[int], None] | None = None) -> CrossvalResult:
     """Run the protocol of ``spec`` on ``features`` and summarize it (../shared/CLI.md shape)."""
     spec = spec.resolved(features)
     started = time.perf_counter()
@@ -133,11 +133,11 @@ def crossval(features: Sequence[FeatureSet], spec: CrossvalSpec,
         params = spec.hmm_params()
         if len(spec.states) > 1 or len(spec.mixes) > 1:
             result, grid = grid_search(features, spec.states, spec.mixes, params=params, runs=spec.runs or 1,
-                                       seed=spec.seed, jobs=spec.jobs, scheduler=spec.scheduler, advance=advance)  # fmt: skip
+                                       seed=spec.seed, jobs=spec.jobs, scheduler=spec.scheduler, advance=advance)
             params.update(n_states=grid[0]["states"], n_mix=grid[0]["mix"])
         else:
             result = algorithm1(features, kind="hmm", params=params, runs=spec.runs or 1, seed=spec.seed,
-                                jobs=spec.jobs, scheduler=spec.scheduler, windows=spec.windows, advance=advance)  # fmt: skip
+                                jobs=spec.jobs, scheduler=spec.scheduler, windows=spec.windows, advance=advance)
             windowed = result.windowed
         predictions, degenerate = result.predictions, result.degenerate
         described = {**params, "runs": spec.runs, "seed": spec.seed}
@@ -149,7 +149,7 @@ def crossval(features: Sequence[FeatureSet], spec: CrossvalSpec,
         predictions = first_tap.crossval(list(features), bins=bins, seed=spec.seed, protocol=spec.protocol)
         described = {"bins": bins, "seed": spec.seed}
     summary = summarize(predictions, classifier=spec.classifier or "", protocol=spec.protocol or "", grid=grid,
-                        seconds=time.perf_counter() - started, degenerate=degenerate, params=described)  # fmt: skip
+                        seconds=time.perf_counter() - started, degenerate=degenerate, params=described)
     return CrossvalResult(summary, predictions, windowed)
 
 
@@ -159,5 +159,5 @@ def window_curve(result: CrossvalResult) -> list[dict[str, Any]]:
     for (a, b), preds in sorted(result.windowed.items()):
         s = summarize(preds, classifier="hmm", protocol="leave-one-out")
         rows.append({"window": [a, b], "fraction": round(b - a, 6), "accuracy": s["accuracy"],
-                     "per_label": {k: v["accuracy"] for k, v in s["per_label"].items()}})  # fmt: skip
+                     "per_label": {k: v["accuracy"] for k, v in s["per_label"].items()}})
     return rows

@@ -107,7 +107,7 @@ def check_taps(features: Sequence[FeatureSet]) -> None:
     for fs in features[1:]:
         if fs.channel_names != ref.channel_names:
             raise InputError(f"channels {fs.channel_names} differ from {ref.channel_names} of "
-                             f"{feature_file(ref)}", feature_file(fs))  # fmt: skip
+                             f"{feature_file(ref)}", feature_file(fs))
 
 
 def fit_histograms(features: Sequence[FeatureSet], bins: int, seed: int, labels: Sequence[str] | None = None) -> HistogramClassifier:
@@ -149,7 +149,7 @@ def _table(headers: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
 
     def line(vals: Sequence[str]) -> str:
         return "  ".join(str(v).ljust(w) if i == 0 else str(v).rjust(w)
-                         for i, (v, w) in enumerate(zip(vals, widths, strict=True))).rstrip()  # fmt: skip
+                         for i, (v, w) in enumerate(zip(vals, widths, strict=True))).rstrip()
 
     return "\n".join([line(headers), "  ".join("-" * w for w in widths), *(line(r) for r in rows)])
 
