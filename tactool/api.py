@@ -36,7 +36,9 @@ def read_sessions(paths: PathLike | Iterable[PathLike], *, allow_partial: bool =
     return [read_session(p, allow_partial=allow_partial) for p in _paths(paths)]
 
 
-def read_features(paths: PathLike | Iterable[PathLike], *, allow_partial: bool = False, **params: Any) -> list[FeatureSet]:
+def read_features(
+    paths: PathLike | Iterable[PathLike], *, allow_partial: bool = False, **params: Any
+) -> list[FeatureSet]:
     """Features of every file under ``paths``: feature files as they are, raw recordings
     preprocessed with ``params`` (``grid``, ``frac``, ``lowess_robust``, ``baseline``; defaults
     are the papers')."""
@@ -76,8 +78,8 @@ def as_feature_sets(X: Sequence[np.ndarray], y: Sequence[str], names: Sequence[s
         name = names[i] if names is not None else f"{label}_{k:02d}"
         x = np.asarray(x, dtype=np.float64)
         meta = SessionMeta(label=str(label), experiment=Experiment.FACE_SCAN, index=k)
-        out.append(FeatureSet(meta, "row", np.arange(len(x), dtype=np.float64), tuple(f"x{d}" for d in range(x.shape[1])),
-                              x, {"file": name}))
+        columns = tuple(f"x{d}" for d in range(x.shape[1]))
+        out.append(FeatureSet(meta, "row", np.arange(len(x), dtype=np.float64), columns, x, {"file": name}))
     return out
 
 
@@ -95,9 +97,14 @@ def algorithm1(estimator: Any, X: Sequence[np.ndarray], y: Sequence[str], *, run
     feats = as_feature_sets(X, y, names)
     result = run(feats, estimator=estimator, runs=runs, seed=seed, jobs=jobs, scheduler=scheduler)
     params = {**estimator.get_params(), "runs": runs, "seed": seed}
-    return CrossvalReport.from_predictions(result.predictions, classifier=getattr(estimator, "kind", type(estimator).__name__),
-                                           protocol="leave-one-out", seconds=result.seconds,
-                                           degenerate=result.degenerate, params=params)
+    return CrossvalReport.from_predictions(
+        result.predictions,
+        classifier=getattr(estimator, "kind", type(estimator).__name__),
+        protocol="leave-one-out",
+        seconds=result.seconds,
+        degenerate=result.degenerate,
+        params=params,
+    )
 
 
 def first_tap(taps: Sequence[FeatureSet], *, bins: int = 20, k: int = 1, protocol: str = "first-tap") -> CrossvalReport:

@@ -76,8 +76,9 @@ def demo(out: Path, runs: int, jobs: int, seed: int, force: bool) -> None:
     faces = [str(out / "faces"), "--runs", str(runs), "--jobs", str(jobs), "--seed", str(seed), *overwrite]
     _step("Face identification: leave-one-out cross-validation (Algorithm 1) and margins (Table I)")
     # One run of Algorithm 1 gives both tables; the two commands would fit the same models twice.
-    click.echo(click.style(f"$ tactool crossval {' '.join(faces)} --save-json {results / 'crossval_faces.json'}", dim=True))
-    click.echo(click.style(f"$ tactool margin {' '.join(faces)} --save-json {results / 'margin_faces.json'}", dim=True))
+    shown = " ".join(faces)
+    click.echo(click.style(f"$ tactool crossval {shown} --save-json {results / 'crossval_faces.json'}", dim=True))
+    click.echo(click.style(f"$ tactool margin {shown} --save-json {results / 'margin_faces.json'}", dim=True))
     _faces(click.get_current_context(), out / "faces", results, runs, jobs, seed, force)
     for scenario in SCENARIOS:
         _step(f"Edge or plane, {scenario} scenario: first-tap protocol")

@@ -42,7 +42,9 @@ def _check_threshold(threshold: float) -> None:
         raise InputError(f"threshold must be in (0, 1], got {threshold}")
 
 
-def classify_until_sure(model: Any, features: FeatureSet | np.ndarray, threshold: float) -> tuple[str, dict[str, float], int]:
+def classify_until_sure(
+    model: Any, features: FeatureSet | np.ndarray, threshold: float
+) -> tuple[str, dict[str, float], int]:
     """Read samples until the top class's posterior reaches ``threshold``.
 
     ``features``: a FeatureSet or its values (T, D). Returns ``(predicted, posterior,

@@ -229,7 +229,8 @@ def algorithm1(features: Sequence[FeatureSet], *, estimator: Any = None, kind: s
     for m in models.values():
         degenerate.update(getattr(m, "degenerate", {}) or {})
     preds = _score(features, by_label, models, runs, None, leave_one_out)
-    windowed = {_window_key(w): _score(features, by_label, models, runs, _window_key(w), leave_one_out) for w in windows}
+    keys = [_window_key(w) for w in windows]
+    windowed = {w: _score(features, by_label, models, runs, w, leave_one_out) for w in keys}
     return Algorithm1Result(preds, dict(degenerate), time.perf_counter() - started, len(models), windowed)
 
 

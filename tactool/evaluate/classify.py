@@ -41,7 +41,9 @@ def train(features: Sequence[FeatureSet], *, classifier: str | None = None, n_st
 
     check_features(features, min_per_label=1)
     kind = infer_classifier(features, classifier)
-    clf = make_classifier(kind, n_states=n_states, n_mix=n_mix, engine=engine, restarts=restarts, bins=bins, random_state=seed)
+    clf = make_classifier(
+        kind, n_states=n_states, n_mix=n_mix, engine=engine, restarts=restarts, bins=bins, random_state=seed
+    )
     clf.fit([fs.values for fs in features], [fs.label for fs in features])
     training = {
         "files": [sequence_name(fs) for fs in features],
@@ -68,7 +70,9 @@ class ScoreWindow:
             unit = "m" if a.strip().endswith("m") or b.strip().endswith("m") else "fraction"
             start, stop = float(a.strip().rstrip("m")), float(b.strip().rstrip("m"))
         except ValueError:
-            raise InputError(f"--window expects A:B (fractions, e.g. 0:0.5) or A m:B m (e.g. 0.20m:0.25m), got {text!r}") from None
+            raise InputError(
+                f"--window expects A:B (fractions, e.g. 0:0.5) or A m:B m (e.g. 0.20m:0.25m), got {text!r}"
+            ) from None
         if unit == "fraction" and not (0 <= start < stop <= 1):
             raise InputError(f"--window fractions need 0 <= A < B <= 1, got {text!r}")
         if unit == "m" and start == stop:
@@ -86,8 +90,11 @@ class ScoreWindow:
         lo, hi = sorted((self.start, self.stop))
         idx = np.flatnonzero((fs.coordinate >= lo) & (fs.coordinate <= hi))
         if idx.size == 0:
-            raise InputError(f"no rows with {fs.coordinate_name} in [{lo}, {hi}] m "
-                             f"(the scan covers {fs.coordinate.min():.4f}..{fs.coordinate.max():.4f})", sequence_name(fs))
+            raise InputError(
+                f"no rows with {fs.coordinate_name} in [{lo}, {hi}] m "
+                f"(the scan covers {fs.coordinate.min():.4f}..{fs.coordinate.max():.4f})",
+                sequence_name(fs),
+            )
         return idx
 
 

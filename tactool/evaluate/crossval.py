@@ -82,7 +82,9 @@ class CrossvalSpec:
         classifier = infer_classifier(features, self.classifier)
         protocol = self.protocol or DEFAULT_PROTOCOL[classifier]
         if classifier == "hmm" and protocol != "leave-one-out":
-            raise InputError(f"protocol {protocol!r} is for the histogram classifier; the HMM uses leave-one-out (Algorithm 1)")
+            raise InputError(
+                f"protocol {protocol!r} is for the histogram classifier; the HMM uses leave-one-out (Algorithm 1)"
+            )
         if classifier == "histogram" and (len(self.states) > 1 or len(self.mixes) > 1):
             raise InputError("a --states/--mix grid is for the HMM classifier")
         runs = self.runs if self.runs is not None else DEFAULT_RUNS[classifier]

@@ -75,7 +75,9 @@ def first_taps(features: Sequence[FeatureSet], k: int = 1) -> list[int]:
     return sorted(chosen)
 
 
-def splits(features: Sequence[FeatureSet], protocol: str = "first-tap", k: int = 1) -> Iterator[tuple[list[int], list[int]]]:
+def splits(
+    features: Sequence[FeatureSet], protocol: str = "first-tap", k: int = 1
+) -> Iterator[tuple[list[int], list[int]]]:
     """``(train, test)`` positions in ``features`` for each fit that ``protocol`` makes (``k``:
     taps per class for ``first-tap``)."""
     if protocol not in PROTOCOLS:
@@ -110,7 +112,9 @@ def check_taps(features: Sequence[FeatureSet]) -> None:
                              f"{feature_file(ref)}", feature_file(fs))
 
 
-def fit_histograms(features: Sequence[FeatureSet], bins: int, seed: int, labels: Sequence[str] | None = None) -> HistogramClassifier:
+def fit_histograms(
+    features: Sequence[FeatureSet], bins: int, seed: int, labels: Sequence[str] | None = None
+) -> HistogramClassifier:
     """A HistogramClassifier fitted on ``features`` (their values (250, 12) and labels)."""
     labels = [fs.label for fs in features] if labels is None else list(labels)
     return HistogramClassifier(bins=bins, random_state=seed).fit([fs.values for fs in features], labels)

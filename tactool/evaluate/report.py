@@ -111,7 +111,9 @@ def summarize(
         scored_per_run[p.run] += 1
         if not p.correct:
             errors_per_run[p.run] += 1
-        entry = traj.setdefault(p.file, {"file": p.file, "label": p.label, "runs": 0, "correct_runs": 0, "predicted": Counter()})
+        entry = traj.setdefault(
+            p.file, {"file": p.file, "label": p.label, "runs": 0, "correct_runs": 0, "predicted": Counter()}
+        )
         entry["runs"] += 1
         if p.correct:
             entry["correct_runs"] += 1

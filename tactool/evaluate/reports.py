@@ -212,7 +212,8 @@ class MarginReport:
         trajs = [TrajectoryMargins(str(t["file"]), str(t["label"]), [float(m) for m in t["margins"]],
                                    {k: v for k, v in t.items() if k not in ("file", "label", "margins")})
                  for t in d["trajectories"]]
-        per_label = {k: MarginStats(**{f: v[f] for f in MarginStats.__dataclass_fields__}) for k, v in d["per_label"].items()}
+        fields = MarginStats.__dataclass_fields__
+        per_label = {k: MarginStats(**{f: v[f] for f in fields}) for k, v in d["per_label"].items()}
         return cls(per_label, trajs, {k: v for k, v in d.items() if k not in ("per_label", "trajectories")})
 
     def to_dict(self) -> dict[str, Any]:
