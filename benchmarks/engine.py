@@ -87,7 +87,8 @@ def main() -> None:
         rows = [["hmmlearn GMMHMM, one model per call", t_ref * 1000, 1.0]]
         for kernel in ("numpy", "numba"):
             Xp, valid = F.pad([p.sequences for p in probs])
-            t_init = median_time(functools.partial(F.initialise, probs, Xp, valid, F.KMEANS_N_INIT, kernel), args.repeat)
+            init = functools.partial(F.initialise, probs, Xp, valid, F.KMEANS_N_INIT, kernel)
+            t_init = median_time(init, args.repeat)
             t_all = median_time(functools.partial(F.fit_piece, probs, kernel=kernel), args.repeat)
             per = (t_all - t_init) / (20 * MODELS)
             rows.append([f"fast, {kernel} kernel, {MODELS} models per call", per * 1000, t_ref / per])
@@ -111,7 +112,8 @@ def main() -> None:
             c, lab = F.kmeans(X[None], np.ones((1, len(X))), 7, u, np.array([1e-4 * X.var(0).mean()]), "numba")
             ours.append(float(((X - c[0][lab[0]]) ** 2).sum()))
         print(f"{'K-means initialisation, per model':48s} {'ms':>8s} {'ratio':>8s} {'inertia (7 clusters)':>21s}")
-        print(f"{'hmmlearn _init (KMeans n_init=10, nested)':48s} {t_hinit * 1000:8.1f} {1.0:7.0f}x {inertia_ref:21.1f}")
+        print(f"{'hmmlearn _init (KMeans n_init=10, nested)':48s} {t_hinit * 1000:8.1f} {1.0:7.0f}x "
+              f"{inertia_ref:21.1f}")
         print(f"{f'fast (k-means++, {F.KMEANS_N_INIT} restarts, nested)':48s} {t_finit * 1000:8.1f} "
               f"{t_hinit / t_finit:7.0f}x {statistics.median(ours):21.1f}")  # fmt: skip
         print()

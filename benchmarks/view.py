@@ -85,7 +85,8 @@ def main() -> int:
         row_s = timed(lambda: log_taxels(few, Path(tmp) / "rows.rrd", bulk=False), args.repeat)
 
     print(f"read (baseline)   {read_s:7.2f} s")
-    print(f"view --save       {view_s:7.2f} s   {view_s / read_s:5.2f} x read   ({size_mb:.1f} MB .rrd)   limit {LIMIT_S:.0f} s")
+    print(f"view --save       {view_s:7.2f} s   {view_s / read_s:5.2f} x read   ({size_mb:.1f} MB .rrd)   "
+          f"limit {LIMIT_S:.0f} s")
     print(f"taxels, per row   {row_s:7.3f} s   ({rows} rows of 12 from {len(few)} sessions)")
     print(f"taxels, bulk      {bulk_s:7.3f} s   {row_s / bulk_s:5.1f} x faster than per row")
     ok = view_s < LIMIT_S

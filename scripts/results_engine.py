@@ -85,7 +85,8 @@ def restarts_section(features: list, jobs: int) -> tuple[str, float]:
         mis = summary["misclassified"]
         faces = " / ".join(f"{100 * summary['per_label'][f]['accuracy']:.0f}" for f in FACES)
         rows.append([k, f"{100 * summary['accuracy']:.1f}", f"{100 * min(acc):.1f}–{100 * max(acc):.1f}",
-                     f"{100 * float(np.std(acc)):.1f}", f"{mis['mean']:.1f} ± {mis['std']:.1f}", faces, f"{seconds:.0f}"])  # fmt: skip
+                     f"{100 * float(np.std(acc)):.1f}", f"{mis['mean']:.1f} ± {mis['std']:.1f}", faces,
+                     f"{seconds:.0f}"])
     text = "\n".join([
         "### Restarts",
         "",

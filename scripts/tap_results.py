@@ -115,7 +115,8 @@ def section_tables(rec: dict[str, list[FeatureSet]]) -> str:
             counts = {c: sum(p.predicted == c for p in mine) for c in ("edge", "plane")}
             paper = {"edge": "100%" if true == "edge" else "0", "plane": "100%" if true == "plane" else "0"}
             rows.append([true, paper["edge"], paper["plane"],
-                         *(f"{100 * counts[c] / len(mine):.0f}% ({counts[c]})" for c in ("edge", "plane"))])  # fmt: skip
+                         *(f"{100 * counts[c] / len(mine):.0f}% ({counts[c]})"
+                           for c in ("edge", "plane"))])
         acc = sum(p.correct for p in preds) / len(preds)
         parts.append(f"**Scenario {n}, {scenario}** (paper Table {n}; tactool: {len(preds)} test taps, "
                      f"{paper_n[scenario] // 2} per class): first-tap accuracy **{pct(acc)}**\n\n"
@@ -150,7 +151,8 @@ def section_protocols(sw: Sweeps) -> tuple[str, dict[str, Any]]:
             wrong["wrong_loo"].append(w)
         facts[scenario] = {"res": res, **wrong}
         rows.append([scenario, *(spread(res[k]) for k in ("first-1", "first-2", "first-3", "loo"))])
-    return md_table(["scenario", "first tap (the paper's)", "first 2 taps", "first 3 taps", "leave-one-out"], rows), facts
+    headers = ["scenario", "first tap (the paper's)", "first 2 taps", "first 3 taps", "leave-one-out"]
+    return md_table(headers, rows), facts
 
 
 def pattern_facts(sw: Sweeps) -> dict[str, Any]:
@@ -212,10 +214,12 @@ def section_threshold(rec: dict[str, list[FeatureSet]], rec_after: dict[str, lis
             rows.append(row)
         whole = [protocol, "(whole window)"]
         for s in SCENARIOS:
-            whole += [f"{pct(accuracy(rec[s], protocol=protocol)[0])}, 250", pct(accuracy(rec_after[s], protocol=protocol)[0])]
+            whole += [f"{pct(accuracy(rec[s], protocol=protocol)[0])}, 250",
+                      pct(accuracy(rec_after[s], protocol=protocol)[0])]
         rows.append(whole)
-    return md_table(["protocol", "threshold", "backward: accuracy, mean samples (max)", "backward, after-release baseline",
-                     "lateral: accuracy, mean samples (max)", "lateral, after-release baseline"], rows)  # fmt: skip
+    return md_table(["protocol", "threshold", "backward: accuracy, mean samples (max)",
+                     "backward, after-release baseline", "lateral: accuracy, mean samples (max)",
+                     "lateral, after-release baseline"], rows)
 
 
 def section_localise(sw: Sweeps) -> tuple[str, dict[str, Any]]:
@@ -273,7 +277,8 @@ def render(progress: Callable[[str], None] = log) -> str:
     rec_after = {s: load_features([ROOT / "recordings" / "taps" / s], baseline="after") for s in SCENARIOS}
     for s in SCENARIOS:  # the sample recordings are seed 0 of the simulator, byte for byte
         sim = sw.get(s, 0)
-        assert all(np.array_equal(a.values, b.values) for a, b in zip(sorted(rec[s], key=lambda f: f.meta.index), sim, strict=True))
+        ordered = sorted(rec[s], key=lambda f: f.meta.index)
+        assert all(np.array_equal(a.values, b.values) for a, b in zip(ordered, sim, strict=True))
     progress("tables")
     tables = section_tables(rec)
     progress("protocols")
@@ -295,6 +300,8 @@ def render(progress: Callable[[str], None] = log) -> str:
     wrong_edge = [sum(1 for i in w if i >= 10) for w in pf["backward"]["wrong1"]]
     cmp = df["cmp"]
     o = df["outer"]
+    wrong_loo = "; ".join(", ".join(str(i) for i in w) or "none" for w in pf["backward"]["wrong_loo"])
+    backward_inner = spread(df["acc"]["backward"]["before-inner"])
 
     return f"""# Results: edge and plane by tapping (the tap paper)
 
@@ -373,7 +380,7 @@ taps whose rig error resembles an edge training tap, and the last edge taps, wit
 behind the pad centre, which the first edge taps do not represent either (taps wrong per seed,
 first 3: {"; ".join(", ".join(str(i) for i in w) or "none" for w in pf["backward"]["wrong3"])}).
 Leave-one-out, which trains on all but one tap, gives {spread(pf["backward"]["res"]["loo"])}; its
-errors are the first edge taps, 10–12 (per seed: {"; ".join(", ".join(str(i) for i in w) or "none" for w in pf["backward"]["wrong_loo"])}),
+errors are the first edge taps, 10–12 (per seed: {wrong_loo}),
 where the edge is still at or ahead of the tip ring and the tap looks like a plane tap to any model:
 the boundary of the paper's regions is not where the contact changes.
 
@@ -416,7 +423,7 @@ second table removes the six outer taxels: uncompensated backward falls from
 {spread(df["acc"]["backward"]["none"])} to {spread(df["acc"]["backward"]["none-inner"])} (the inner taxels' drift
 still carries some of the time confound), uncompensated lateral rises from
 {spread(df["acc"]["lateral"]["none"])} to {spread(df["acc"]["lateral"]["none-inner"])}, and the compensated
-numbers barely move (backward {spread(df["acc"]["backward"]["before"])} → {spread(df["acc"]["backward"]["before-inner"])},
+numbers barely move (backward {spread(df["acc"]["backward"]["before"])} → {backward_inner},
 lateral {spread(df["acc"]["lateral"]["before"])} → {spread(df["acc"]["lateral"]["before-inner"])}); all at 20 bins.
 
 How often compensation helps, over the 2 scenarios × 5 seeds × 4 bin counts = 40 cases: better

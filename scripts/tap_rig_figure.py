@@ -73,8 +73,10 @@ def draw(out: Path) -> None:
     ax.set_ylabel("y (mm)")
     ax.set_aspect("equal")
 
-    for ax, scenario, title in ((axes[0, 1], "backward", "(b) backward: the table moves the finger towards its tip, across the edge"),
-                                (axes[1, 0], "lateral", "(c) lateral: the finger turned by hand; the table moves along the edge")):  # fmt: skip
+    for ax, scenario, title in (
+        (axes[0, 1], "backward", "(b) backward: the table moves the finger towards its tip, across the edge"),
+        (axes[1, 0], "lateral", "(c) lateral: the finger turned by hand; the table moves along the edge"),
+    ):
         taps = tap.scenario_taps(scenario)
         centres = np.array([wall_xy(scenario, t, np.zeros((1, 3)))[0] for t in taps])
         lo, hi = centres.min(0) - 16, centres.max(0) + 16
@@ -113,11 +115,12 @@ def draw(out: Path) -> None:
     for scenario, color in (("backward", "tab:green"), ("lateral", "tab:purple")):
         pts = contact(scenario)
         ax.plot(pts[:, 0] * 1000, pts[:, 1] * 1000, ".", color=color, ms=4,
-                label=f"{scenario} mount: x {pts[:, 0].min() * 1000:.1f} to {pts[:, 0].max() * 1000:.1f} mm")  # fmt: skip
+                label=f"{scenario} mount: x {pts[:, 0].min() * 1000:.1f} to {pts[:, 0].max() * 1000:.1f} mm")
     ax.plot(outline[:, 0] * 1000, outline[:, 1] * 1000, "k-", lw=1)
     ax.plot(layout.positions[:, 0] * 1000, layout.positions[:, 1] * 1000, "kx")
     ax.set_title("(d) probes touching a flat face at the 1 mm reference depth\n"
-                 "(fingertip frame, x = taxels): backward's plane region ends\nwhere the edge reaches this patch", fontsize=10)
+                 "(fingertip frame, x = taxels): backward's plane region ends\n"
+                 "where the edge reaches this patch", fontsize=10)
     ax.legend(fontsize=8)
     ax.set_aspect("equal")
     ax.set_xlabel("x (mm)")
