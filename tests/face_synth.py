@@ -46,7 +46,7 @@ def hmm_features(labels: tuple[str, ...] = ("A", "B", "C"), n: int = 5, T: int =
             z = np.linspace(0.30, 0.10, T)
             meta = SessionMeta(label=label, experiment=Experiment.FACE_SCAN, index=i, source=Source.SIM, seed=seed)
             out.append(FeatureSet(meta, "z", z, ("index", "middle"), X,
-                                  {"preprocess": "synthetic", "params": {"grid": T}, "t0_ns": SIM_EPOCH_NS}))  # fmt: skip
+                                  {"preprocess": "synthetic", "params": {"grid": T}, "t0_ns": SIM_EPOCH_NS}))
     return out
 
 

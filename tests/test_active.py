@@ -50,7 +50,9 @@ def test_stops_at_the_first_sample_past_the_threshold() -> None:
 
 def _taps(seed: int) -> list:
     print(f"seed={seed}")
-    sessions = [make_tap_session(label, index=i, seed=seed + i, ramp=0) for i, label in enumerate(["plane"] * 4 + ["edge"] * 4)]
+    sessions = [
+        make_tap_session(label, index=i, seed=seed + i, ramp=0) for i, label in enumerate(["plane"] * 4 + ["edge"] * 4)
+    ]
     return [preprocess_tap(s) for s in sessions]
 
 

@@ -134,8 +134,9 @@ def test_demo_end_to_end(tmp_path: Path) -> None:
 def test_classify_refuses_features_preprocessed_differently(tmp_path: Path) -> None:
     faces = ROOT / "recordings" / "faces"
     model = tmp_path / "m.json"
-    trained = CliRunner().invoke(cli, ["train", str(faces / "HOAP"), str(faces / "Doll1"), "--states", "2", "--mix", "1",
-                                       "--out", str(model)])  # fmt: skip
+    trained = CliRunner().invoke(
+        cli, ["train", str(faces / "HOAP"), str(faces / "Doll1"), "--states", "2", "--mix", "1", "--out", str(model)]
+    )
     assert trained.exit_code == 0, trained.output
     assert CliRunner().invoke(cli, ["preprocess", str(faces / "HOAP" / "HOAP_00.mcap"), "--out", str(tmp_path / "f"),
                                     "--grid", "100"]).exit_code == 0  # fmt: skip

@@ -45,7 +45,9 @@ def test_margin_is_footnote_4() -> None:
     doc = margins(preds)
     assert doc["trajectories"] == [{"file": "a", "label": "A", "margins": [2.0, -6.0]}]
     # one trajectory in two runs: the run means are the margins themselves
-    assert doc["per_label"]["A"] == {"mean": -2.0, "std": 4.0, "std_of_run_means": 4.0, "runs": 2, "n": 2, "negative": 1}
+    assert doc["per_label"]["A"] == {
+        "mean": -2.0, "std": 4.0, "std_of_run_means": 4.0, "runs": 2, "n": 2, "negative": 1
+    }
 
 
 def test_helpers() -> None:

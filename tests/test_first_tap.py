@@ -79,7 +79,8 @@ def test_localise_finds_the_position_when_the_pattern_moves_with_it() -> None:
         return taps
 
     result = localise(sweep(SEED), sweep(SEED + 100), bins=20, seed=0)
-    assert result["mean_abs_error_mm"] == 0.0 and result["chance_mm"]["edge"] == pytest.approx(70 / 36)  # mean |i - j| over 0..5
+    assert result["mean_abs_error_mm"] == 0.0
+    assert result["chance_mm"]["edge"] == pytest.approx(70 / 36)  # mean |i - j| over 0..5
     assert result["label_accuracy"] == 1.0
     assert result["classes"] == [f"edge@{i}" for i in range(6)]
 

@@ -21,7 +21,8 @@ def test_two_known_distributions_are_told_apart(seed: int) -> None:
     rng = np.random.default_rng(seed)
     train = [rng.normal(0.0, 1.0, (2000, 12)), rng.normal(1.0, 1.0, (2000, 12))]
     clf = HistogramClassifier(bins=15).fit(train, ["a", "b"])
-    tests = [("a", rng.normal(0.0, 1.0, (30, 12))) for _ in range(50)] + [("b", rng.normal(1.0, 1.0, (30, 12))) for _ in range(50)]
+    tests = [("a", rng.normal(0.0, 1.0, (30, 12))) for _ in range(50)]
+    tests += [("b", rng.normal(1.0, 1.0, (30, 12))) for _ in range(50)]
     assert [clf.predict([x])[0] for _, x in tests] == [y for y, _ in tests]
     singles_a, singles_b = rng.normal(0.0, 1.0, (2000, 1, 12)), rng.normal(1.0, 1.0, (2000, 1, 12))
     hits = [clf.predict([x])[0] == "a" for x in singles_a] + [clf.predict([x])[0] == "b" for x in singles_b]
@@ -54,7 +55,9 @@ def test_eq1_equals_a_hand_computation() -> None:
 
 def test_smoothing_keeps_every_likelihood_above_zero() -> None:
     rng = np.random.default_rng(SEED)
-    clf = HistogramClassifier(bins=50, alpha=0.5).fit([rng.uniform(0, 1, (20, 3)), rng.uniform(0.9, 1, (20, 3))], ["a", "b"])
+    clf = HistogramClassifier(bins=50, alpha=0.5).fit(
+        [rng.uniform(0, 1, (20, 3)), rng.uniform(0.9, 1, (20, 3))], ["a", "b"]
+    )
     for model in clf.models_.values():
         assert np.all(model.prob > 0)
         np.testing.assert_allclose(model.prob.sum(axis=1), 1.0)

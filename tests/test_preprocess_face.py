@@ -72,7 +72,9 @@ def test_pieces_equations_2_and_3() -> None:
 
 
 def test_finger_joints_are_found_by_name() -> None:
-    names = ("l_hand_thumb_joint", "l_hand_index_distal_joint", "l_hand_index_proximal_joint", "l_hand_medium_proximal_joint")
+    names = (
+        "l_hand_thumb_joint", "l_hand_index_distal_joint", "l_hand_index_proximal_joint", "l_hand_medium_proximal_joint"
+    )
     assert finger_joint_indices(names) == {"index": 2, "middle": 3}
     with pytest.raises(FeatureError, match="no middle finger joint"):
         finger_joint_indices(("l_hand_index_proximal_joint",))
@@ -82,7 +84,8 @@ def test_finger_joints_are_found_by_name() -> None:
     ("change", "message"),
     [
         (lambda s: dataclasses.replace(s, joint_t=s.joint_t[:5], joint_position=s.joint_position[:5]), "too short"),
-        (lambda s: dataclasses.replace(s, joint_position=np.where(np.arange(len(s.joint_t))[:, None] == 7, np.nan, s.joint_position)),
+        (lambda s: dataclasses.replace(
+            s, joint_position=np.where(np.arange(len(s.joint_t))[:, None] == 7, np.nan, s.joint_position)),
          "NaN or inf"),
         (lambda s: dataclasses.replace(s, position=s.position * [1, 1, 0] + [0, 0, 0.2]), r"moved only 0\.00 mm"),
         (lambda s: dataclasses.replace(s, position=s.position * [1, 1, 0.01] + [0, 0, 0.2]), r"moved only 2\.00 mm"),

@@ -68,7 +68,9 @@ def _correlated_clusters(seed: int, clusters: int = 7, per: int = 80) -> tuple[n
     rows = []
     for c in rng.permutation(clusters):
         half = rng.random(per) < 0.5
-        rows.append(rng.multivariate_normal(np.zeros(2), cov, per) + centres[c] + np.where(half[:, None], apart, -apart))
+        rows.append(
+            rng.multivariate_normal(np.zeros(2), cov, per) + centres[c] + np.where(half[:, None], apart, -apart)
+        )
     return np.concatenate(rows), centres
 
 
