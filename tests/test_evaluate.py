@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from face_synth import hmm_features, write_hmm_features
 
+from face_synth import hmm_features, write_hmm_features
 from tactool.errors import InputError
 from tactool.evaluate.algorithm1 import algorithm1, check_features, grid_search, n_fits, task_seed, window_rows
 from tactool.evaluate.crossval import CrossvalSpec, crossval, parse_range
@@ -45,7 +45,9 @@ def test_margin_is_footnote_4() -> None:
     doc = margins(preds)
     assert doc["trajectories"] == [{"file": "a", "label": "A", "margins": [2.0, -6.0]}]
     # one trajectory in two runs: the run means are the margins themselves
-    assert doc["per_label"]["A"] == {"mean": -2.0, "std": 4.0, "std_of_run_means": 4.0, "runs": 2, "n": 2, "negative": 1}
+    assert doc["per_label"]["A"] == {
+        "mean": -2.0, "std": 4.0, "std_of_run_means": 4.0, "runs": 2, "n": 2, "negative": 1
+    }
 
 
 def test_helpers() -> None:

@@ -62,9 +62,9 @@ def _taps(out: Path, results: Path, seed: int, overwrite: list[str]) -> None:
 
 @cli.command()
 @click.option("--out", "out", type=click.Path(path_type=Path), default=Path("demo"), show_default=True,
-              help="Folder for the recordings, the results and demo.rrd.")  # fmt: skip
+              help="Folder for the recordings, the results and demo.rrd.")
 @click.option("--runs", type=int, default=1, show_default=True,
-              help="Cross-validation runs (the paper's protocol uses 10; see docs/results.md).")  # fmt: skip
+              help="Cross-validation runs (the paper's protocol uses 10; see docs/results.md).")
 @click.option("--jobs", type=int, default=2, show_default=True, help="Worker processes for cross-validation.")
 @seed_option
 @force_option
@@ -89,8 +89,9 @@ def demo(out: Path, runs: int, jobs: int, seed: int, force: bool) -> None:
     faces = [str(out / "faces"), "--runs", str(runs), "--jobs", str(jobs), "--seed", str(seed), *overwrite]
     _step("Face identification: leave-one-out cross-validation (Algorithm 1) and margins (Table I)")
     # One run of Algorithm 1 gives both tables; the two commands would fit the same models twice.
-    click.echo(click.style(f"$ tactool crossval {' '.join(faces)} --save-json {results / 'crossval_faces.json'}", dim=True))
-    click.echo(click.style(f"$ tactool margin {' '.join(faces)} --save-json {results / 'margin_faces.json'}", dim=True))
+    shown = " ".join(faces)
+    click.echo(click.style(f"$ tactool crossval {shown} --save-json {results / 'crossval_faces.json'}", dim=True))
+    click.echo(click.style(f"$ tactool margin {shown} --save-json {results / 'margin_faces.json'}", dim=True))
     _faces(click.get_current_context(), out / "faces", results, runs, jobs, seed, force)
     _taps(out, results, seed, overwrite)
     _step("Everything in Rerun")

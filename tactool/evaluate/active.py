@@ -28,7 +28,7 @@ def posterior_path(model: Any, X: np.ndarray) -> tuple[list[str], np.ndarray]:
     """Labels and the posterior after every sample of ``X`` (T, D): array (T, n_labels), rows sum to 1."""
     if not hasattr(model, "cumulative_loglik"):
         raise ModelError(f"a {type(model).__name__} cannot accumulate evidence sample by sample "
-                         "(only the histogram classifier can)")  # fmt: skip
+                         "(only the histogram classifier can)")
     cum = model.cumulative_loglik(X)  # label -> (T,)
     labels = sorted(cum)
     L = np.stack([cum[lab] for lab in labels], axis=1)  # (T, n_labels)
@@ -42,7 +42,9 @@ def _check_threshold(threshold: float) -> None:
         raise InputError(f"threshold must be in (0, 1], got {threshold}")
 
 
-def classify_until_sure(model: Any, features: FeatureSet | np.ndarray, threshold: float) -> tuple[str, dict[str, float], int]:
+def classify_until_sure(
+    model: Any, features: FeatureSet | np.ndarray, threshold: float
+) -> tuple[str, dict[str, float], int]:
     """Read samples until the top class's posterior reaches ``threshold``.
 
     ``features``: a FeatureSet or its values (T, D). Returns ``(predicted, posterior,

@@ -32,8 +32,8 @@ from sklearn.base import clone
 
 from tactool.errors import InputError
 from tactool.evaluate.parallel import piece_runner, run_tasks
-from tactool.models.hmm import score_models
 from tactool.evaluate.report import Prediction, predicted_label
+from tactool.models.hmm import score_models
 from tactool.session import FeatureSet
 
 log = logging.getLogger(__name__)
@@ -63,7 +63,7 @@ def check_features(features: Sequence[FeatureSet], min_per_label: int = 2) -> di
     for fs in features:
         if fs.channel_names != channels:
             raise InputError(f"channels {list(fs.channel_names)} differ from {list(channels)} of the first session",
-                             sequence_name(fs))  # fmt: skip
+                             sequence_name(fs))
         if fs.values.ndim != 2 or len(fs.values) == 0:
             raise InputError(f"empty feature sequence (shape {fs.values.shape})", sequence_name(fs))
     by_label: dict[str, list[int]] = {}
@@ -130,9 +130,9 @@ Key = tuple[int, str, int | None]  # (run, label, held-out sequence index or Non
 
 
 def _jobs(features: Sequence[FeatureSet], by_label: dict[str, list[int]], runs: int,
-          seed: int) -> list[tuple[Key, list[int], int]]:  # fmt: skip
+          seed: int) -> list[tuple[Key, list[int], int]]:
     """Every fit of ``runs`` runs: (key, indices of its training sequences, seed)."""
-    jobs = []
+    jobs: list[tuple[Key, list[int], int]] = []
     for run in range(runs):
         for li, (label, idx) in enumerate(by_label.items()):
             jobs.append(((run, label, None), list(idx), task_seed(seed, run, li, None)))
@@ -143,7 +143,7 @@ def _jobs(features: Sequence[FeatureSet], by_label: dict[str, list[int]], runs: 
 
 def fit_all(features: Sequence[FeatureSet], by_label: dict[str, list[int]], estimator: Any, runs: int, seed: int,
             jobs: int = 1, scheduler: str | None = None,
-            advance: Callable[[int], None] | None = None) -> dict[Key, Any]:  # fmt: skip
+            advance: Callable[[int], None] | None = None) -> dict[Key, Any]:
     """Fit every model of ``runs`` runs of Algorithm 1, keyed by (run, label, held-out index).
 
     ``estimator`` is cloned, never fitted itself. One with a batch method (the GMM-HMM's
@@ -167,7 +167,7 @@ def fit_all(features: Sequence[FeatureSet], by_label: dict[str, list[int]], esti
 
 
 def _score(features: Sequence[FeatureSet], by_label: dict[str, list[int]], models: dict[Key, Any],
-           runs: int, window: Window | None, leave_one_out: bool = True) -> list[Prediction]:  # fmt: skip
+           runs: int, window: Window | None, leave_one_out: bool = True) -> list[Prediction]:
     X = [fs.values if window is None else fs.values[window_rows(len(fs.values), window)] for fs in features]
     # Algorithm 1, lines 5-11: other labels' full models, own label's leave-one-out model
     wants: dict[Key, list[int]] = {}
@@ -186,10 +186,16 @@ def _score(features: Sequence[FeatureSet], by_label: dict[str, list[int]], model
         for label, idx in by_label.items():
             for i in idx:
                 loglik = {other: value[((run, other, i if other == label and leave_one_out else None), i)]
-                          for other in sorted(by_label)}  # fmt: skip
+                          for other in sorted(by_label)}
                 info = {} if window is None else {"window": list(window)}
                 preds.append(Prediction(sequence_name(features[i]), label, predicted_label(loglik), loglik, run, info))
     return preds
+
+
+def _window_key(w: Window) -> Window:
+    """A window as a tuple (a dictionary key), whatever sequence it came as."""
+    a, b = w
+    return a, b
 
 
 def _estimator(estimator: Any, kind: str, params: dict[str, Any] | None) -> Any:
@@ -203,7 +209,7 @@ def _estimator(estimator: Any, kind: str, params: dict[str, Any] | None) -> Any:
 def algorithm1(features: Sequence[FeatureSet], *, estimator: Any = None, kind: str = "hmm",
                params: dict[str, Any] | None = None, runs: int = 10, seed: int = 0, jobs: int = 1,
                scheduler: str | None = None, windows: Sequence[Window] = (),
-               advance: Callable[[int], None] | None = None, leave_one_out: bool = True) -> Algorithm1Result:  # fmt: skip
+               advance: Callable[[int], None] | None = None, leave_one_out: bool = True) -> Algorithm1Result:
     """Run Algorithm 1 of the face paper for ``runs`` runs.
 
     ``leave_one_out=False`` scores each sequence's own label with the full model, which was
@@ -223,14 +229,15 @@ def algorithm1(features: Sequence[FeatureSet], *, estimator: Any = None, kind: s
     for m in models.values():
         degenerate.update(getattr(m, "degenerate", {}) or {})
     preds = _score(features, by_label, models, runs, None, leave_one_out)
-    windowed = {tuple(w): _score(features, by_label, models, runs, tuple(w), leave_one_out) for w in windows}
+    keys = [_window_key(w) for w in windows]
+    windowed = {w: _score(features, by_label, models, runs, w, leave_one_out) for w in keys}
     return Algorithm1Result(preds, dict(degenerate), time.perf_counter() - started, len(models), windowed)
 
 
 def grid_search(features: Sequence[FeatureSet], states: Sequence[int], mixes: Sequence[int], *,
                 estimator: Any = None, params: dict[str, Any] | None = None, runs: int = 10, seed: int = 0,
                 jobs: int = 1, scheduler: str | None = None, advance: Callable[[int], None] | None = None,
-                ) -> tuple[Algorithm1Result, list[dict[str, Any]]]:  # fmt: skip
+                ) -> tuple[Algorithm1Result, list[dict[str, Any]]]:
     """Algorithm 1 for every (n_states, n_mix) cell, ranked by mean leave-one-out accuracy.
 
     This is how the paper chose 7 states × 2 Gaussians. Each cell's fits go to the engine as one
@@ -251,11 +258,11 @@ def grid_search(features: Sequence[FeatureSet], states: Sequence[int], mixes: Se
             degenerate.update(getattr(f, "degenerate", {}) or {})
         preds = _score(features, by_label, models, runs, None)
         results[(s, m)] = Algorithm1Result(preds, dict(degenerate), 0.0, len(models))
-    grid = []
+    grid: list[dict[str, Any]] = []
     for (s, m), res in results.items():
         per_run = [np.mean([p.correct for p in res.predictions if p.run == r]) for r in range(runs)]
         grid.append({"states": s, "mix": m, "accuracy": float(np.mean(per_run)), "std": float(np.std(per_run)),
-                     "degenerate": sum(res.degenerate.values())})  # fmt: skip
+                     "degenerate": sum(res.degenerate.values())})
     grid.sort(key=lambda c: (-c["accuracy"], c["states"], c["mix"]))
     best = results[(grid[0]["states"], grid[0]["mix"])]
     best.seconds = time.perf_counter() - started

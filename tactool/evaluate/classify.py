@@ -73,14 +73,16 @@ class ScoreWindow:
     unit: str = "fraction"
 
     @classmethod
-    def parse(cls, text: str) -> "ScoreWindow":
+    def parse(cls, text: str) -> ScoreWindow:
         """``"0:0.5"`` (fractions of the scan, 0 = where it starts) or ``"0.20m:0.25m"`` (coordinate values)."""
         try:
             a, b = text.split(":", 1)
             unit = "m" if a.strip().endswith("m") or b.strip().endswith("m") else "fraction"
             start, stop = float(a.strip().rstrip("m")), float(b.strip().rstrip("m"))
         except ValueError:
-            raise InputError(f"--window expects A:B (fractions, e.g. 0:0.5) or A m:B m (e.g. 0.20m:0.25m), got {text!r}") from None
+            raise InputError(
+                f"--window expects A:B (fractions, e.g. 0:0.5) or A m:B m (e.g. 0.20m:0.25m), got {text!r}"
+            ) from None
         if unit == "fraction" and not (0 <= start < stop <= 1):
             raise InputError(f"--window fractions need 0 <= A < B <= 1, got {text!r}")
         if unit == "m" and start == stop:
@@ -98,8 +100,11 @@ class ScoreWindow:
         lo, hi = sorted((self.start, self.stop))
         idx = np.flatnonzero((fs.coordinate >= lo) & (fs.coordinate <= hi))
         if idx.size == 0:
-            raise InputError(f"no rows with {fs.coordinate_name} in [{lo}, {hi}] m "
-                             f"(the scan covers {fs.coordinate.min():.4f}..{fs.coordinate.max():.4f})", sequence_name(fs))  # fmt: skip
+            raise InputError(
+                f"no rows with {fs.coordinate_name} in [{lo}, {hi}] m "
+                f"(the scan covers {fs.coordinate.min():.4f}..{fs.coordinate.max():.4f})",
+                sequence_name(fs),
+            )
         return idx
 
 
@@ -119,7 +124,7 @@ def check_compatible(doc: dict[str, Any], fs: FeatureSet) -> None:
     channels = info.get("channels")
     if channels and list(fs.channel_names) != list(channels):
         raise ModelError(f"features have channels {list(fs.channel_names)}, the model was trained on {channels}",
-                         sequence_name(fs))  # fmt: skip
+                         sequence_name(fs))
     trained = info.get("preprocess") or {}
     given = fs.provenance.get("params", {})
     differ = sorted(k for k in trained.keys() & given.keys() if trained[k] != given[k])
@@ -129,7 +134,7 @@ def check_compatible(doc: dict[str, Any], fs: FeatureSet) -> None:
 
 
 def classify(clf: PerClassClassifier, doc: dict[str, Any], features: Sequence[FeatureSet], *,
-             window: ScoreWindow | None = None, threshold: float | None = None) -> list[dict[str, Any]]:  # fmt: skip
+             window: ScoreWindow | None = None, threshold: float | None = None) -> list[dict[str, Any]]:
     """The ``classify --json`` list of ../shared/CLI.md: one object per session.
 
     ``margin`` is footnote 4's (true label minus best other) when the session's label is one of

@@ -35,7 +35,7 @@ def infer_classifier(features: Sequence[FeatureSet], classifier: str | None = No
     experiments = {fs.meta.experiment for fs in features}
     if len(experiments) != 1:
         raise InputError(f"the sessions mix experiments ({', '.join(sorted(e.value for e in experiments))}); "
-                         "give --classifier or pass one experiment's files")  # fmt: skip
+                         "give --classifier or pass one experiment's files")
     return DEFAULT_CLASSIFIER[experiments.pop()]
 
 
@@ -105,11 +105,13 @@ class CrossvalSpec:
                    thresholds=None if thresholds is None else option("threshold", parse_thresholds, thresholds),
                    **{k: v for k, v in kw.items() if v is not None or k in ("classifier", "protocol", "runs")})  # fmt: skip
 
-    def resolved(self, features: Sequence[FeatureSet]) -> "CrossvalSpec":
+    def resolved(self, features: Sequence[FeatureSet]) -> CrossvalSpec:
         classifier = infer_classifier(features, self.classifier)
         protocol = self.protocol or DEFAULT_PROTOCOL[classifier]
         if classifier == "hmm" and protocol != "leave-one-out":
-            raise InputError(f"protocol {protocol!r} is for the histogram classifier; the HMM uses leave-one-out (Algorithm 1)")
+            raise InputError(
+                f"protocol {protocol!r} is for the histogram classifier; the HMM uses leave-one-out (Algorithm 1)"
+            )
         if classifier == "histogram" and (len(self.states) > 1 or len(self.mixes) > 1):
             raise InputError("a --states/--mix grid is for the HMM classifier")
         runs = self.runs if self.runs is not None else DEFAULT_RUNS[classifier]
@@ -169,11 +171,11 @@ def crossval(features: Sequence[FeatureSet], spec: CrossvalSpec,
         params = spec.hmm_params()
         if len(spec.states) > 1 or len(spec.mixes) > 1:
             result, grid = grid_search(features, spec.states, spec.mixes, params=params, runs=spec.runs or 1,
-                                       seed=spec.seed, jobs=spec.jobs, scheduler=spec.scheduler, advance=advance)  # fmt: skip
+                                       seed=spec.seed, jobs=spec.jobs, scheduler=spec.scheduler, advance=advance)
             params.update(n_states=grid[0]["states"], n_mix=grid[0]["mix"])
         else:
             result = algorithm1(features, kind="hmm", params=params, runs=spec.runs or 1, seed=spec.seed,
-                                jobs=spec.jobs, scheduler=spec.scheduler, windows=spec.windows, advance=advance)  # fmt: skip
+                                jobs=spec.jobs, scheduler=spec.scheduler, windows=spec.windows, advance=advance)
             windowed = result.windowed
         predictions, degenerate = result.predictions, result.degenerate
         described = {**params, "runs": spec.runs, "seed": spec.seed}
@@ -181,6 +183,7 @@ def crossval(features: Sequence[FeatureSet], spec: CrossvalSpec,
         from tactool.evaluate import first_tap
 
         bins = histogram_bins(spec.bins)
+        assert spec.protocol is not None  # resolved() sets it
         predictions = first_tap.crossval(list(features), bins=bins, seed=spec.seed, protocol=spec.protocol)
         described = {"bins": bins, "seed": spec.seed}
     summary = summarize(predictions, classifier=spec.classifier or "", protocol=spec.protocol or "", grid=grid,
@@ -199,5 +202,5 @@ def window_curve(result: CrossvalResult) -> list[dict[str, Any]]:
     for (a, b), preds in sorted(result.windowed.items()):
         s = summarize(preds, classifier="hmm", protocol="leave-one-out")
         rows.append({"window": [a, b], "fraction": round(b - a, 6), "accuracy": s["accuracy"],
-                     "per_label": {k: v["accuracy"] for k, v in s["per_label"].items()}})  # fmt: skip
+                     "per_label": {k: v["accuracy"] for k, v in s["per_label"].items()}})
     return rows

@@ -17,7 +17,7 @@ from __future__ import annotations
 import logging
 from collections import defaultdict
 from collections.abc import Iterator, Sequence
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
 
@@ -75,7 +75,9 @@ def first_taps(features: Sequence[FeatureSet], k: int = 1) -> list[int]:
     return sorted(chosen)
 
 
-def splits(features: Sequence[FeatureSet], protocol: str = "first-tap", k: int = 1) -> Iterator[tuple[list[int], list[int]]]:
+def splits(
+    features: Sequence[FeatureSet], protocol: str = "first-tap", k: int = 1
+) -> Iterator[tuple[list[int], list[int]]]:
     """``(train, test)`` positions in ``features`` for each fit that ``protocol`` makes (``k``:
     taps per class for ``first-tap``)."""
     if protocol not in PROTOCOLS:
@@ -90,7 +92,7 @@ def splits(features: Sequence[FeatureSet], protocol: str = "first-tap", k: int =
             raise InputError("first-tap protocol: every class has a single tap, nothing is left to test")
         yield train, test
         return
-    counts = defaultdict(int)
+    counts: dict[str, int] = defaultdict(int)
     for fs in features:
         counts[fs.label] += 1
     for i in range(len(features)):
@@ -107,10 +109,12 @@ def check_taps(features: Sequence[FeatureSet]) -> None:
     for fs in features[1:]:
         if fs.channel_names != ref.channel_names:
             raise InputError(f"channels {fs.channel_names} differ from {ref.channel_names} of "
-                             f"{feature_file(ref)}", feature_file(fs))  # fmt: skip
+                             f"{feature_file(ref)}", feature_file(fs))
 
 
-def fit_histograms(features: Sequence[FeatureSet], bins: int, seed: int, labels: Sequence[str] | None = None) -> HistogramClassifier:
+def fit_histograms(
+    features: Sequence[FeatureSet], bins: int, seed: int, labels: Sequence[str] | None = None
+) -> HistogramClassifier:
     """A HistogramClassifier fitted on ``features`` (their values (250, 12) and labels)."""
     labels = [fs.label for fs in features] if labels is None else list(labels)
     return HistogramClassifier(bins=bins, random_state=seed).fit([fs.values for fs in features], labels)
@@ -150,9 +154,10 @@ def crossval_leave_one_out(features: list[FeatureSet], bins: int = DEFAULT_BINS,
 # -- report --------------------------------------------------------------------------------
 def _predicted(entry: dict[str, Any]) -> str:
     """The label a tap was given in a single-run summary (its wrong labels, else its true one)."""
-    wrong = entry.get("predicted") or {}
+    wrong: dict[str, int] = entry.get("predicted") or {}
     if entry.get("correct_runs", 0) >= entry.get("runs", 1) or not wrong:
-        return entry["label"]
+        label: str = entry["label"]
+        return label
     return max(wrong, key=wrong.__getitem__)
 
 
@@ -185,6 +190,17 @@ def _parse_position(cls: str) -> tuple[str, float]:
     return label, float(x)
 
 
+class TapLocation(TypedDict):
+    """One test tap of :func:`localise`: its true surface and position, and the estimates (mm)."""
+
+    file: str
+    label: str
+    x_mm: float
+    predicted_label: str
+    x_hat_mm: float
+    error_mm: float
+
+
 def localise(train: Sequence[FeatureSet], test: Sequence[FeatureSet], bins: int = DEFAULT_BINS,
              seed: int = 0, key: str = "x_mm") -> dict[str, Any]:
     """Perceive where as well as what: one histogram class per (surface, position) of ``train``.
@@ -202,7 +218,7 @@ def localise(train: Sequence[FeatureSet], test: Sequence[FeatureSet], bins: int 
     """
     check_taps([*train, *test])
     model = fit_histograms(train, bins, seed, labels=[position_class(fs, key) for fs in train])
-    taps = []
+    taps: list[TapLocation] = []
     for fs in test:
         predicted = predicted_label(model.loglik_by_label(fs.values))
         label, x_hat = _parse_position(predicted)

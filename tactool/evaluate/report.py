@@ -50,10 +50,10 @@ class Prediction:
         return asdict(self)
 
     @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "Prediction":
+    def from_dict(cls, d: dict[str, Any]) -> Prediction:
         return cls(file=d["file"], label=d["label"], predicted=d["predicted"],
                    loglik={k: float(v) for k, v in d["loglik"].items()}, run=int(d.get("run", 0)),
-                   info=dict(d.get("info", {})))  # fmt: skip
+                   info=dict(d.get("info", {})))
 
 
 def predicted_label(loglik: dict[str, float]) -> str:
@@ -111,7 +111,9 @@ def summarize(
         scored_per_run[p.run] += 1
         if not p.correct:
             errors_per_run[p.run] += 1
-        entry = traj.setdefault(p.file, {"file": p.file, "label": p.label, "runs": 0, "correct_runs": 0, "predicted": Counter()})
+        entry = traj.setdefault(
+            p.file, {"file": p.file, "label": p.label, "runs": 0, "correct_runs": 0, "predicted": Counter()}
+        )
         entry["runs"] += 1
         if p.correct:
             entry["correct_runs"] += 1

@@ -60,16 +60,16 @@ class GMMHMMParams:
     @property
     def shape(self) -> tuple[int, int, int]:
         """(n_states S, n_mix M, n_features D)."""
-        return self.means.shape  # type: ignore[return-value]
+        return self.means.shape
 
     def to_state(self) -> dict[str, Any]:
         return {k: getattr(self, k).tolist() for k in ("startprob", "transmat", "weights", "means", "covars")}
 
     @classmethod
-    def from_state(cls, state: dict[str, Any]) -> "GMMHMMParams":
+    def from_state(cls, state: dict[str, Any]) -> GMMHMMParams:
         try:
             return cls(**{k: np.asarray(state[k], dtype=np.float64)
-                          for k in ("startprob", "transmat", "weights", "means", "covars")})  # fmt: skip
+                          for k in ("startprob", "transmat", "weights", "means", "covars")})
         except KeyError as exc:
             raise ModelError(f"HMM parameters lack {exc.args[0]!r}") from None
         except (TypeError, ValueError) as exc:
@@ -138,6 +138,10 @@ class HMMEngine(Protocol):
         """``groups[b]`` scored under ``models[b]``: one (N_b,) array of log-likelihoods per model."""
         ...
 
+    def score(self, params: GMMHMMParams, X: np.ndarray) -> float:
+        """Log-likelihood of one sequence ``X`` (T, D) under ``params``, natural log."""
+        ...
+
 
 def one_thread() -> Any:
     """Native thread pools limited to 1 during a fit: K-means' OpenMP threads on ~1000 samples
@@ -184,7 +188,7 @@ class HmmlearnEngine:
         from hmmlearn.hmm import GMMHMM
 
         return GMMHMM(n_components=n_states, n_mix=n_mix, covariance_type="full", min_covar=min_covar,
-                      n_iter=n_iter, tol=tol, random_state=seed, init_params="stmcw", params="stmcw")  # fmt: skip
+                      n_iter=n_iter, tol=tol, random_state=seed, init_params="stmcw", params="stmcw")
 
     def fit_one(self, p: FitProblem) -> FitResult:
         X = np.concatenate(p.sequences)  # (sum T_n, D)
@@ -261,7 +265,7 @@ class FastEngine:
         return hmm_fast.score_piece(arrays, seqs, kernel=self.kernel)
 
 
-ENGINES: dict[str, type] = {"fast": FastEngine, "hmmlearn": HmmlearnEngine}
+ENGINES: dict[str, Callable[[], HMMEngine]] = {"fast": FastEngine, "hmmlearn": HmmlearnEngine}
 #: Names accepted by --engine; the first is the default.
 ENGINE_CHOICES = ("fast", "hmmlearn")
 DEFAULT_ENGINE = "fast"
@@ -269,7 +273,7 @@ DEFAULT_ENGINE = "fast"
 
 def get_engine(name: str) -> HMMEngine:
     if name in ENGINES:
-        return ENGINES[name]()  # type: ignore[no-any-return]
+        return ENGINES[name]()
     raise ModelError(f"unknown engine {name!r}; choose one of {', '.join(ENGINE_CHOICES)}")
 
 
@@ -337,7 +341,7 @@ class GMMHMMClassModel:
 
     def to_state(self) -> dict[str, Any]:
         return {"engine": self.engine, "train_loglik": self.train_loglik if np.isfinite(self.train_loglik) else None,
-                "degenerate": dict(self.degenerate), **self.params.to_state()}  # fmt: skip
+                "degenerate": dict(self.degenerate), **self.params.to_state()}
 
 
 #: Runs a list of fit problems (in this process, or split over workers), reporting progress to
@@ -351,7 +355,7 @@ def score_models(models: Sequence[Any], groups: Sequence[Sequence[np.ndarray]]) 
     Any other class model (histograms, a user's own) is scored one sequence at a time through
     its ``score``. Returns one (N_b,) array per model.
     """
-    out: list[np.ndarray | None] = [None] * len(models)
+    out: dict[int, np.ndarray] = {}
     by_engine: dict[str, list[int]] = {}
     for b, m in enumerate(models):
         if isinstance(m, GMMHMMClassModel):
@@ -362,10 +366,10 @@ def score_models(models: Sequence[Any], groups: Sequence[Sequence[np.ndarray]]) 
         scores = get_engine(name).score_piece([models[b].params for b in idx], [groups[b] for b in idx])
         for b, v in zip(idx, scores, strict=True):
             out[b] = v
-    return out  # type: ignore[return-value]
+    return [out[b] for b in range(len(models))]
 
 
-class GMMHMMClassifier(PerClassClassifier):
+class GMMHMMClassifier(PerClassClassifier[GMMHMMClassModel]):
     """One GMM-HMM per label, winner-take-all on log-likelihood (face paper Sec. III-B).
 
     ``n_states`` and ``n_mix`` are the same for every label (the paper fixes this so that the
@@ -381,7 +385,7 @@ class GMMHMMClassifier(PerClassClassifier):
 
     def __init__(self, n_states: int = 7, n_mix: int = 2, engine: str = DEFAULT_ENGINE, restarts: int = 1,
                  min_covar: float = 1e-3, n_iter: int = 100, tol: float = 1e-2,
-                 random_state: int | np.random.Generator | None = 0) -> None:  # fmt: skip
+                 random_state: int | np.random.Generator | None = 0) -> None:
         self.n_states = n_states
         self.n_mix = n_mix
         self.engine = engine
@@ -395,26 +399,27 @@ class GMMHMMClassifier(PerClassClassifier):
         """Fit one label's model from its sequences, each (T_n, D); never raises on degenerate data."""
         return self.fit_classes([(sequences, seed)])[0]
 
-    def fit(self, X: Sequence[np.ndarray], y: Sequence[str]) -> "GMMHMMClassifier":
+    def fit(self, X: Sequence[np.ndarray], y: Sequence[str]) -> GMMHMMClassifier:
         """Fit one model per distinct label, all labels in one batch (seeds as the base class)."""
         if len(X) != len(y):
             raise ValueError(f"{len(X)} sequences but {len(y)} labels")
         labels = sorted(set(y))
         jobs = [([x for x, lab in zip(X, y, strict=True) if lab == label], sd)
-                for label, sd in zip(labels, self.label_seeds(labels), strict=True)]  # fmt: skip
+                for label, sd in zip(labels, self.label_seeds(labels), strict=True)]
         self.models_ = dict(zip(labels, self.fit_classes(jobs), strict=True))
         self.classes_ = np.array(labels)
         return self
 
     def fit_classes(self, jobs: Sequence[tuple[Sequence[np.ndarray], int]], runner: Runner | None = None,
-                    advance: Advance | None = None) -> list[GMMHMMClassModel]:  # fmt: skip
+                    advance: Advance | None = None) -> list[GMMHMMClassModel]:
         """Fit many label models at once: ``jobs[i]`` is (sequences, seed) of one model.
 
         This is the batched seam of Algorithm 1: every fit of a run (or of every run, restart and
         grid cell) goes to the engine together. ``runner(problems, advance)`` executes a list of
-        problems (default: the engine in this process); ``advance(n)`` reports first attempts done. Restart k of job i, attempt
-        a, uses the seed and floor that ``fit_class`` would give it alone, so batching changes no
-        result. Failed attempts are retried in a next round with a new seed and 10× the floor.
+        problems (default: the engine in this process); ``advance(n)`` reports first attempts done.
+        Restart k of job i, attempt a, uses the seed and floor that ``fit_class`` would give it
+        alone, so batching changes no result. Failed attempts are retried in a next round with a
+        new seed and 10× the floor.
         """
         engine = get_engine(self.engine)
         run: Runner = runner or engine.fit_piece
@@ -425,14 +430,14 @@ class GMMHMMClassifier(PerClassClassifier):
         best: list[FitResult | None] = [None] * len(jobs)
         attempt_seeds = [[[int(c.generate_state(1)[0]) for c in r.spawn(MAX_RETRIES + 1)]
                           for r in np.random.SeedSequence(seed).spawn(max(1, self.restarts))]
-                         for _, seed in jobs]  # fmt: skip
+                         for _, seed in jobs]
         pending: list[tuple[int, int]] = []
         for i, s in enumerate(seqs):
             if sum(len(x) for x in s) < self.n_states * self.n_mix:
                 # K-means cannot place S·M centres on fewer samples.
                 counts[i]["too_few_samples"] += 1
                 log.warning("%d samples cannot fit %d states × %d Gaussians; using the background model",
-                            sum(len(x) for x in s), self.n_states, self.n_mix)  # fmt: skip
+                            sum(len(x) for x in s), self.n_states, self.n_mix)
             else:
                 pending += [(i, r) for r in range(max(1, self.restarts))]
         for attempt in range(MAX_RETRIES + 1):
@@ -440,7 +445,7 @@ class GMMHMMClassifier(PerClassClassifier):
                 break
             floor = self.min_covar * 10**attempt
             problems = [FitProblem(tuple(seqs[i]), self.n_states, self.n_mix, attempt_seeds[i][r][attempt], floor,
-                                   self.n_iter, self.tol) for i, r in pending]  # fmt: skip
+                                   self.n_iter, self.tol) for i, r in pending]
             results = run(problems, advance if attempt == 0 else None)  # progress counts first attempts
             retry = []
             for (i, r), result in zip(pending, results, strict=True):
@@ -456,7 +461,8 @@ class GMMHMMClassifier(PerClassClassifier):
         for i, result in enumerate(best):
             if result is None:
                 counts[i]["fallback"] += 1
-                result = FitResult(background_params(seqs[i], self.n_states, self.n_mix, self.min_covar), float("nan"), False)
+                background = background_params(seqs[i], self.n_states, self.n_mix, self.min_covar)
+                result = FitResult(background, float("nan"), False)
             elif not result.converged:
                 counts[i]["not_converged"] += 1
             models.append(GMMHMMClassModel(result.params, self.engine, result.train_loglik, dict(counts[i])))
@@ -464,7 +470,7 @@ class GMMHMMClassifier(PerClassClassifier):
 
     @staticmethod
     def _accept(engine: HMMEngine, seqs: list[np.ndarray], result: FitResult | None, floor: float,
-                counts: Counter[str]) -> FitResult | None:  # fmt: skip
+                counts: Counter[str]) -> FitResult | None:
         """Floor, repair and validate one fitted model; None if it is unusable (to be retried)."""
         if result is None:
             return None
@@ -506,7 +512,7 @@ class GMMHMMClassifier(PerClassClassifier):
             raise ModelError(f"unknown engine {engine!r}")
         train = state.get("train_loglik")
         return GMMHMMClassModel(p, engine, float("nan") if train is None else float(train),
-                                {k: int(v) for k, v in state.get("degenerate", {}).items()})  # fmt: skip
+                                {k: int(v) for k, v in state.get("degenerate", {}).items()})
 
     def degenerate_counts(self) -> dict[str, int]:
         """Degenerate events summed over the labels' fits."""
