@@ -71,7 +71,11 @@ def show_progress(ctx: click.Context) -> bool:
 def progress(ctx: click.Context, length: int, label: str) -> Iterator[Advance]:
     """A progress bar on stderr, shown only on a terminal and without --quiet."""
     if not show_progress(ctx) or length <= 0:
-        yield lambda n=1: None
+
+        def ignore(n: int = 1) -> None:
+            pass
+
+        yield ignore
         return
     with click.progressbar(length=length, label=label, file=sys.stderr, show_pos=True, show_eta=True) as bar:
         yield bar.update

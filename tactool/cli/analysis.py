@@ -7,12 +7,13 @@ prints a table, or with --json one JSON document. Progress bars go to stderr.
 from __future__ import annotations
 
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import click
 
-from tactool.cli import cli, common_options
+from tactool.cli import F, cli, common_options
 from tactool.cli._shared import (
     allow_partial_option,
     batch_policy,
@@ -52,11 +53,11 @@ def _classifier_option(fn: Any) -> Any:
                         help="hmm (face scans) or histogram (taps). Default: from the sessions' experiment.")(fn)  # fmt: skip
 
 
-def _hmm_options(grid: bool) -> Any:
+def _hmm_options(grid: bool) -> Callable[[F], F]:
     states_help = "HMM states, or A:B for a grid search" if grid else "HMM states (same for every label)"
     mix_help = "Gaussians per state, or A:B for a grid search" if grid else "Gaussians per state"
 
-    def deco(fn: Any) -> Any:
+    def deco(fn: F) -> F:
         fn = click.option("--restarts", type=int, default=1, show_default=True, callback=positive,
                           help="Fit K HMMs per label from different seeds; keep the best training likelihood.")(fn)  # fmt: skip
         fn = click.option("--engine", type=click.Choice(ENGINE_CHOICES), default=DEFAULT_ENGINE, show_default=True,

@@ -31,7 +31,7 @@ import json
 import logging
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -62,6 +62,8 @@ def classifier_class(kind: str) -> type[PerClassClassifier]:
         cls = getattr(importlib.import_module(module_name), attr)
     except (ImportError, AttributeError) as exc:
         raise ModelError(f"classifier kind {kind!r} is not available ({REGISTRY[kind]}: {exc})") from None
+    if not (isinstance(cls, type) and issubclass(cls, PerClassClassifier)):
+        raise ModelError(f"classifier kind {kind!r} names {REGISTRY[kind]}, which is not a tactool classifier")
     return cls
 
 
@@ -150,7 +152,7 @@ def to_document(clf: PerClassClassifier, features: dict[str, Any] | None = None,
         "training": training or {},
     })  # fmt: skip
     # the checksum of what will be read back: JSON turns tuples into lists, etc.
-    doc = json.loads(json.dumps(doc, allow_nan=False))
+    doc = cast(dict[str, Any], json.loads(json.dumps(doc, allow_nan=False)))
     doc["checksum"] = {"algorithm": CHECKSUM_ALGORITHM, "value": checksum(doc)}
     return doc
 
