@@ -234,6 +234,32 @@ def test_fast_cdr_encoders_match_mcap_ros2_bytes() -> None:
     assert cdr.encode_pose_stamped(t, "world", xyz, q) == reference(schemas.POSE_STAMPED, {
         "header": {"stamp": stamp, "frame_id": "world"},
         "pose": {"position": dict(zip("xyz", xyz.tolist())), "orientation": dict(zip("xyzw", q.tolist()))}})  # fmt: skip
+    row = rng.normal(size=5)
+    for name, channels in (("z", ["index", "middle"]), ("t", [f"t{k:02d}" for k in range(1, 13)][:5])):
+        assert cdr.encode_features(t, name, name, 0.125, channels, row[: len(channels)]) == reference(schemas.FEATURES, {
+            "header": {"stamp": stamp, "frame_id": name}, "coordinate_name": name, "coordinate": 0.125,
+            "channel_names": channels, "values": row[: len(channels)].tolist()})  # fmt: skip
+
+
+def test_written_files_carry_a_data_section_crc_so_any_flipped_bit_is_caught(tmp_path: Path, session) -> None:
+    """A bit flipped in the session metadata (outside every chunk) no longer changes the label silently."""
+    import struct
+
+    from mcap.records import DataEnd
+    from mcap.stream_reader import StreamReader
+
+    path = write_session(tmp_path / "s.mcap", session)
+    ends = [r for r in StreamReader(open(path, "rb"), emit_chunks=True).records if isinstance(r, DataEnd)]
+    assert ends and ends[0].data_section_crc != 0
+    data = bytearray(path.read_bytes())
+    at = data.index(b"Doll1")
+    data[at + 3] ^= 0x02  # "Doll1" -> "Donl1": still a valid string
+    (tmp_path / "flipped.mcap").write_bytes(bytes(data))
+    scanned = scan(tmp_path / "flipped.mcap")
+    assert not scanned.clean and "CRC" in scanned.damage
+    with pytest.raises(PartialSessionError):
+        read_session(tmp_path / "flipped.mcap")
+    del struct
 
 
 def test_fresh_simulated_recordings_pass_rerun_checks(tmp_path: Path) -> None:

@@ -223,3 +223,15 @@ def encode_taxels(
     b.array(layout, "<f4", 4)
     b.array(normals, "<f4", 4)
     return b.done()
+
+
+def encode_features(t_ns: int, frame_id: str, coordinate_name: str, coordinate: float, channel_names: list[str],
+                    values: list[float] | np.ndarray) -> bytes:  # fmt: skip
+    """``tactool_msgs/msg/Features``: one row of a feature sequence, ``values`` (D,)."""
+    b = _Builder()
+    b.header(t_ns, frame_id)
+    b.string(coordinate_name)
+    b.f64(float(coordinate))
+    b.strings(channel_names)
+    b.array(np.asarray(values, dtype=np.float64), "<f8", 8)
+    return b.done()

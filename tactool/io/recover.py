@@ -42,7 +42,7 @@ def recover(source: str | Path, out: str | Path, force: bool = False) -> Recover
     if not scanned.messages:
         raise RecordingError(f"no complete message could be read ({scanned.damage})", source)
     with atomic_write(out, force=force) as stream:
-        writer = Writer(stream, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD)
+        writer = Writer(stream, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD, enable_data_crcs=True)
         writer.start(profile=scanned.profile, library="tactool recover")
         for name, data in scanned.metadata.items():
             writer.add_metadata(name, data)

@@ -22,7 +22,7 @@ from typing import Any, BinaryIO
 
 import numpy as np
 from mcap.writer import CompressionType
-from mcap_ros2.writer import Writer as Ros2Writer
+from mcap.writer import Writer as McapWriter
 
 from tactool import __version__
 from tactool.errors import OutputError
@@ -60,6 +60,22 @@ def _stamp(t_ns: int) -> dict[str, int]:
     return {"sec": int(t_ns // 1_000_000_000), "nanosec": int(t_ns % 1_000_000_000)}
 
 
+def _mcap_writer(stream: BinaryIO, chunk_size: int) -> McapWriter:
+    """An MCAP writer (profile ``ros2``) with every CRC on, the data section's included.
+
+    mcap-ros2's writer offers only the chunk and summary CRCs; with the data-section CRC a
+    flipped bit anywhere before the summary (a metadata record, a message index) is caught
+    on reading too (docs/reliability.md). Messages are CDR from :mod:`tactool.io.cdr`.
+    """
+    writer = McapWriter(stream, chunk_size=chunk_size, compression=CompressionType.ZSTD, enable_data_crcs=True)
+    writer.start(profile="ros2", library=f"tactool {__version__}")
+    return writer
+
+
+def _register(writer: McapWriter, name: str) -> int:
+    return writer.register_schema(name=name, encoding="ros2msg", data=schemas.msgdef(name).encode())
+
+
 class SessionWriter:
     """Streams one session into ``path``, frame by frame, so that a crash loses at most a second.
 
@@ -95,29 +111,24 @@ class SessionWriter:
             self._stream: BinaryIO = open(self.part, "wb")  # noqa: SIM115 - closed in close()
         except OSError as exc:
             raise OutputError(f"cannot be written: {exc.strerror}", self.path) from None
-        self._writer = Ros2Writer(self._stream, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD)
-        self._writer.add_metadata(SESSION_METADATA, meta_to_record(meta))
-        self._schemas = {
-            name: self._writer.register_msgdef(name, schemas.msgdef(name))
-            for name in (schemas.JOINT_STATE, schemas.TAXELS, schemas.POSE_STAMPED)
-        }
-        # Messages are encoded by tactool.io.cdr (numpy, byte for byte what mcap-ros2 writes,
-        # tested) and go straight to the MCAP writer underneath.
-        self._mcap = self._writer._writer
+        self._mcap = _mcap_writer(self._stream, CHUNK_SIZE)
+        self._mcap.add_metadata(SESSION_METADATA, meta_to_record(meta))
+        self._schemas = {name: _register(self._mcap, name) for name in (schemas.JOINT_STATE, schemas.TAXELS, schemas.POSE_STAMPED)}
+        # Messages are encoded by tactool.io.cdr (numpy, byte for byte what mcap-ros2 writes, tested).
         self._channels: dict[str, int] = {}
         self.flush()
         self._closed = False
 
     def flush(self) -> None:
         """Write out the chunk in progress and everything before it."""
-        self._writer._writer.flush()
+        self._mcap.flush()
         self._stream.flush()
         self._last_flush = time.monotonic()
 
     def _write(self, topic: str, schema: str, data: bytes, t_ns: int) -> None:
         channel = self._channels.get(topic)
         if channel is None:
-            channel = self._mcap.register_channel(topic=topic, message_encoding="cdr", schema_id=self._schemas[schema].id)
+            channel = self._mcap.register_channel(topic=topic, message_encoding="cdr", schema_id=self._schemas[schema])
             self._channels[topic] = channel
         seq = self._seq.get(topic, 0)
         self._seq[topic] = seq + 1
@@ -149,7 +160,7 @@ class SessionWriter:
         if self._closed:
             return None if self.frames == 0 else self.path
         self._closed = True
-        self._writer.finish()
+        self._mcap.finish()
         self._stream.flush()
         os.fsync(self._stream.fileno())
         self._stream.close()
@@ -235,23 +246,19 @@ def write_features(path: str | Path, features: FeatureSet, force: bool = False) 
 def _write_features(part: Path, features: FeatureSet) -> None:
     base_ns = features.provenance.get("t0_ns", 0)
     with open(part, "wb") as stream:
-        writer = Ros2Writer(stream, chunk_size=1024 * 1024, compression=CompressionType.ZSTD)
+        writer = _mcap_writer(stream, 1024 * 1024)
         writer.add_metadata(SESSION_METADATA, meta_to_record(features.meta))
         writer.add_metadata(PROVENANCE_METADATA, {
             k: v if isinstance(v, str) else json.dumps(v, sort_keys=True)
             for k, v in {**features.provenance, "tactool_version": __version__}.items()
         })  # fmt: skip
-        schema = writer.register_msgdef(schemas.FEATURES, schemas.msgdef(schemas.FEATURES))
+        channel = writer.register_channel(topic=TOPIC_FEATURES, message_encoding="cdr",
+                                          schema_id=_register(writer, schemas.FEATURES))  # fmt: skip
         names = list(features.channel_names)
         for g, (c, row) in enumerate(zip(features.coordinate.tolist(), features.values.tolist(), strict=True)):
             t_ns = int(base_ns) + g * 1_000_000  # rows 1 ms apart: the order, not a time
-            writer.write_message(TOPIC_FEATURES, schema, {
-                "header": {"stamp": _stamp(t_ns), "frame_id": features.coordinate_name},
-                "coordinate_name": features.coordinate_name,
-                "coordinate": float(c),
-                "channel_names": names,
-                "values": row,
-            }, log_time=t_ns, publish_time=t_ns, sequence=g)  # fmt: skip
+            data = cdr.encode_features(t_ns, features.coordinate_name, features.coordinate_name, float(c), names, row)
+            writer.add_message(channel_id=channel, log_time=t_ns, data=data, publish_time=t_ns, sequence=g)
         writer.finish()
         stream.flush()
         os.fsync(stream.fileno())
