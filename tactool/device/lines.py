@@ -113,7 +113,7 @@ class DeviceSample:
 
 def _show(value: Any) -> str:
     if isinstance(value, Enum):
-        return value.value
+        return str(value.value)
     return json.dumps(list(value)) if isinstance(value, tuple) else str(value)
 
 
@@ -366,19 +366,24 @@ class CsvParser:
             raise MalformedLine("a row with no values")
         return sample
 
+    def _header(self) -> tuple[str, ...]:
+        if self.columns is None:  # rows are parsed only after the header (see parse)
+            raise MalformedLine("a row before the header")
+        return self.columns.header
+
     def _cell(self, cells: tuple[str, ...], i: int) -> float:
         try:
             value = float(cells[i])
         except ValueError:
-            raise MalformedLine(f"column {self.columns.header[i]} is not a number: {cells[i][:40]!r}") from None
+            raise MalformedLine(f"column {self._header()[i]} is not a number: {cells[i][:40]!r}") from None
         if not math.isfinite(value):
-            raise MalformedLine(f"column {self.columns.header[i]} is not finite: {cells[i]}")
+            raise MalformedLine(f"column {self._header()[i]} is not finite: {cells[i]}")
         return value
 
     def _group(self, cells: tuple[str, ...], idx: list[int]) -> np.ndarray | None:
         if not idx or not any(cells[i] for i in idx):
             return None
-        missing = [self.columns.header[i] for i in idx if not cells[i]]
+        missing = [self._header()[i] for i in idx if not cells[i]]
         if missing:
             raise MalformedLine(f"empty cells in a stream that has values: {', '.join(missing[:3])}")
         return np.array([self._cell(cells, i) for i in idx])

@@ -107,7 +107,7 @@ class DeviceClock:
             if self.offset_ns is not None:
                 self.resets += 1
                 log.warning("device clock went back from %.3f s to %.3f s; re-anchored on the host clock",
-                            self._last_t_ns / 1e9, t_s)  # fmt: skip
+                            (self._last_t_ns or 0) / 1e9, t_s)  # fmt: skip
             self.offset_ns = received_ns - t_ns
         self._last_t_ns = t_ns
         return self.offset_ns + t_ns
@@ -286,7 +286,7 @@ def record_device(
                     writer.write(sample.to_frame(clock.stamp(sample.t_s, received_ns)))
                     report.frames += 1
                     unflushed += 1
-            if unflushed and now - last_flush >= flush_interval_s:
+            if writer is not None and unflushed and now - last_flush >= flush_interval_s:
                 writer.flush()  # also while the device is quiet: its last frames must not wait in memory
                 unflushed, last_flush = 0, time.monotonic()
             if progress is not None and now - last_progress >= 0.5:

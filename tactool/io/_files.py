@@ -7,7 +7,7 @@ import os
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
-from typing import IO
+from typing import Any, IO
 
 from tactool.errors import OutputError
 
@@ -33,7 +33,7 @@ def partial_path(path: Path) -> Path:
 
 
 @contextlib.contextmanager
-def atomic_write(path: str | Path, force: bool = False, mode: str = "wb") -> Iterator[IO]:
+def atomic_write(path: str | Path, force: bool = False, mode: str = "wb") -> Iterator[IO[Any]]:
     """Open a temporary file beside ``path``; on success fsync and rename it over ``path``."""
     path = Path(path)
     check_output(path, force)

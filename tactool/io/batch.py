@@ -62,6 +62,16 @@ def raise_for(errors: Sequence[TactoolError], total: int) -> None:
         raise BatchError(list(errors), total)
 
 
+def skip_or_raise(errors: Sequence[TactoolError], policy: BatchPolicy, total: int, report: BatchReport) -> None:
+    """Bad files of a batch: all of them in one error, or with ``skip_invalid`` logged and
+    listed in ``report.skipped``."""
+    if errors and not policy.skip_invalid:
+        raise_for(errors, total)
+    for err in errors:
+        log.warning("skipped %s: %s", err.path, err.problem)
+        report.skipped.append({"file": str(err.path), "problem": err.problem})
+
+
 def load_batch(files: Iterable[str | Path], load: Callable[[Path], T], policy: BatchPolicy = BatchPolicy(),
                advance: Callable[[int], None] | None = None) -> tuple[list[T], BatchReport]:  # fmt: skip
     """Read every file with ``load(path)`` (which raises TactoolError for a bad one).
@@ -96,11 +106,7 @@ def load_batch(files: Iterable[str | Path], load: Callable[[Path], T], policy: B
         reason = partial_of(item)
         if reason is not None:
             report.partial[str(path)] = reason
-    if errors and not policy.skip_invalid:
-        raise_for(errors, len(paths))
-    for exc in errors:
-        log.warning("skipped %s: %s", exc.path, exc.problem)
-        report.skipped.append({"file": str(exc.path), "problem": exc.problem})
+    skip_or_raise(errors, policy, len(paths), report)
     if not kept:
         raise InputError(f"no usable input: all {len(paths)} files are bad")
     if errors:
@@ -161,11 +167,7 @@ def describe_batch(files: Iterable[str | Path], policy: BatchPolicy = BatchPolic
         rows.append(row)
         items.append(item)
         report.files.append(path)
-    if errors and not policy.skip_invalid:
-        raise_for(errors, len(paths))
-    for exc in errors:
-        log.warning("skipped %s: %s", exc.path, exc.problem)
-        report.skipped.append({"file": str(exc.path), "problem": exc.problem})
+    skip_or_raise(errors, policy, len(paths), report)
     for i, reason in peer_reasons(items).items():
         if not rows[i]["partial"]:
             rows[i]["partial"], rows[i]["partial_reason"] = True, reason

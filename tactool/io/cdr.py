@@ -44,7 +44,7 @@ class _Cursor:
         self._align(4)
         (v,) = _U32.unpack_from(self.buf, self.pos)
         self.pos += 4
-        return v
+        return int(v)
 
     def i32(self) -> int:
         v = self.u32()
@@ -54,7 +54,7 @@ class _Cursor:
         self._align(8)
         (v,) = _F64.unpack_from(self.buf, self.pos)
         self.pos += 8
-        return v
+        return float(v)
 
     def string(self) -> str:
         n = self.u32()

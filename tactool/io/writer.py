@@ -73,7 +73,7 @@ def _mcap_writer(stream: BinaryIO, chunk_size: int) -> McapWriter:
 
 
 def _register(writer: McapWriter, name: str) -> int:
-    return writer.register_schema(name=name, encoding="ros2msg", data=schemas.msgdef(name).encode())
+    return int(writer.register_schema(name=name, encoding="ros2msg", data=schemas.msgdef(name).encode()))
 
 
 class SessionWriter:
