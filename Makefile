@@ -41,7 +41,7 @@ recordings: $(STAMP)
 # robust lowess; the grid search and restarts (fast engine); then the taps (a few minutes on 2
 # cores). scripts/results_engine.py --agreement adds the comparison with hmmlearn (~10 min more).
 results: $(STAMP)
-	$(BIN)/python scripts/results.py --runs 10 --jobs 2 --restarts 3 --restart-runs 2
+	$(BIN)/python scripts/results.py --runs 10 --jobs 2 --restarts 0
 	$(BIN)/python scripts/results_engine.py --jobs 2
 	$(BIN)/python scripts/tap_results.py
 

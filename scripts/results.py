@@ -253,7 +253,7 @@ def main() -> None:
     ap.add_argument("--limit", type=int, default=None, help="smoke test: only the first N recordings of each face")
     ap.add_argument("--states", type=int, default=7)
     ap.add_argument("--mix", type=int, default=2)
-    ap.add_argument("--engine", default="hmmlearn", help="HMM engine (hmmlearn, or fast once it exists)")
+    ap.add_argument("--engine", default="fast", help="HMM engine: fast (default) or hmmlearn (the reference)")
     ap.add_argument("--no-robust", action="store_true", help="skip the robust-lowess comparison")
     args = ap.parse_args()
     shown = [a for i, a in enumerate(sys.argv[1:]) if a != "--out" and (i == 0 or sys.argv[i] != "--out")]

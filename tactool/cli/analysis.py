@@ -311,8 +311,9 @@ def crossval(ctx: click.Context, paths: tuple[Path, ...], runs: int | None, clas
     session against the other labels' models and a leave-one-out model of its own label.
     Reports accuracy per label (mean, median, quartiles over runs), misclassified per run,
     the confusion matrix and the misclassified sessions. --states A:B / --mix A:B search a
-    grid, ranked by mean leave-one-out accuracy. The full protocol on 4 × 10 scans is 440 fits
-    (about 3 s each with hmmlearn): use --jobs or --scheduler.
+    grid, ranked by mean leave-one-out accuracy. The full protocol on 4 × 10 scans is 440 fits,
+    handed to the fast engine in batches (seconds; --engine hmmlearn takes about 3 s per fit);
+    --jobs and --scheduler split the batches into a few large pieces.
 
     \b
     Examples:
