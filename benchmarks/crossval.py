@@ -66,8 +66,23 @@ def faces_160() -> Path:
     for face in ("Doll1", "Doll2", "HOAP", "Robota"):
         if len(list((out / face).glob("*.mcap"))) < 160:
             print(f"recording 160 scans of {face} into {out} (once) ...", file=sys.stderr)
-            subprocess.run([*TACTOOL, "record", "sim-face", "--face", face, "--trajectories", "160", "--seed", "1",
-                            "--out", out / face, "--force"], check=True)  # fmt: skip
+            subprocess.run(
+                [
+                    *TACTOOL,
+                    "record",
+                    "sim-face",
+                    "--face",
+                    face,
+                    "--trajectories",
+                    "160",
+                    "--seed",
+                    "1",
+                    "--out",
+                    out / face,
+                    "--force",
+                ],
+                check=True,
+            )
     return out
 
 
@@ -108,9 +123,15 @@ def main() -> None:
     # 1. the ratio, both engines in this run
     ref_s, ref_mb, ref = run(["crossval", FACES, "--runs", "2", "--jobs", "1", "--engine", "hmmlearn"])
     fast_s, fast_mb, fast = run(["crossval", FACES, "--runs", "2", "--jobs", "1", "--engine", "fast"])
-    print(table([["hmmlearn", f"{ref_s:.1f}", f"{100 * ref['accuracy']:.1f}", "1.0 (baseline)"],
-                 ["fast", f"{fast_s:.1f}", f"{100 * fast['accuracy']:.1f}", f"{ref_s / fast_s:.0f}x faster"]],
-                ["crossval --runs 2 --jobs 1", "seconds", "accuracy %", "ratio"]))  # fmt: skip
+    print(
+        table(
+            [
+                ["hmmlearn", f"{ref_s:.1f}", f"{100 * ref['accuracy']:.1f}", "1.0 (baseline)"],
+                ["fast", f"{fast_s:.1f}", f"{100 * fast['accuracy']:.1f}", f"{ref_s / fast_s:.0f}x faster"],
+            ],
+            ["crossval --runs 2 --jobs 1", "seconds", "accuracy %", "ratio"],
+        )
+    )
     print()
 
     # 2. the full protocol
@@ -125,9 +146,20 @@ def main() -> None:
     if not args.quick:
         s, mb, doc = run(["crossval", FACES, "--states", "3:10", "--mix", "1:3", "--runs", "10", "--jobs", "2"])
         best = doc["grid"][0]
-        print(table([["--states 3:10 --mix 1:3 --runs 10 --jobs 2", f"{s:.0f}", f"{len(doc['grid'])}",
-                      f"{best['states']}x{best['mix']} {100 * best['accuracy']:.1f}%", f"{mb:.0f}"]],
-                    ["grid search (fast)", "seconds", "cells", "best", "peak MiB"]))  # fmt: skip
+        print(
+            table(
+                [
+                    [
+                        "--states 3:10 --mix 1:3 --runs 10 --jobs 2",
+                        f"{s:.0f}",
+                        f"{len(doc['grid'])}",
+                        f"{best['states']}x{best['mix']} {100 * best['accuracy']:.1f}%",
+                        f"{mb:.0f}",
+                    ]
+                ],
+                ["grid search (fast)", "seconds", "cells", "best", "peak MiB"],
+            )
+        )
         print()
 
     # 4. scaling

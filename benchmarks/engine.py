@@ -68,8 +68,10 @@ def main() -> None:
 
     seqs = [f.values for f in load_features([FACES / "Doll1"])]
     X, lengths = np.concatenate(seqs), [len(s) for s in seqs]
-    print(f"machine: {os.cpu_count()} cores; load average {os.getloadavg()[0]:.1f} at start; "
-          f"data {len(seqs)} × {seqs[0].shape}\n")  # fmt: skip
+    print(
+        f"machine: {os.cpu_count()} cores; load average {os.getloadavg()[0]:.1f} at start; "
+        f"data {len(seqs)} × {seqs[0].shape}\n"
+    )
     warnings.simplefilter("ignore")
     with threadpool_limits(1):
         # 1. EM iterations (20, from the same kind of start, no early stop)
@@ -112,10 +114,13 @@ def main() -> None:
             c, lab = F.kmeans(X[None], np.ones((1, len(X))), 7, u, np.array([1e-4 * X.var(0).mean()]), "numba")
             ours.append(float(((X - c[0][lab[0]]) ** 2).sum()))
         print(f"{'K-means initialisation, per model':48s} {'ms':>8s} {'ratio':>8s} {'inertia (7 clusters)':>21s}")
-        print(f"{'hmmlearn _init (KMeans n_init=10, nested)':48s} {t_hinit * 1000:8.1f} {1.0:7.0f}x "
-              f"{inertia_ref:21.1f}")
-        print(f"{f'fast (k-means++, {F.KMEANS_N_INIT} restarts, nested)':48s} {t_finit * 1000:8.1f} "
-              f"{t_hinit / t_finit:7.0f}x {statistics.median(ours):21.1f}")  # fmt: skip
+        print(
+            f"{'hmmlearn _init (KMeans n_init=10, nested)':48s} {t_hinit * 1000:8.1f} {1.0:7.0f}x {inertia_ref:21.1f}"
+        )
+        print(
+            f"{f'fast (k-means++, {F.KMEANS_N_INIT} restarts, nested)':48s} {t_finit * 1000:8.1f} "
+            f"{t_hinit / t_finit:7.0f}x {statistics.median(ours):21.1f}"
+        )
         print()
 
     # 3. numba with a cold cache against numpy, each fitting 44 models to convergence
@@ -124,13 +129,20 @@ def main() -> None:
         with tempfile.TemporaryDirectory() as cache:
             env = {**os.environ, "NUMBA_CACHE_DIR": cache, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
             t = time.perf_counter()
-            proc = subprocess.run([sys.executable, "-c", COLD.format(models=MODELS), str(FACES / "Doll1"), kernel],
-                                  env=env, capture_output=True, text=True, check=True)  # fmt: skip
+            proc = subprocess.run(
+                [sys.executable, "-c", COLD.format(models=MODELS), str(FACES / "Doll1"), kernel],
+                env=env,
+                capture_output=True,
+                text=True,
+                check=True,
+            )
             out[kernel] = (time.perf_counter() - t, float(proc.stdout.strip()))
     print(f"{f'{MODELS} fits to convergence, fresh process':48s} {'process s':>9s} {'fits s':>8s} {'ratio':>8s}")
     print(f"{'numpy kernel':48s} {out['numpy'][0]:9.1f} {out['numpy'][1]:8.1f} {1.0:7.1f}x")
-    print(f"{'numba kernel, empty cache (compiles first)':48s} {out['numba'][0]:9.1f} {out['numba'][1]:8.1f} "
-          f"{out['numpy'][0] / out['numba'][0]:7.1f}x")  # fmt: skip
+    print(
+        f"{'numba kernel, empty cache (compiles first)':48s} {out['numba'][0]:9.1f} {out['numba'][1]:8.1f} "
+        f"{out['numpy'][0] / out['numba'][0]:7.1f}x"
+    )
 
 
 if __name__ == "__main__":

@@ -32,11 +32,14 @@ def main() -> None:
     parser.add_argument("--face-frames", type=int, default=100, help="cut face scans to N frames (0: whole scans)")
     parser.add_argument("--json", dest="json_out", type=Path, default=None, help="also write the report as JSON")
     args = parser.parse_args()
-    print(f"fuzz seed={args.seed} cases={args.start}..{args.start + args.cases - 1} "
-          f"face_frames={args.face_frames}", flush=True)
+    print(
+        f"fuzz seed={args.seed} cases={args.start}..{args.start + args.cases - 1} face_frames={args.face_frames}",
+        flush=True,
+    )
     report = fuzz(args.seed, args.cases, face_frames=args.face_frames or None, progress=True, start=args.start)
-    print(f"{report.cases} cases in {report.seconds:.0f} s "
-          f"({1000 * report.seconds / max(report.cases, 1):.0f} ms a case)")
+    print(
+        f"{report.cases} cases in {report.seconds:.0f} s ({1000 * report.seconds / max(report.cases, 1):.0f} ms a case)"
+    )
     print("mutations:", ", ".join(f"{k} {v}" for k, v in sorted(report.mutations.items())))
     print("outcomes (info and preprocess each):", ", ".join(f"{k} {v}" for k, v in sorted(report.outcomes.items())))
     print(f"largest peak allocation of the {report.traced} traced cases: {report.peak_ratio:.1%} of its budget")
@@ -44,9 +47,17 @@ def main() -> None:
     for finding in report.findings:
         print(f"  {finding}")
     if args.json_out:
-        doc = {"seed": report.seed, "start": args.start, "cases": report.cases, "seconds": round(report.seconds, 1),
-               "mutations": report.mutations, "outcomes": report.outcomes, "peak_ratio": report.peak_ratio, "traced": report.traced,
-               "findings": [str(f) for f in report.findings]}  # fmt: skip
+        doc = {
+            "seed": report.seed,
+            "start": args.start,
+            "cases": report.cases,
+            "seconds": round(report.seconds, 1),
+            "mutations": report.mutations,
+            "outcomes": report.outcomes,
+            "peak_ratio": report.peak_ratio,
+            "traced": report.traced,
+            "findings": [str(f) for f in report.findings],
+        }
         args.json_out.write_text(json.dumps(doc, indent=2) + "\n")
     sys.exit(1 if report.findings else 0)
 

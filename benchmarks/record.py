@@ -95,10 +95,14 @@ def main() -> None:
         bare = statistics.median(bare_physics(simulated) for _ in range(args.repeat))
         ratio = simulated / wall
         ok &= ratio >= TARGET_RATIO
-        print(f"{case.name:<24} {simulated:7.1f} {wall:7.3f} {cpu:7.3f} {ratio:7.1f} {simulated / cpu:11.1f} "
-              f"{wall / bare:7.1f}")  # fmt: skip
-    print(f"target: {TARGET_RATIO:.0f}x real time (median wall clock); "
-          f"'x bare': wall time over bare PyBullet stepping of the hand for the same simulated time")
+        print(
+            f"{case.name:<24} {simulated:7.1f} {wall:7.3f} {cpu:7.3f} {ratio:7.1f} {simulated / cpu:11.1f} "
+            f"{wall / bare:7.1f}"
+        )
+    print(
+        f"target: {TARGET_RATIO:.0f}x real time (median wall clock); "
+        f"'x bare': wall time over bare PyBullet stepping of the hand for the same simulated time"
+    )
     if not ok:
         print("below target")
 

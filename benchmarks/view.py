@@ -43,8 +43,12 @@ def timed(fn, repeat: int) -> float:
 
 def view_once(paths: list[str], out: Path) -> None:
     exe = Path(sys.executable).with_name("tactool")
-    subprocess.run([str(exe), "view", *paths, "--save", str(out), "--force"], check=True,
-                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    subprocess.run(
+        [str(exe), "view", *paths, "--save", str(out), "--force"],
+        check=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
 
 
 def log_taxels(sessions: list, out: Path, bulk: bool) -> None:
@@ -55,8 +59,11 @@ def log_taxels(sessions: list, out: Path, bulk: bool) -> None:
         for f in range(p.shape[1]):
             path = f"/s{k}/taxels/{f}"
             if bulk:
-                rec.send_columns(path, indexes=time_indexes(s.taxel_t, int(s.taxel_t[0])),
-                                 columns=rr.Scalars.columns(scalars=p[:, f, :]))  # fmt: skip
+                rec.send_columns(
+                    path,
+                    indexes=time_indexes(s.taxel_t, int(s.taxel_t[0])),
+                    columns=rr.Scalars.columns(scalars=p[:, f, :]),
+                )
             else:
                 for i, t in enumerate(s.taxel_t.tolist()):
                     rec.set_time("time", duration=(t - int(s.taxel_t[0])) / 1e9)
@@ -85,8 +92,10 @@ def main() -> int:
         row_s = timed(lambda: log_taxels(few, Path(tmp) / "rows.rrd", bulk=False), args.repeat)
 
     print(f"read (baseline)   {read_s:7.2f} s")
-    print(f"view --save       {view_s:7.2f} s   {view_s / read_s:5.2f} x read   ({size_mb:.1f} MB .rrd)   "
-          f"limit {LIMIT_S:.0f} s")
+    print(
+        f"view --save       {view_s:7.2f} s   {view_s / read_s:5.2f} x read   ({size_mb:.1f} MB .rrd)   "
+        f"limit {LIMIT_S:.0f} s"
+    )
     print(f"taxels, per row   {row_s:7.3f} s   ({rows} rows of 12 from {len(few)} sessions)")
     print(f"taxels, bulk      {bulk_s:7.3f} s   {row_s / bulk_s:5.1f} x faster than per row")
     ok = view_s < LIMIT_S

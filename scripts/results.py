@@ -27,10 +27,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from tactool.evaluate.render import markdown_table as table  # noqa: E402
 from tactool import __version__  # noqa: E402
 from tactool.evaluate.crossval import CrossvalSpec, crossval, window_curve  # noqa: E402
 from tactool.evaluate.margin import margins  # noqa: E402
+from tactool.evaluate.render import markdown_table as table  # noqa: E402
 from tactool.evaluate.report import summarize  # noqa: E402
 from tactool.preprocess import load_features  # noqa: E402
 
@@ -39,7 +39,6 @@ FACES = ("HOAP", "Robota", "Doll1", "Doll2")
 PAPER_ACC = {"HOAP": 100, "Robota": 99, "Doll1": 77, "Doll2": 88}
 PAPER_MARGIN = {"Doll1": "8.77 ± 1.59", "Doll2": "6.23 ± 0.82", "Robota": "14.25 ± 1.19", "HOAP": "564.16 ± 40.16"}
 FRACTIONS = (0.25, 0.5, 0.75, 1.0)
-
 
 
 def pct(x: float) -> str:
@@ -58,18 +57,36 @@ class Progress:
             print(file=sys.stderr)
 
 
-def run(features, runs: int, restarts: int, seed: int, jobs: int, windows=(), states: int = 7, mix: int = 2,
-        engine: str = "hmmlearn", name: str = ""):  # fmt: skip
-    spec = CrossvalSpec(runs=runs, restarts=restarts, seed=seed, jobs=jobs, states=[states], mixes=[mix],
-                        windows=list(windows), engine=engine)  # fmt: skip
+def run(
+    features,
+    runs: int,
+    restarts: int,
+    seed: int,
+    jobs: int,
+    windows=(),
+    states: int = 7,
+    mix: int = 2,
+    engine: str = "hmmlearn",
+    name: str = "",
+):
+    spec = CrossvalSpec(
+        runs=runs,
+        restarts=restarts,
+        seed=seed,
+        jobs=jobs,
+        states=[states],
+        mixes=[mix],
+        windows=list(windows),
+        engine=engine,
+    )
     total = runs * (len({f.label for f in features}) + len(features))
     return crossval(features, spec, advance=Progress(total, f"{name}restarts={restarts}"))
 
 
 #: Why the spread of the per-run means is the one to set beside Table I (docs/results.md).
 TABLE_I_NOTE = (
-    "Which spread is comparable to the paper's \"±\"? Table I gives the \"average margin of "
-    "log-likelihood per face over ten runs and ten trajectories\" but does not say over what its ± is "
+    'Which spread is comparable to the paper\'s "±"? Table I gives the "average margin of '
+    'log-likelihood per face over ten runs and ten trajectories" but does not say over what its ± is '
     "taken. It cannot be the standard deviation over all (run, trajectory) pairs: Doll1 is 8.77 ± 1.59 with "
     "23 % of its trajectories misclassified (77 % accuracy), i.e. 23 % negative margins, and by Cantelli's "
     "inequality a distribution with mean μ > 0 and a fraction p below 0 has σ ≥ μ √(p / (1 − p)) = "
@@ -82,11 +99,27 @@ TABLE_I_NOTE = (
 
 
 def margin_table(m, labels) -> str:
-    return table(["face", "mean", "std of run means (cf. paper's ±)", "std over (run, trajectory)",
-                  "negative (misclassified)", "paper"],
-                 [[lab, f"{m['per_label'][lab]['mean']:.2f}", f"{m['per_label'][lab]['std_of_run_means']:.2f}",
-                   f"{m['per_label'][lab]['std']:.2f}", f"{m['per_label'][lab]['negative']}/{m['per_label'][lab]['n']}",
-                   PAPER_MARGIN[lab]] for lab in labels])  # fmt: skip
+    return table(
+        [
+            "face",
+            "mean",
+            "std of run means (cf. paper's ±)",
+            "std over (run, trajectory)",
+            "negative (misclassified)",
+            "paper",
+        ],
+        [
+            [
+                lab,
+                f"{m['per_label'][lab]['mean']:.2f}",
+                f"{m['per_label'][lab]['std_of_run_means']:.2f}",
+                f"{m['per_label'][lab]['std']:.2f}",
+                f"{m['per_label'][lab]['negative']}/{m['per_label'][lab]['n']}",
+                PAPER_MARGIN[lab],
+            ]
+            for lab in labels
+        ],
+    )
 
 
 def recordings_revision() -> str:
@@ -94,10 +127,20 @@ def recordings_revision() -> str:
     import subprocess
 
     try:
-        rev = subprocess.run(["git", "log", "-1", "--format=%h", "--", "recordings/faces"], cwd=ROOT,
-                             capture_output=True, text=True, check=True).stdout.strip()  # fmt: skip
-        dirty = subprocess.run(["git", "status", "--porcelain", "--", "recordings/faces"], cwd=ROOT,
-                               capture_output=True, text=True, check=True).stdout.strip()  # fmt: skip
+        rev = subprocess.run(
+            ["git", "log", "-1", "--format=%h", "--", "recordings/faces"],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--", "recordings/faces"],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return "recordings of an unknown commit"
     return f"recordings of commit {rev}" + (" plus uncommitted changes" if dirty else "")
@@ -117,21 +160,36 @@ def diagnostics(features) -> str:
     np.fill_diagonal(D, np.inf)
     nn = lab[D.argmin(1)]
     np.fill_diagonal(D, np.nan)
-    out = ["### Diagnostics: how separable are the faces in the features themselves?", "",
-           "Leave-one-out 1-nearest-neighbour on the same features (Euclidean over the G × 2 slopes), and the mean "
-           "distance between trajectories of two faces (diagonal: within one face). A face whose trajectories are "
-           "as close to another face's as to each other cannot be told apart by any classifier of these features.", ""]
+    out = [
+        "### Diagnostics: how separable are the faces in the features themselves?",
+        "",
+        "Leave-one-out 1-nearest-neighbour on the same features (Euclidean over the G × 2 slopes), and the mean "
+        "distance between trajectories of two faces (diagonal: within one face). A face whose trajectories are "
+        "as close to another face's as to each other cannot be told apart by any classifier of these features.",
+        "",
+    ]
     rows = []
     for a in labels:
         ia = lab == a
-        rows.append([a, pct(float(np.mean(nn[ia] == a))),
-                     *(f"{np.nanmean(D[np.ix_(ia, lab == b)]):.1f}" for b in labels)])  # fmt: skip
+        rows.append(
+            [a, pct(float(np.mean(nn[ia] == a))), *(f"{np.nanmean(D[np.ix_(ia, lab == b)]):.1f}" for b in labels)]
+        )
     out += [table(["face", "1-NN accuracy %", *(f"dist to {b}" for b in labels)], rows), ""]
-    offs = {a: [round(1000 * f.meta.params.get("horizontal_offset_m", float("nan")), 1)
-                for f in sorted(features, key=lambda f: f.meta.index) if f.label == a] for a in labels}  # fmt: skip
+    offs = {
+        a: [
+            round(1000 * f.meta.params.get("horizontal_offset_m", float("nan")), 1)
+            for f in sorted(features, key=lambda f: f.meta.index)
+            if f.label == a
+        ]
+        for a in labels
+    }
     out += ["Horizontal offset of each trajectory (mm, from the recordings' metadata):", ""]
-    out += [table(["face", *(str(k) for k in range(max(len(v) for v in offs.values())))],
-                  [[a, *v] for a, v in offs.items()]), ""]  # fmt: skip
+    out += [
+        table(
+            ["face", *(str(k) for k in range(max(len(v) for v in offs.values())))], [[a, *v] for a, v in offs.items()]
+        ),
+        "",
+    ]
     return "\n".join(out)
 
 
@@ -163,8 +221,16 @@ def face_section(args, features, main, restart_res, wall: dict[str, float], robu
     rows = []
     for lab in labels:
         v = s["per_label"][lab]
-        rows.append([lab, pct(v["accuracy"]), pct(v["median"]), f"{pct(v['q1'])}–{pct(v['q3'])}",
-                     f"{pct(v['min'])}–{pct(v['max'])}", PAPER_ACC[lab]])  # fmt: skip
+        rows.append(
+            [
+                lab,
+                pct(v["accuracy"]),
+                pct(v["median"]),
+                f"{pct(v['q1'])}–{pct(v['q3'])}",
+                f"{pct(v['min'])}–{pct(v['max'])}",
+                PAPER_ACC[lab],
+            ]
+        )
     rows.append(["**overall**", f"**{pct(s['accuracy'])}**", "", "", "", "**91**"])
     lines += [table(["face", "accuracy %", "median", "q1–q3", "min–max", "paper %"], rows), ""]
     mis = s["misclassified"]
@@ -176,67 +242,135 @@ def face_section(args, features, main, restart_res, wall: dict[str, float], robu
         "",
     ]
     conf_labels = s["confusion"]["labels"]
-    lines += [table(["true \\ predicted", *conf_labels],
-                    [[lab, *row] for lab, row in zip(conf_labels, s["confusion"]["counts"], strict=True)]), ""]
+    lines += [
+        table(
+            ["true \\ predicted", *conf_labels],
+            [[lab, *row] for lab, row in zip(conf_labels, s["confusion"]["counts"], strict=True)],
+        ),
+        "",
+    ]
     wrong = [t for t in s["trajectories"] if t["correct_runs"] < t["runs"]]
     wrong.sort(key=lambda t: (t["correct_runs"], t["file"]))
     if wrong:
         lines += ["Trajectories misclassified in at least one run:", ""]
-        lines += [table(["file", "face", "wrong runs", "predicted as"],
-                        [[Path(t["file"]).name, t["label"], f"{t['runs'] - t['correct_runs']}/{t['runs']}",
-                          ", ".join(f"{k} ×{n}" for k, n in t["predicted"].items())] for t in wrong]), ""]  # fmt: skip
+        lines += [
+            table(
+                ["file", "face", "wrong runs", "predicted as"],
+                [
+                    [
+                        Path(t["file"]).name,
+                        t["label"],
+                        f"{t['runs'] - t['correct_runs']}/{t['runs']}",
+                        ", ".join(f"{k} ×{n}" for k, n in t["predicted"].items()),
+                    ]
+                    for t in wrong
+                ],
+            ),
+            "",
+        ]
     if s.get("degenerate"):
-        lines += ["Degenerate fits handled (counted over all fits, never fatal): "
-                  + ", ".join(f"{k} {v}" for k, v in sorted(s["degenerate"].items())) + ".", ""]
-    lines += ["### Margins of log-likelihood (Table I of the paper)", "",
-              "Margin = log-likelihood of the true face's model minus the best other (footnote 4); mean over "
-              "runs and trajectories, with two spreads (`margin --json`: `std_of_run_means` and `std`).", ""]
+        lines += [
+            "Degenerate fits handled (counted over all fits, never fatal): "
+            + ", ".join(f"{k} {v}" for k, v in sorted(s["degenerate"].items()))
+            + ".",
+            "",
+        ]
+    lines += [
+        "### Margins of log-likelihood (Table I of the paper)",
+        "",
+        "Margin = log-likelihood of the true face's model minus the best other (footnote 4); mean over "
+        "runs and trajectories, with two spreads (`margin --json`: `std_of_run_means` and `std`).",
+        "",
+    ]
     lines += [margin_table(m, labels), "", TABLE_I_NOTE, ""]
     if robust is not None:
         rsum, rm = robust.summary, margins(robust.predictions)
-        lines += ["### Plain lowess (the paper's, the default) against robust lowess (`--lowess-robust`)", "",
-                  "The paper de-noises with \"local regression using weighted linear least squares and a 1st degree "
-                  "polynomial model\": plain lowess (statsmodels `it=0`). tactool used statsmodels' robust variant "
-                  "(`it=3`, which re-weights points by their residuals) before; `preprocess --lowess-robust` keeps it. "
-                  "Same protocol, runs and seed on both:", ""]
-        rows = [["plain (default)", pct(s["accuracy"]), *(pct(s["per_label"][lab]["accuracy"]) for lab in labels),
-                 *(f"{m['per_label'][lab]['mean']:.2f} ± {m['per_label'][lab]['std_of_run_means']:.2f}"
-                   for lab in labels)],
-                ["robust (`--lowess-robust`)", pct(rsum["accuracy"]),
-                 *(pct(rsum["per_label"][lab]["accuracy"]) for lab in labels),
-                 *(f"{rm['per_label'][lab]['mean']:.2f} ± {rm['per_label'][lab]['std_of_run_means']:.2f}"
-                   for lab in labels)]]
-        lines += [table(["lowess", "overall %", *(f"{lab} %" for lab in labels), *(f"{lab} margin" for lab in labels)],
-                        rows), ""]  # fmt: skip
+        lines += [
+            "### Plain lowess (the paper's, the default) against robust lowess (`--lowess-robust`)",
+            "",
+            'The paper de-noises with "local regression using weighted linear least squares and a 1st degree '
+            "polynomial model\": plain lowess (statsmodels `it=0`). tactool used statsmodels' robust variant "
+            "(`it=3`, which re-weights points by their residuals) before; `preprocess --lowess-robust` keeps it. "
+            "Same protocol, runs and seed on both:",
+            "",
+        ]
+        rows = [
+            [
+                "plain (default)",
+                pct(s["accuracy"]),
+                *(pct(s["per_label"][lab]["accuracy"]) for lab in labels),
+                *(
+                    f"{m['per_label'][lab]['mean']:.2f} ± {m['per_label'][lab]['std_of_run_means']:.2f}"
+                    for lab in labels
+                ),
+            ],
+            [
+                "robust (`--lowess-robust`)",
+                pct(rsum["accuracy"]),
+                *(pct(rsum["per_label"][lab]["accuracy"]) for lab in labels),
+                *(
+                    f"{rm['per_label'][lab]['mean']:.2f} ± {rm['per_label'][lab]['std_of_run_means']:.2f}"
+                    for lab in labels
+                ),
+            ],
+        ]
+        lines += [
+            table(["lowess", "overall %", *(f"{lab} %" for lab in labels), *(f"{lab} margin" for lab in labels)], rows),
+            "",
+        ]
         lines += ["Margins: mean ± std of run means.", ""]
     if restart_res is not None:
         rs = restart_res.summary
+
         def spread(summary):
             per_run = 1 - np.array(summary["misclassified"]["per_run"]) / summary["misclassified"]["out_of"]
             return f"{pct(per_run.mean())} ± {pct(per_run.std())}"
-        lines += ["### Effect of `--restarts` (the paper's proposed remedy, Sec. V)", "",
-                  f"Same protocol, seed and runs ({rs['runs']}); each label's HMM is the best training likelihood of "
-                  f"K fits from different seeds.", ""]
+
+        lines += [
+            "### Effect of `--restarts` (the paper's proposed remedy, Sec. V)",
+            "",
+            f"Same protocol, seed and runs ({rs['runs']}); each label's HMM is the best training likelihood of "
+            f"K fits from different seeds.",
+            "",
+        ]
         head = ["", "overall %", "accuracy per run (mean ± std) %", *labels, "wall s"]
         # runs 0..R-1 of the main protocol used the same per-run seeds: they are the K = 1 counterpart
         same_runs = [p for p in main.predictions if p.run < rs["runs"]]
         base = summarize(same_runs, classifier="hmm", protocol="leave-one-out")
         rows = []
-        for name, sm, w in ((f"restarts 1 (runs 0-{rs['runs'] - 1} above)", base,
-                             wall["main"] * rs["runs"] / s["runs"]),
-                            (f"restarts {args.restarts}", rs, wall["restarts"])):
-            rows.append([name, pct(sm["accuracy"]), spread(sm),
-                         *(pct(sm["per_label"][lab]["accuracy"]) for lab in labels), f"{w:.0f}"])
+        for name, sm, w in (
+            (f"restarts 1 (runs 0-{rs['runs'] - 1} above)", base, wall["main"] * rs["runs"] / s["runs"]),
+            (f"restarts {args.restarts}", rs, wall["restarts"]),
+        ):
+            rows.append(
+                [
+                    name,
+                    pct(sm["accuracy"]),
+                    spread(sm),
+                    *(pct(sm["per_label"][lab]["accuracy"]) for lab in labels),
+                    f"{w:.0f}",
+                ]
+            )
         lines += [table(head, rows), ""]
     curve = window_curve(main)
     if curve:
-        lines += ["### Partial trajectories: accuracy against the fraction of the face seen", "",
-                  "The same leave-one-out models, scoring only the first part of each scan (from the top of the "
-                  "face; `classify --window 0:F` does this for one model).", ""]
-        lines += [table(["fraction seen", "overall %", *labels],
-                        [[f"{row['fraction']:.2f}", pct(row["accuracy"]),
-                          *(pct(row["per_label"][lab]) for lab in labels)]
-                         for row in curve]), ""]
+        lines += [
+            "### Partial trajectories: accuracy against the fraction of the face seen",
+            "",
+            "The same leave-one-out models, scoring only the first part of each scan (from the top of the "
+            "face; `classify --window 0:F` does this for one model).",
+            "",
+        ]
+        lines += [
+            table(
+                ["fraction seen", "overall %", *labels],
+                [
+                    [f"{row['fraction']:.2f}", pct(row["accuracy"]), *(pct(row["per_label"][lab]) for lab in labels)]
+                    for row in curve
+                ],
+            ),
+            "",
+        ]
     lines += [diagnostics(features), END]
     return "\n".join(lines)
 
@@ -265,8 +399,18 @@ def main() -> None:
         features = [f for f in features if f.meta.index < args.limit]
     wall = {}
     t = time.perf_counter()
-    main_res = run(features, args.runs, 1, args.seed, args.jobs, windows=[(0.0, f) for f in FRACTIONS],
-                   states=args.states, mix=args.mix, engine=args.engine, name="plain lowess, ")
+    main_res = run(
+        features,
+        args.runs,
+        1,
+        args.seed,
+        args.jobs,
+        windows=[(0.0, f) for f in FRACTIONS],
+        states=args.states,
+        mix=args.mix,
+        engine=args.engine,
+        name="plain lowess, ",
+    )
     wall["main"] = time.perf_counter() - t
     write(args, face_section(args, features, main_res, None, wall))  # the main numbers first, in case of a stop
     robust_res = None
@@ -274,14 +418,31 @@ def main() -> None:
         robust = load_features([args.recordings], lowess_robust=True)
         if args.limit:
             robust = [f for f in robust if f.meta.index < args.limit]
-        robust_res = run(robust, args.runs, 1, args.seed, args.jobs, states=args.states, mix=args.mix,
-                         engine=args.engine, name="robust lowess, ")
+        robust_res = run(
+            robust,
+            args.runs,
+            1,
+            args.seed,
+            args.jobs,
+            states=args.states,
+            mix=args.mix,
+            engine=args.engine,
+            name="robust lowess, ",
+        )
         write(args, face_section(args, features, main_res, None, wall, robust_res))
     restart_res = None
     if args.restarts > 1:
         t = time.perf_counter()
-        restart_res = run(features, args.restart_runs or args.runs, args.restarts, args.seed, args.jobs,
-                          states=args.states, mix=args.mix, engine=args.engine)
+        restart_res = run(
+            features,
+            args.restart_runs or args.runs,
+            args.restarts,
+            args.seed,
+            args.jobs,
+            states=args.states,
+            mix=args.mix,
+            engine=args.engine,
+        )
         wall["restarts"] = time.perf_counter() - t
         write(args, face_section(args, features, main_res, restart_res, wall, robust_res))
 
@@ -290,7 +451,7 @@ def write(args, section: str) -> None:
     out = Path(args.out)
     text = out.read_text() if out.exists() else "# Results\n\n"
     if BEGIN in text and END in text:
-        text = text[: text.index(BEGIN)] + section + text[text.index(END) + len(END):]
+        text = text[: text.index(BEGIN)] + section + text[text.index(END) + len(END) :]
     else:
         text = text.rstrip("\n") + "\n\n" + section + "\n"
     tmp = out.with_suffix(".md.tmp")

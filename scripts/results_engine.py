@@ -29,16 +29,15 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from tactool.evaluate.render import markdown_table as table  # noqa: E402
 from tactool import __version__  # noqa: E402
 from tactool.evaluate.crossval import CrossvalSpec, crossval  # noqa: E402
+from tactool.evaluate.render import markdown_table as table  # noqa: E402
 from tactool.preprocess import load_features  # noqa: E402
 
 BEGIN, END = "<!-- engine:begin -->", "<!-- engine:end -->"
 AGREE_BEGIN, AGREE_END = "<!-- agreement:begin -->", "<!-- agreement:end -->"
 FACES = ("HOAP", "Robota", "Doll1", "Doll2")
 RUNS = 10
-
 
 
 def per_run(summary: dict, predictions: list) -> list[float]:
@@ -58,18 +57,27 @@ def grid_section(features: list, jobs: int) -> tuple[str, float]:
     rows = []
     for rank, c in enumerate(summary["grid"], 1):
         mark = " (the paper's choice)" if (c["states"], c["mix"]) == (7, 2) else ""
-        rows.append([rank, f"{c['states']} × {c['mix']}{mark}", f"{100 * c['accuracy']:.1f}", f"{100 * c['std']:.1f}",
-                     c["degenerate"]])  # fmt: skip
-    text = "\n".join([
-        "### The paper's grid search",
-        "",
-        f"`tactool crossval recordings/faces --states 3:9 --mix 1:2 --runs {RUNS} --jobs {jobs}`: Algorithm 1 for "
-        f"every cell, {RUNS} runs each, ranked by mean accuracy over runs (± the standard deviation over runs). "
-        f"It took {seconds:.0f} s.",
-        "",
-        table(["rank", "states × Gaussians", "accuracy %", "± over runs", "degenerate events"], rows),
-        "",
-    ])  # fmt: skip
+        rows.append(
+            [
+                rank,
+                f"{c['states']} × {c['mix']}{mark}",
+                f"{100 * c['accuracy']:.1f}",
+                f"{100 * c['std']:.1f}",
+                c["degenerate"],
+            ]
+        )
+    text = "\n".join(
+        [
+            "### The paper's grid search",
+            "",
+            f"`tactool crossval recordings/faces --states 3:9 --mix 1:2 --runs {RUNS} --jobs {jobs}`: Algorithm 1 for "
+            f"every cell, {RUNS} runs each, ranked by mean accuracy over runs (± the standard deviation over runs). "
+            f"It took {seconds:.0f} s.",
+            "",
+            table(["rank", "states × Gaussians", "accuracy %", "± over runs", "degenerate events"], rows),
+            "",
+        ]
+    )
     return text, seconds
 
 
@@ -81,19 +89,39 @@ def restarts_section(features: list, jobs: int) -> tuple[str, float]:
         acc = per_run(summary, preds)
         mis = summary["misclassified"]
         faces = " / ".join(f"{100 * summary['per_label'][f]['accuracy']:.0f}" for f in FACES)
-        rows.append([k, f"{100 * summary['accuracy']:.1f}", f"{100 * min(acc):.1f}–{100 * max(acc):.1f}",
-                     f"{100 * float(np.std(acc)):.1f}", f"{mis['mean']:.1f} ± {mis['std']:.1f}", faces,
-                     f"{seconds:.0f}"])
-    text = "\n".join([
-        "### Restarts",
-        "",
-        f"`--restarts K` fits K models per face from different seeds and keeps the best training likelihood "
-        f"(the paper's proposed remedy, Sec. V). {RUNS} runs each, 7 × 2:",
-        "",
-        table(["restarts", "accuracy %", "per-run range %", "std over runs", "misclassified / run",
-               "HOAP / Robota / Doll1 / Doll2 %", "seconds"], rows),  # fmt: skip
-        "",
-    ])
+        rows.append(
+            [
+                k,
+                f"{100 * summary['accuracy']:.1f}",
+                f"{100 * min(acc):.1f}–{100 * max(acc):.1f}",
+                f"{100 * float(np.std(acc)):.1f}",
+                f"{mis['mean']:.1f} ± {mis['std']:.1f}",
+                faces,
+                f"{seconds:.0f}",
+            ]
+        )
+    text = "\n".join(
+        [
+            "### Restarts",
+            "",
+            f"`--restarts K` fits K models per face from different seeds and keeps the best training likelihood "
+            f"(the paper's proposed remedy, Sec. V). {RUNS} runs each, 7 × 2:",
+            "",
+            table(
+                [
+                    "restarts",
+                    "accuracy %",
+                    "per-run range %",
+                    "std over runs",
+                    "misclassified / run",
+                    "HOAP / Robota / Doll1 / Doll2 %",
+                    "seconds",
+                ],
+                rows,
+            ),
+            "",
+        ]
+    )
     return text, total
 
 
@@ -106,22 +134,30 @@ def agreement_section(features: list, jobs: int) -> str:
     for face in (*FACES, "overall"):
         a = [out[e][0]["accuracy"] if face == "overall" else out[e][0]["per_label"][face]["accuracy"] for e in out]
         rows.append([face, f"{100 * a[0]:.1f}", f"{100 * a[1]:.1f}", f"{100 * (a[0] - a[1]):+.1f}"])
-    rows.append(["seconds", f"{out['fast'][1]:.0f}", f"{out['hmmlearn'][1]:.0f}",
-                 f"{out['hmmlearn'][1] / out['fast'][1]:.0f}× faster"])  # fmt: skip
-    return "\n".join([
-        AGREE_BEGIN,
-        "### The fast engine against hmmlearn",
-        "",
-        f"The same protocol ({RUNS} runs, 7 × 2, `--seed 0`, `--jobs {jobs}`) with each engine, generated "
-        f"{datetime.date.today()} by `scripts/results_engine.py --agreement`. The engines draw their K-means "
-        "starts from different generators and hmmlearn's covariance update is not the exact M-step "
-        "(docs/engine.md), so the runs reach different local optima; the accuracies are two samples of the same "
-        "procedure, not the same numbers.",
-        "",
-        table(["face", "fast %", "hmmlearn %", "difference (points)"], rows),
-        "",
-        AGREE_END,
-    ])  # fmt: skip
+    rows.append(
+        [
+            "seconds",
+            f"{out['fast'][1]:.0f}",
+            f"{out['hmmlearn'][1]:.0f}",
+            f"{out['hmmlearn'][1] / out['fast'][1]:.0f}× faster",
+        ]
+    )
+    return "\n".join(
+        [
+            AGREE_BEGIN,
+            "### The fast engine against hmmlearn",
+            "",
+            f"The same protocol ({RUNS} runs, 7 × 2, `--seed 0`, `--jobs {jobs}`) with each engine, generated "
+            f"{datetime.date.today()} by `scripts/results_engine.py --agreement`. The engines draw their K-means "
+            "starts from different generators and hmmlearn's covariance update is not the exact M-step "
+            "(docs/engine.md), so the runs reach different local optima; the accuracies are two samples of the same "
+            "procedure, not the same numbers.",
+            "",
+            table(["face", "fast %", "hmmlearn %", "difference (points)"], rows),
+            "",
+            AGREE_END,
+        ]
+    )
 
 
 def main() -> None:
@@ -141,19 +177,21 @@ def main() -> None:
         m = re.search(re.escape(AGREE_BEGIN) + ".*?" + re.escape(AGREE_END), doc, flags=re.S)
         agreement = m.group(0) if m else f"{AGREE_BEGIN}\n(run `scripts/results_engine.py --agreement`)\n{AGREE_END}"
     took = time.perf_counter() - started
-    body = "\n".join([
-        BEGIN,
-        "## Choosing the model: grid search and restarts",
-        "",
-        f"Generated by `.venv/bin/python scripts/results_engine.py --jobs {args.jobs}` (part of `make results`) on "
-        f"{datetime.date.today()}, tactool {__version__}, fast engine, on the 40 sample recordings; it took "
-        f"{took:.0f} s on this 2-core machine{', hmmlearn agreement included' if args.agreement else ''}.",
-        "",
-        grid,
-        restarts,
-        agreement,
-        END,
-    ])  # fmt: skip
+    body = "\n".join(
+        [
+            BEGIN,
+            "## Choosing the model: grid search and restarts",
+            "",
+            f"Generated by `.venv/bin/python scripts/results_engine.py --jobs {args.jobs}` (part of `make results`) on "
+            f"{datetime.date.today()}, tactool {__version__}, fast engine, on the 40 sample recordings; it took "
+            f"{took:.0f} s on this 2-core machine{', hmmlearn agreement included' if args.agreement else ''}.",
+            "",
+            grid,
+            restarts,
+            agreement,
+            END,
+        ]
+    )
     if BEGIN in doc:
         doc = re.sub(re.escape(BEGIN) + ".*?" + re.escape(END), lambda _: body, doc, flags=re.S)
     elif "<!-- face:end -->" in doc:  # right after the face protocol's section

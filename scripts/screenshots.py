@@ -29,9 +29,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 CHROMIUM = os.environ.get("TACTOOL_CHROMIUM", "/usr/bin/chromium")
-CHROMIUM_ARGS = ["--use-angle=swiftshader", "--enable-unsafe-swiftshader", "--no-sandbox",
-                 "--disable-background-networking", "--disable-component-update", "--disable-sync",
-                 "--no-first-run"]  # fmt: skip
+CHROMIUM_ARGS = [
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+    "--no-sandbox",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+]
 LOOPBACK = {"127.0.0.1", "localhost", "[::1]"}
 VIEWPORT = {"width": 1280, "height": 800}
 
@@ -66,8 +72,13 @@ def serve(paths: list[str], *, tactool: str | None = None, timeout_s: float = 30
     exe = tactool or str(Path(sys.executable).with_name("tactool"))
     web, grpc = free_port(), free_port()
     env = {**os.environ, "CI": "1"}
-    proc = subprocess.Popen([exe, "view", *paths, "--serve", "--web-port", str(web), "--grpc-port", str(grpc)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)  # fmt: skip
+    proc = subprocess.Popen(
+        [exe, "view", *paths, "--serve", "--web-port", str(web), "--grpc-port", str(grpc)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
     server = None
     try:
         deadline = time.monotonic() + timeout_s
@@ -143,8 +154,14 @@ def tab_bars(png: bytes) -> bytes:
     return image.crop((0, TAB_BARS[0], image.width, TAB_BARS[1])).tobytes()
 
 
-def settle(page, *, at_least_s: float = 3.0, still_s: float = 4.0, timeout_s: float = 180.0,  # noqa: ANN001
-           unlike: bytes | None = None) -> bytes:
+def settle(
+    page,
+    *,
+    at_least_s: float = 3.0,
+    still_s: float = 4.0,
+    timeout_s: float = 180.0,  # noqa: ANN001
+    unlike: bytes | None = None,
+) -> bytes:
     """Wait until the tab bars differ from those of ``unlike`` (the previous tab's screenshot: the
     viewer has opened the new tab) and then the page has looked the same for ``still_s`` (the viewer
     redraws while data arrives and a view lays out); return that screenshot."""
@@ -197,8 +214,9 @@ def small_png(png: bytes) -> bytes:
     from PIL import Image
 
     buf = io.BytesIO()
-    Image.open(io.BytesIO(png)).convert("RGB").quantize(256, method=Image.Quantize.MEDIANCUT).save(buf, "PNG",
-                                                                                                 optimize=True)
+    Image.open(io.BytesIO(png)).convert("RGB").quantize(256, method=Image.Quantize.MEDIANCUT).save(
+        buf, "PNG", optimize=True
+    )
     return buf.getvalue()
 
 
@@ -206,8 +224,9 @@ def file_name(tab: tuple[str, ...]) -> str:
     return re.sub(r"[^a-z0-9]+", "-", "-".join(tab).lower()).strip("-") + ".png"
 
 
-def shoot(paths: list[str], out: Path, *, only: list[str] | None = None, load_timeout_s: float = 240.0
-          ) -> tuple[list[Path], Browser]:  # fmt: skip
+def shoot(
+    paths: list[str], out: Path, *, only: list[str] | None = None, load_timeout_s: float = 240.0
+) -> tuple[list[Path], Browser]:
     """Screenshot every tab of ``tactool view PATHS`` into ``out``; returns the files and the browser's log."""
     from tactool.view.blueprint import tab_names
 

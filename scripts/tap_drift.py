@@ -33,14 +33,24 @@ def baseline_shift(folder: str) -> np.ndarray:
 
 def scenario_report(folder: str, bins: int) -> dict:
     shift = baseline_shift(folder)
-    out = {"folder": folder, "baseline_shift": [round(float(v), 1) for v in shift],
-           "max_abs_shift": round(float(np.abs(shift).max()), 1)}
+    out = {
+        "folder": folder,
+        "baseline_shift": [round(float(v), 1) for v in shift],
+        "max_abs_shift": round(float(np.abs(shift).max()), 1),
+    }
     for name, compensate in (("compensated", True), ("uncompensated", False)):
         preds = crossval(load_features([folder], compensate_drift=compensate), bins=bins)
-        wrong = [{"index": p.info["index"], "label": p.label, "predicted": p.predicted}
-                 for p in preds if p.predicted != p.label]
-        out[name] = {"correct": len(preds) - len(wrong), "taps": len(preds),
-                     "accuracy": (len(preds) - len(wrong)) / len(preds), "wrong": wrong}
+        wrong = [
+            {"index": p.info["index"], "label": p.label, "predicted": p.predicted}
+            for p in preds
+            if p.predicted != p.label
+        ]
+        out[name] = {
+            "correct": len(preds) - len(wrong),
+            "taps": len(preds),
+            "accuracy": (len(preds) - len(wrong)) / len(preds),
+            "wrong": wrong,
+        }
     return out
 
 
@@ -59,8 +69,10 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(reports, indent=2))
         return 0
     for r in reports:
-        print(f"{r['folder']}: no-contact level moved by {' '.join(f'{v:+.0f}' for v in r['baseline_shift'])} "
-              f"(taxels 1-12, raw units; largest {r['max_abs_shift']:.0f})")
+        print(
+            f"{r['folder']}: no-contact level moved by {' '.join(f'{v:+.0f}' for v in r['baseline_shift'])} "
+            f"(taxels 1-12, raw units; largest {r['max_abs_shift']:.0f})"
+        )
         for name in ("compensated", "uncompensated"):
             c = r[name]
             wrong = ", ".join(f"tap {w['index']} {w['label']}->{w['predicted']}" for w in c["wrong"]) or "none wrong"

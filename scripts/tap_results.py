@@ -23,9 +23,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from tactool.evaluate.render import markdown_table as md_table  # noqa: E402
 from tactool.evaluate.active import threshold_sweep  # noqa: E402
 from tactool.evaluate.first_tap import DEFAULT_BINS, crossval, localise  # noqa: E402
+from tactool.evaluate.render import markdown_table as md_table  # noqa: E402
 from tactool.preprocess import load_features  # noqa: E402
 from tactool.preprocess.tap import preprocess_tap  # noqa: E402
 from tactool.session import FeatureSet  # noqa: E402
@@ -46,7 +46,6 @@ BEGIN, END = "<!-- taps:begin -->", "<!-- taps:end -->"
 
 def log(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
-
 
 
 def pct(x: float) -> str:
@@ -71,8 +70,14 @@ def channels(features: Sequence[FeatureSet], keep: Sequence[int]) -> list[Featur
     """The same taps with only the taxels ``keep`` (to see which taxels drive a result)."""
     import dataclasses
 
-    return [dataclasses.replace(fs, values=np.ascontiguousarray(fs.values[:, list(keep)]),
-                                channel_names=tuple(fs.channel_names[i] for i in keep)) for fs in features]  # fmt: skip
+    return [
+        dataclasses.replace(
+            fs,
+            values=np.ascontiguousarray(fs.values[:, list(keep)]),
+            channel_names=tuple(fs.channel_names[i] for i in keep),
+        )
+        for fs in features
+    ]
 
 
 class Sweeps:
@@ -93,8 +98,9 @@ class Sweeps:
     def get(self, scenario: str, seed: int, variant: str = "before") -> list[FeatureSet]:
         key = (scenario, seed, variant)
         if key not in self.features:
-            opts: dict[str, Any] = {"before": {}, "after": {"baseline": "after"},
-                                    "none": {"compensate_drift": False}}[variant]  # fmt: skip
+            opts: dict[str, Any] = {"before": {}, "after": {"baseline": "after"}, "none": {"compensate_drift": False}}[
+                variant
+            ]
             self.features[key] = [preprocess_tap(s, **opts) for s in self.raw(scenario, seed)]
         return self.features[key]
 
@@ -111,23 +117,39 @@ def section_tables(rec: dict[str, list[FeatureSet]]) -> str:
             mine = [p for p in preds if p.label == true]
             counts = {c: sum(p.predicted == c for p in mine) for c in ("edge", "plane")}
             paper = {"edge": "100%" if true == "edge" else "0", "plane": "100%" if true == "plane" else "0"}
-            rows.append([true, paper["edge"], paper["plane"],
-                         *(f"{100 * counts[c] / len(mine):.0f}% ({counts[c]})"
-                           for c in ("edge", "plane"))])
+            rows.append(
+                [
+                    true,
+                    paper["edge"],
+                    paper["plane"],
+                    *(f"{100 * counts[c] / len(mine):.0f}% ({counts[c]})" for c in ("edge", "plane")),
+                ]
+            )
         acc = sum(p.correct for p in preds) / len(preds)
-        parts.append(f"**Scenario {n}, {scenario}** (paper Table {n}; tactool: {len(preds)} test taps, "
-                     f"{paper_n[scenario] // 2} per class): first-tap accuracy **{pct(acc)}**\n\n"
-                     + md_table(["class", "paper: edge", "paper: plane", "tactool: edge", "tactool: plane"], rows))
+        parts.append(
+            f"**Scenario {n}, {scenario}** (paper Table {n}; tactool: {len(preds)} test taps, "
+            f"{paper_n[scenario] // 2} per class): first-tap accuracy **{pct(acc)}**\n\n"
+            + md_table(["class", "paper: edge", "paper: plane", "tactool: edge", "tactool: plane"], rows)
+        )
         by_index = {int(p.info["index"]): p for p in preds}
         taps = []
         for f in sorted(fs, key=lambda f: f.meta.index):
             p = by_index.get(int(f.meta.index))
-            taps.append([f.meta.index, f"{float(f.meta.params['x_mm']):g}", f"{float(f.meta.params['inside_mm']):g}",
-                         f.label, "(train)" if p is None else p.predicted,
-                         "" if p is None else ("yes" if p.correct else "**no**")])  # fmt: skip
-        parts.append(f"Per tap ({scenario}, the paper's Fig. 5; `inside` is the pad centre's nominal distance "
-                     "from the edge into the wall, mm):\n\n"
-                     + md_table(["tap", "x (mm)", "inside (mm)", "true", "predicted", "correct"], taps))
+            taps.append(
+                [
+                    f.meta.index,
+                    f"{float(f.meta.params['x_mm']):g}",
+                    f"{float(f.meta.params['inside_mm']):g}",
+                    f.label,
+                    "(train)" if p is None else p.predicted,
+                    "" if p is None else ("yes" if p.correct else "**no**"),
+                ]
+            )
+        parts.append(
+            f"Per tap ({scenario}, the paper's Fig. 5; `inside` is the pad centre's nominal distance "
+            "from the edge into the wall, mm):\n\n"
+            + md_table(["tap", "x (mm)", "inside (mm)", "true", "predicted", "correct"], taps)
+        )
     return "\n\n".join(parts)
 
 
@@ -185,10 +207,19 @@ def section_drift(sw: Sweeps) -> tuple[str, dict[str, Any]]:
             label = f"{bins}" + (" (default)" if bins == DEFAULT_BINS else "")
             rows.append([scenario, label, spread(got["before"]), spread(got["none"]), spread(got["after"])])
             inner_rows.append([scenario, label, spread(got["before-inner"]), spread(got["none-inner"])])
-    table = md_table(["scenario", "bins", "compensated (before, default)", "uncompensated (244 − raw)",
-                      "compensated after the release (not causal)"], rows)  # fmt: skip
-    inner = md_table(["scenario", "bins", "compensated, inner taxels only", "uncompensated, inner taxels only"],
-                     inner_rows)
+    table = md_table(
+        [
+            "scenario",
+            "bins",
+            "compensated (before, default)",
+            "uncompensated (244 − raw)",
+            "compensated after the release (not causal)",
+        ],
+        rows,
+    )
+    inner = md_table(
+        ["scenario", "bins", "compensated, inner taxels only", "uncompensated, inner taxels only"], inner_rows
+    )
     # The outer taxels' reading inside the window, compensated and not.
     outer = {}
     for scenario in SCENARIOS:
@@ -201,8 +232,11 @@ def section_drift(sw: Sweeps) -> tuple[str, dict[str, Any]]:
 def section_threshold(rec: dict[str, list[FeatureSet]], rec_after: dict[str, list[FeatureSet]]) -> str:
     rows = []
     for protocol in ("first-tap", "leave-one-out"):
-        sweeps = {(s, v): threshold_sweep(src[s], list(THRESHOLDS), protocol=protocol)
-                  for s in SCENARIOS for v, src in (("before", rec), ("after", rec_after))}  # fmt: skip
+        sweeps = {
+            (s, v): threshold_sweep(src[s], list(THRESHOLDS), protocol=protocol)
+            for s in SCENARIOS
+            for v, src in (("before", rec), ("after", rec_after))
+        }
         for i, th in enumerate(THRESHOLDS):
             row = [protocol, f"{th:.15g}"]
             for s in SCENARIOS:
@@ -211,12 +245,22 @@ def section_threshold(rec: dict[str, list[FeatureSet]], rec_after: dict[str, lis
             rows.append(row)
         whole = [protocol, "(whole window)"]
         for s in SCENARIOS:
-            whole += [f"{pct(accuracy(rec[s], protocol=protocol)[0])}, 250",
-                      pct(accuracy(rec_after[s], protocol=protocol)[0])]
+            whole += [
+                f"{pct(accuracy(rec[s], protocol=protocol)[0])}, 250",
+                pct(accuracy(rec_after[s], protocol=protocol)[0]),
+            ]
         rows.append(whole)
-    return md_table(["protocol", "threshold", "backward: accuracy, mean samples (max)",
-                     "backward, after-release baseline", "lateral: accuracy, mean samples (max)",
-                     "lateral, after-release baseline"], rows)
+    return md_table(
+        [
+            "protocol",
+            "threshold",
+            "backward: accuracy, mean samples (max)",
+            "backward, after-release baseline",
+            "lateral: accuracy, mean samples (max)",
+            "lateral, after-release baseline",
+        ],
+        rows,
+    )
 
 
 def section_localise(sw: Sweeps) -> tuple[str, dict[str, Any]]:
@@ -229,13 +273,32 @@ def section_localise(sw: Sweeps) -> tuple[str, dict[str, Any]]:
         facts[scenario] = r
         for label in sorted(r["per_label"]):
             xs = sorted({t["x_mm"] for t in r["taps"] if t["label"] == label})
-            rows.append([scenario, label, f"{name} {xs[0]:g} … {xs[-1]:g}", len(xs), f"{r['per_label'][label]:.2f} mm",
-                         f"{r['chance_mm'][label]:.2f} mm", "1.00 mm"])  # fmt: skip
-        rows.append([scenario, "all", "", len(r["taps"]), f"{r['mean_abs_error_mm']:.2f} mm",
-                     f"{r['chance_any_mm']:.2f} mm", "1.00 mm"])  # fmt: skip
+            rows.append(
+                [
+                    scenario,
+                    label,
+                    f"{name} {xs[0]:g} … {xs[-1]:g}",
+                    len(xs),
+                    f"{r['per_label'][label]:.2f} mm",
+                    f"{r['chance_mm'][label]:.2f} mm",
+                    "1.00 mm",
+                ]
+            )
+        rows.append(
+            [
+                scenario,
+                "all",
+                "",
+                len(r["taps"]),
+                f"{r['mean_abs_error_mm']:.2f} mm",
+                f"{r['chance_any_mm']:.2f} mm",
+                "1.00 mm",
+            ]
+        )
         facts[scenario + "_surface"] = r["label_accuracy"]
-    return md_table(["sweep", "surface", "test positions (seed 1)", "taps", "mean abs error", "chance",
-                     "best possible"], rows), facts  # fmt: skip
+    return md_table(
+        ["sweep", "surface", "test positions (seed 1)", "taps", "mean abs error", "chance", "best possible"], rows
+    ), facts
 
 
 # -- the document -------------------------------------------------------------------------------------
@@ -244,8 +307,17 @@ def summary(rec: dict[str, list[FeatureSet]], pf: dict[str, Any], df: dict[str, 
     rows = []
     for scenario in SCENARIOS:
         res = pf[scenario]["res"]
-        rows.append([scenario, pct(accuracy(rec[scenario])[0]), spread(res["first-1"]), spread(res["first-3"]),
-                     spread(res["loo"]), spread(df["acc"][scenario]["none"]), "100 %"])  # fmt: skip
+        rows.append(
+            [
+                scenario,
+                pct(accuracy(rec[scenario])[0]),
+                spread(res["first-1"]),
+                spread(res["first-3"]),
+                spread(res["loo"]),
+                spread(df["acc"][scenario]["none"]),
+                "100 %",
+            ]
+        )
     return f"""{BEGIN}
 ## Edge or plane by tapping (tap paper, Martinez-Hernandez et al.)
 
@@ -256,8 +328,20 @@ Histogram naive Bayes (20 bins, Eq. 1–2) on the simulated rig of [tap-rig.md](
 causal drift compensation. Seed 0 is the sample recordings in `recordings/taps/`; the spreads
 are the mean (range) over seeds 0–4.
 
-{md_table(["scenario", "first tap, seed 0", "first tap, seeds 0–4", "first 3 taps", "leave-one-out",
-           "first tap, no drift compensation", "paper (first tap)"], rows)}
+{
+        md_table(
+            [
+                "scenario",
+                "first tap, seed 0",
+                "first tap, seeds 0–4",
+                "first 3 taps",
+                "leave-one-out",
+                "first tap, no drift compensation",
+                "paper (first tap)",
+            ],
+            rows,
+        )
+    }
 
 Lateral matches the paper's 100 % on every seed. Backward does not: its taps follow the
 xy-table across the edge region, and the first edge tap, with the edge still ahead of the
@@ -497,7 +581,7 @@ def main(argv: list[str] | None = None) -> int:
         OUT.write_text(text)
         doc = SUMMARY.read_text()
         if BEGIN in doc and END in doc:
-            doc = doc[: doc.index(BEGIN)] + render.summary + doc[doc.index(END) + len(END):]  # type: ignore[attr-defined]
+            doc = doc[: doc.index(BEGIN)] + render.summary + doc[doc.index(END) + len(END) :]  # type: ignore[attr-defined]
         else:
             doc = doc.rstrip("\n") + "\n\n" + render.summary + "\n"  # type: ignore[attr-defined]
         SUMMARY.write_text(doc)

@@ -68,8 +68,11 @@ def draw(out: Path) -> None:
     for i, (x, y, _z) in enumerate(layout.positions * 1000):
         ax.add_patch(plt.Circle((x, y), 1.6, color="tab:orange" if abs(y) < 4 else "tab:gray", alpha=0.7))
         ax.text(x, y, str(i + 1), ha="center", va="center", fontsize=9)
-    ax.set_title("(a) fingertip frame, from the pad side: 12 taxels\n"
-                 "inner (orange, ±22.5° off the pad normal), outer (grey, ±67.5°)", fontsize=10)
+    ax.set_title(
+        "(a) fingertip frame, from the pad side: 12 taxels\n"
+        "inner (orange, ±22.5° off the pad normal), outer (grey, ±67.5°)",
+        fontsize=10,
+    )
     ax.set_xlabel("x (mm)")
     ax.set_ylabel("y (mm)")
     ax.set_aspect("equal")
@@ -90,8 +93,14 @@ def draw(out: Path) -> None:
             color = "tab:blue" if t.region == "plane" else "tab:red"
             ax.plot(*c, "o", color=color, ms=5)
             if t.index in ((0, 9, 10, 19) if scenario == "backward" else (0, 6)):
-                ax.annotate(str(t.index), c, textcoords="offset points", xytext=(0, 6 if t.region == "plane" else -12),
-                            fontsize=7, ha="center")  # fmt: skip
+                ax.annotate(
+                    str(t.index),
+                    c,
+                    textcoords="offset points",
+                    xytext=(0, 6 if t.region == "plane" else -12),
+                    fontsize=7,
+                    ha="center",
+                )
         shown = (0, 10, 19) if scenario == "backward" else (0, 6)
         for i in shown:
             t = taps[i]
@@ -115,13 +124,22 @@ def draw(out: Path) -> None:
     ax = axes[1, 1]
     for scenario, color in (("backward", "tab:green"), ("lateral", "tab:purple")):
         pts = contact(scenario)
-        ax.plot(pts[:, 0] * 1000, pts[:, 1] * 1000, ".", color=color, ms=4,
-                label=f"{scenario} mount: x {pts[:, 0].min() * 1000:.1f} to {pts[:, 0].max() * 1000:.1f} mm")
+        ax.plot(
+            pts[:, 0] * 1000,
+            pts[:, 1] * 1000,
+            ".",
+            color=color,
+            ms=4,
+            label=f"{scenario} mount: x {pts[:, 0].min() * 1000:.1f} to {pts[:, 0].max() * 1000:.1f} mm",
+        )
     ax.plot(outline[:, 0] * 1000, outline[:, 1] * 1000, "k-", lw=1)
     ax.plot(layout.positions[:, 0] * 1000, layout.positions[:, 1] * 1000, "kx")
-    ax.set_title("(d) probes touching a flat face at the 1 mm reference depth\n"
-                 "(fingertip frame, x = taxels): backward's plane region ends\n"
-                 "where the edge reaches this patch", fontsize=10)
+    ax.set_title(
+        "(d) probes touching a flat face at the 1 mm reference depth\n"
+        "(fingertip frame, x = taxels): backward's plane region ends\n"
+        "where the edge reaches this patch",
+        fontsize=10,
+    )
     ax.legend(fontsize=8)
     ax.set_aspect("equal")
     ax.set_xlabel("x (mm)")

@@ -4,13 +4,13 @@ A notebook needs one import::
 
     import tactool as tt
 
-    sessions = tt.read_sessions("recordings/faces")             # list[Session]
-    X, y = tt.face_features(sessions)                           # list of (G, 2) arrays, labels
+    sessions = tt.read_sessions("recordings/faces")  # list[Session]
+    X, y = tt.face_features(sessions)  # list of (G, 2) arrays, labels
     clf = tt.GMMHMMClassifier(n_states=7, n_mix=2, random_state=0).fit(X, y)
-    clf.predict(X[:3]), clf.loglik(X[:3])                       # (3,) labels, (3, n_classes)
-    report = tt.algorithm1(clf, X, y, runs=10)                  # CrossvalReport
+    clf.predict(X[:3]), clf.loglik(X[:3])  # (3,) labels, (3, n_classes)
+    report = tt.algorithm1(clf, X, y, runs=10)  # CrossvalReport
     report.accuracy, report.per_label["HOAP"].median, report.to_dict()
-    tt.margins(report).per_label["HOAP"].mean                   # Table I
+    tt.margins(report).per_label["HOAP"].mean  # Table I
 
 Reading and features
     read_sessions, read_features, features (face_features, tap_features), as_feature_sets

@@ -83,8 +83,17 @@ def as_feature_sets(X: Sequence[np.ndarray], y: Sequence[str], names: Sequence[s
     return out
 
 
-def algorithm1(estimator: Any, X: Sequence[np.ndarray], y: Sequence[str], *, runs: int = 10, seed: int = 0,
-               jobs: int = 1, scheduler: str | None = None, names: Sequence[str] | None = None) -> CrossvalReport:
+def algorithm1(
+    estimator: Any,
+    X: Sequence[np.ndarray],
+    y: Sequence[str],
+    *,
+    runs: int = 10,
+    seed: int = 0,
+    jobs: int = 1,
+    scheduler: str | None = None,
+    names: Sequence[str] | None = None,
+) -> CrossvalReport:
     """Algorithm 1 of the face paper: leave-one-out cross-validation over ``runs`` runs.
 
     ``estimator`` is cloned for every fit (a :class:`GMMHMMClassifier` gets all of a run's fits

@@ -152,4 +152,6 @@ class FeatureSet:
     def name(self) -> str:
         """How reports name this sequence: the file it came from (as given by the user), or
         ``label_NN`` for features that never were a file."""
-        return str(self.provenance.get("file") or self.provenance.get("source_file") or f"{self.label}_{self.meta.index:02d}")
+        return str(
+            self.provenance.get("file") or self.provenance.get("source_file") or f"{self.label}_{self.meta.index:02d}"
+        )

@@ -6,8 +6,9 @@ from collections.abc import Sequence
 from typing import Any
 
 
-def format_table(headers: Sequence[str], rows: Sequence[Sequence[Any]], title: str | None = None,
-                 align: str | None = None) -> str:  # fmt: skip
+def format_table(
+    headers: Sequence[str], rows: Sequence[Sequence[Any]], title: str | None = None, align: str | None = None
+) -> str:
     """A table with a rule under the header, columns two spaces apart, no trailing spaces.
 
     ``align``: one ``"l"`` or ``"r"`` per column; by default a column of numbers is

@@ -30,8 +30,14 @@ def make_session(seed: int = 0, n: int = 50, label: str = "Doll1", index: int = 
     t = SIM_EPOCH_NS + np.arange(n, dtype=np.int64) * 20_000_000
     z = np.linspace(0.3, 0.2, n)
     return Session(
-        meta=SessionMeta(label=label, experiment=Experiment.FACE_SCAN, index=index, source=Source.SIM, seed=seed,
-                         params={"offset_m": 0.01 * index, "distance_m": 0.05}),  # fmt: skip
+        meta=SessionMeta(
+            label=label,
+            experiment=Experiment.FACE_SCAN,
+            index=index,
+            source=Source.SIM,
+            seed=seed,
+            params={"offset_m": 0.01 * index, "distance_m": 0.05},
+        ),
         joint_names=("l_hand_index_proximal_joint", "l_hand_medium_proximal_joint"),
         joint_t=t,
         joint_position=rng.uniform(0, 1.5, (n, 2)),

@@ -45,8 +45,16 @@ def hmm_features(labels: tuple[str, ...] = ("A", "B", "C"), n: int = 5, T: int =
             X, _ = model.sample(T, random_state=seed * 1000 + li * 100 + i)
             z = np.linspace(0.30, 0.10, T)
             meta = SessionMeta(label=label, experiment=Experiment.FACE_SCAN, index=i, source=Source.SIM, seed=seed)
-            out.append(FeatureSet(meta, "z", z, ("index", "middle"), X,
-                                  {"preprocess": "synthetic", "params": {"grid": T}, "t0_ns": SIM_EPOCH_NS}))
+            out.append(
+                FeatureSet(
+                    meta,
+                    "z",
+                    z,
+                    ("index", "middle"),
+                    X,
+                    {"preprocess": "synthetic", "params": {"grid": T}, "t0_ns": SIM_EPOCH_NS},
+                )
+            )
     return out
 
 
@@ -64,8 +72,9 @@ def profile(z: np.ndarray, label: str, finger: int) -> np.ndarray:
     return 0.5 + 0.25 * np.sin(k * z + finger)
 
 
-def raw_scan(label: str = "A", index: int = 0, seed: int = 0, T: int = 400, travel: float = 0.2,
-             noise: float = 0.002) -> Session:  # fmt: skip
+def raw_scan(
+    label: str = "A", index: int = 0, seed: int = 0, T: int = 400, travel: float = 0.2, noise: float = 0.002
+) -> Session:
     """A raw face scan at 50 Hz: z from 0.30 m down by ``travel`` at a non-constant speed,
     index/middle proximal angles θ = asin(profile), distal coupled (equal), small angle noise."""
     rng = np.random.default_rng(seed)
@@ -77,10 +86,20 @@ def raw_scan(label: str = "A", index: int = 0, seed: int = 0, T: int = 400, trav
     theta = theta + rng.normal(0, noise, theta.shape)
     joints = np.column_stack([theta[:, 0], theta[:, 0], theta[:, 1], theta[:, 1]])
     return Session(
-        meta=SessionMeta(label=label, experiment=Experiment.FACE_SCAN, index=index, source=Source.SIM, seed=seed,
-                         params={"offset_m": offset}),  # fmt: skip
-        joint_names=("l_hand_index_proximal_joint", "l_hand_index_distal_joint",
-                     "l_hand_medium_proximal_joint", "l_hand_medium_distal_joint"),  # fmt: skip
+        meta=SessionMeta(
+            label=label,
+            experiment=Experiment.FACE_SCAN,
+            index=index,
+            source=Source.SIM,
+            seed=seed,
+            params={"offset_m": offset},
+        ),
+        joint_names=(
+            "l_hand_index_proximal_joint",
+            "l_hand_index_distal_joint",
+            "l_hand_medium_proximal_joint",
+            "l_hand_medium_distal_joint",
+        ),
         joint_t=t,
         joint_position=joints,
         pose_t=t,

@@ -100,8 +100,10 @@ def uncompressed_copy(source: Path, out: Path) -> None:
         for name, data in scanned.metadata.items():
             w.add_metadata(name, data)
         schemas = {sid: w.register_schema(s.name, s.encoding, s.data) for sid, s in sorted(scanned.schemas.items())}
-        channels = {cid: w.register_channel(c.topic, c.message_encoding, schemas.get(c.schema_id, 0), c.metadata)
-                    for cid, c in sorted(scanned.channels.items())}  # fmt: skip
+        channels = {
+            cid: w.register_channel(c.topic, c.message_encoding, schemas.get(c.schema_id, 0), c.metadata)
+            for cid, c in sorted(scanned.channels.items())
+        }
         for m in sorted((m for ms in scanned.messages.values() for m in ms), key=lambda m: (m.log_time, m.channel_id)):
             w.add_message(channels[m.channel_id], m.log_time, m.data, m.publish_time, m.sequence)
         w.finish()
@@ -115,7 +117,9 @@ def shortened(source: Path, out: Path, frames: int) -> Path:
     for name in ("joint_t", "joint_position", "taxel_t", "taxels", "pose_t", "position", "orientation"):
         setattr(s, name, getattr(s, name)[:frames])
     # a whole session of its own: without the planned extent of the scan it was cut from
-    s.meta = s.meta.replace(params={k: v for k, v in s.meta.params.items() if k not in ("z_start_m", "z_end_m", "duration_s")})
+    s.meta = s.meta.replace(
+        params={k: v for k, v in s.meta.params.items() if k not in ("z_start_m", "z_end_m", "duration_s")}
+    )
     return write_session(out, s)
 
 
@@ -255,8 +259,10 @@ def run_case(path: Path, out: Path) -> list[str]:
     from tactool.preprocess import preprocess_batch
 
     outcomes = []
-    for step in (lambda: describe_batch([path]),
-                 lambda: preprocess_batch([path], out, force=True, policy=BatchPolicy(allow_partial=True))):  # fmt: skip
+    for step in (
+        lambda: describe_batch([path]),
+        lambda: preprocess_batch([path], out, force=True, policy=BatchPolicy(allow_partial=True)),
+    ):
         try:
             step()
             outcomes.append("ok")
@@ -265,8 +271,15 @@ def run_case(path: Path, out: Path) -> list[str]:
     return outcomes
 
 
-def fuzz(seed: int, cases: int, corpus: dict[str, bytes] | None = None, time_limit_s: float = TIME_LIMIT_S,
-         progress: bool = False, face_frames: int | None = None, start: int = 0) -> FuzzReport:  # fmt: skip
+def fuzz(
+    seed: int,
+    cases: int,
+    corpus: dict[str, bytes] | None = None,
+    time_limit_s: float = TIME_LIMIT_S,
+    progress: bool = False,
+    face_frames: int | None = None,
+    start: int = 0,
+) -> FuzzReport:
     """Run cases ``start`` … ``start + cases - 1``. Case ``i`` draws from ``np.random.default_rng([seed, i])``
     only, so a range can be split over processes and any case replayed alone."""
     import logging
@@ -303,11 +316,16 @@ def fuzz(seed: int, cases: int, corpus: dict[str, bytes] | None = None, time_lim
                 report.traced += 1
                 report.peak_ratio = max(report.peak_ratio, peak / budget)
                 if peak > budget:
-                    report.findings.append(Finding(case, source, mutation, f"allocated {peak} bytes for a file of {len(data)}"))
+                    report.findings.append(
+                        Finding(case, source, mutation, f"allocated {peak} bytes for a file of {len(data)}")
+                    )
             for o in outcomes:
                 report.outcomes[o] = report.outcomes.get(o, 0) + 1
             report.cases += 1
             if progress and report.cases % 1000 == 0:
-                print(f"  {report.cases} cases, {len(report.findings)} findings, {time.perf_counter() - t0:.0f} s", flush=True)
+                print(
+                    f"  {report.cases} cases, {len(report.findings)} findings, {time.perf_counter() - t0:.0f} s",
+                    flush=True,
+                )
     report.seconds = time.perf_counter() - t0
     return report

@@ -14,9 +14,20 @@ PATTERNS = {
 }
 
 
-def make_tap_session(label: str = "plane", index: int = 0, seed: int = 0, *, pre: int = 80, contact: int = 250,
-                     post: int = 80, drift: float = 10.0, noise: float = 1.0, ramp: int = 5,
-                     pattern: np.ndarray | None = None, offset: float = 0.0) -> Session:
+def make_tap_session(
+    label: str = "plane",
+    index: int = 0,
+    seed: int = 0,
+    *,
+    pre: int = 80,
+    contact: int = 250,
+    post: int = 80,
+    drift: float = 10.0,
+    noise: float = 1.0,
+    ramp: int = 5,
+    pattern: np.ndarray | None = None,
+    offset: float = 0.0,
+) -> Session:
     """One tap at 50 Hz: ``pre`` no-contact samples, ``contact`` samples, ``post`` no-contact.
 
     Each taxel's no-contact level starts ``offset`` units below 244 (a tap late in a drifting
@@ -29,16 +40,22 @@ def make_tap_session(label: str = "plane", index: int = 0, seed: int = 0, *, pre
     t = SIM_EPOCH_NS + np.arange(m, dtype=np.int64) * 20_000_000
     level = 244.0 - offset - np.linspace(0.0, 1.0, m)[:, None] * rng.uniform(0.2, 1.0, 12) * drift  # (M, 12)
     profile = np.zeros(m)
-    profile[pre:pre + contact] = 1.0
+    profile[pre : pre + contact] = 1.0
     if ramp:
-        profile[pre:pre + ramp] = np.linspace(1 / ramp, 1.0, ramp)
-        profile[pre + contact - ramp:pre + contact] = np.linspace(1.0, 1 / ramp, ramp)
+        profile[pre : pre + ramp] = np.linspace(1 / ramp, 1.0, ramp)
+        profile[pre + contact - ramp : pre + contact] = np.linspace(1.0, 1 / ramp, ramp)
     amp = PATTERNS[label] if pattern is None else pattern
     raw = level - profile[:, None] * amp * rng.uniform(0.9, 1.1, (m, 1)) + rng.normal(0.0, noise, (m, 12))
     raw = np.clip(np.round(raw), 0, 244)
     return Session(
-        meta=SessionMeta(label=label, experiment=Experiment.TAP, index=index, source=Source.SIM, seed=seed,
-                         params={"x_mm": float(index), "scenario": "synthetic"}),
+        meta=SessionMeta(
+            label=label,
+            experiment=Experiment.TAP,
+            index=index,
+            source=Source.SIM,
+            seed=seed,
+            params={"x_mm": float(index), "scenario": "synthetic"},
+        ),
         finger_names=("index",),
         taxel_encoding=TaxelEncoding.CAPACITIVE_0_244,
         taxel_t=t,

@@ -37,10 +37,14 @@ def test_the_api_page_runs_as_written(monkeypatch) -> None:
     assert isinstance(report, tt.CrossvalReport) and report.classifier == "histogram"
 
 
-@pytest.mark.parametrize("make", [
-    lambda: tt.GMMHMMClassifier(n_states=3, n_mix=1, random_state=4, n_iter=10),
-    lambda: tt.HistogramClassifier(bins=7, alpha=0.5, random_state=1),
-], ids=["hmm", "histogram"])  # fmt: skip
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: tt.GMMHMMClassifier(n_states=3, n_mix=1, random_state=4, n_iter=10),
+        lambda: tt.HistogramClassifier(bins=7, alpha=0.5, random_state=1),
+    ],
+    ids=["hmm", "histogram"],
+)
 def test_estimators_follow_scikit_learn(make) -> None:
     est = make()
     twin = clone(est)
@@ -89,11 +93,15 @@ FIXTURES = Path(__file__).resolve().parent / "fixtures"
 
 
 @pytest.mark.skipif(not (ROOT / "recordings" / "faces").is_dir(), reason="sample recordings not present")
-@pytest.mark.parametrize("args,fixture", [
-    (["crossval", "recordings/faces", "--runs", "2"], "crossval_faces_runs2.json"),
-    (["margin", "recordings/faces", "--runs", "2"], "margin_faces_runs2.json"),
-    (["crossval", "recordings/taps/backward"], "crossval_taps_backward.json"),
-], ids=["crossval-faces", "margin-faces", "crossval-taps"])  # fmt: skip
+@pytest.mark.parametrize(
+    "args,fixture",
+    [
+        (["crossval", "recordings/faces", "--runs", "2"], "crossval_faces_runs2.json"),
+        (["margin", "recordings/faces", "--runs", "2"], "margin_faces_runs2.json"),
+        (["crossval", "recordings/taps/backward"], "crossval_taps_backward.json"),
+    ],
+    ids=["crossval-faces", "margin-faces", "crossval-taps"],
+)
 def test_the_redesign_changed_no_output(args, fixture, monkeypatch) -> None:
     """The library-first redesign (issue 9) must not change what the commands print: the JSON of
     crossval and margin on the sample recordings equals fixtures made by the code before it

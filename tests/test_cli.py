@@ -31,10 +31,22 @@ COMMANDS = all_commands()
 def test_the_contract_commands_exist() -> None:
     names = {name for name, _ in COMMANDS}
     expected = {
-        "tactool record", "tactool record sim-face", "tactool record sim-tap", "tactool record device",
-        "tactool emulate-device", "tactool info", "tactool recover", "tactool preprocess", "tactool export",
-        "tactool train", "tactool classify", "tactool crossval", "tactool margin", "tactool view", "tactool demo",
-    }  # fmt: skip
+        "tactool record",
+        "tactool record sim-face",
+        "tactool record sim-tap",
+        "tactool record device",
+        "tactool emulate-device",
+        "tactool info",
+        "tactool recover",
+        "tactool preprocess",
+        "tactool export",
+        "tactool train",
+        "tactool classify",
+        "tactool crossval",
+        "tactool margin",
+        "tactool view",
+        "tactool demo",
+    }
     assert expected <= names, f"missing: {sorted(expected - names)}"
 
 
@@ -138,8 +150,14 @@ def test_classify_refuses_features_preprocessed_differently(tmp_path: Path) -> N
         cli, ["train", str(faces / "HOAP"), str(faces / "Doll1"), "--states", "2", "--mix", "1", "--out", str(model)]
     )
     assert trained.exit_code == 0, trained.output
-    assert CliRunner().invoke(cli, ["preprocess", str(faces / "HOAP" / "HOAP_00.mcap"), "--out", str(tmp_path / "f"),
-                                    "--grid", "100"]).exit_code == 0  # fmt: skip
+    assert (
+        CliRunner()
+        .invoke(
+            cli, ["preprocess", str(faces / "HOAP" / "HOAP_00.mcap"), "--out", str(tmp_path / "f"), "--grid", "100"]
+        )
+        .exit_code
+        == 0
+    )
     result = CliRunner().invoke(cli, ["classify", "--model", str(model), str(tmp_path / "f")])
     assert result.exit_code == 2 and "grid 100 (model: 140)" in result.output
     same = CliRunner().invoke(cli, ["classify", "--model", str(model), str(faces / "HOAP" / "HOAP_00.mcap"), "--json"])

@@ -79,8 +79,18 @@ def test_preprocess_export_train_classify_on_raw_scans(raw_dir, tmp_path) -> Non
 def test_crossval_and_margin_json_follow_the_contract(tmp_path) -> None:
     write_hmm_features(tmp_path, n=3, T=40, seed=SEED)
     doc = json.loads(run("crossval", tmp_path, "--runs", "2", *SMALL, "--json"))
-    for key in ("classifier", "protocol", "runs", "labels", "accuracy", "per_label", "misclassified", "confusion",
-                "trajectories", "seconds"):  # fmt: skip
+    for key in (
+        "classifier",
+        "protocol",
+        "runs",
+        "labels",
+        "accuracy",
+        "per_label",
+        "misclassified",
+        "confusion",
+        "trajectories",
+        "seconds",
+    ):
         assert key in doc
     assert (doc["classifier"], doc["protocol"], doc["runs"]) == ("hmm", "leave-one-out", 2)
     assert set(doc["per_label"]["A"]) == {"accuracy", "median", "q1", "q3", "min", "max"}
@@ -142,8 +152,9 @@ def test_dask_scheduler_with_two_workers_gives_the_local_json() -> None:
     files = [FACES / face / f"{face}_{i:02d}.mcap" for face in ("HOAP", "Doll1", "Doll2") for i in range(4)]
     args = ["crossval", *files, "--runs", "2", "--engine", "fast", "--json"]
     local = json.loads(run(*args))
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1", dashboard_address=None,
-                                  processes=True) as cluster:  # fmt: skip
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, host="127.0.0.1", dashboard_address=None, processes=True
+    ) as cluster:
         assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
         with distributed.Client(cluster.scheduler_address) as client:
             assert len(client.scheduler_info()["workers"]) == 2

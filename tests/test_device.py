@@ -237,8 +237,23 @@ def test_cli_round_trip_csv_ends_with_the_end_line_and_exit_0(original: Path, tm
     with DeviceEmulator(read_session(original), speed=0, fmt="csv") as emu:
         threading.Thread(target=emu.serve, kwargs={"clients": 1}, daemon=True).start()
         out = tmp_path / "cli.mcap"
-        result = CliRunner().invoke(cli, ["record", "device", "--port", emu.url, "--label", "Doll1",
-                                          "--format", "csv", "--index", "3", "--out", str(out)])  # fmt: skip
+        result = CliRunner().invoke(
+            cli,
+            [
+                "record",
+                "device",
+                "--port",
+                emu.url,
+                "--label",
+                "Doll1",
+                "--format",
+                "csv",
+                "--index",
+                "3",
+                "--out",
+                str(out),
+            ],
+        )
     assert result.exit_code == 0, result.output
     assert "ended by end of session" in result.stdout and not result.stderr
     assert_same_streams(read_session(out), read_session(original))
@@ -248,8 +263,23 @@ def test_cli_round_trip_csv_drop_end_exits_3_with_one_line(original: Path, tmp_p
     with DeviceEmulator(read_session(original), speed=0, fmt="csv", drop_end=True) as emu:
         threading.Thread(target=emu.serve, kwargs={"clients": 1}, daemon=True).start()
         out = tmp_path / "cli.mcap"
-        result = CliRunner().invoke(cli, ["record", "device", "--port", emu.url, "--label", "Doll1",
-                                          "--format", "csv", "--index", "3", "--out", str(out)])  # fmt: skip
+        result = CliRunner().invoke(
+            cli,
+            [
+                "record",
+                "device",
+                "--port",
+                emu.url,
+                "--label",
+                "Doll1",
+                "--format",
+                "csv",
+                "--index",
+                "3",
+                "--out",
+                str(out),
+            ],
+        )
     assert result.exit_code == 3, result.output
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(f"tactool: error: {emu.url}: device disconnected")
@@ -261,8 +291,9 @@ def test_cli_round_trip_csv_drop_end_exits_3_with_one_line(original: Path, tmp_p
 @pytest.mark.parametrize("emulator", [(LineFormat.JSONL, 1.0, True)], indirect=True)
 def test_duration_ends_cleanly_with_exit_0(emulator: DeviceEmulator, tmp_path: Path) -> None:
     out = tmp_path / "d.mcap"
-    result = CliRunner().invoke(cli, ["record", "device", "--port", emulator.url, "--label", "Doll1",
-                                      "--duration", "0.6", "--out", str(out)])  # fmt: skip
+    result = CliRunner().invoke(
+        cli, ["record", "device", "--port", emulator.url, "--label", "Doll1", "--duration", "0.6", "--out", str(out)]
+    )
     assert result.exit_code == 0, result.output
     assert "ended by duration" in result.stdout
     frames = file_info(out)["messages"]["/hand/joint_states"]
@@ -274,8 +305,9 @@ def test_disconnect_mid_session_keeps_data_and_exits_3(original: Path, tmp_path:
     torn = lines[60 - 1][: len(lines[-1]) // 2]  # the cable goes mid-line
     device = LineServer("".join(lines[:59]).encode() + torn.encode(), pause_s=0.2)
     out = tmp_path / "cut.mcap"
-    result = CliRunner().invoke(cli, ["record", "device", "--port", device.url, "--label", "Doll1",
-                                      "--duration", "30", "--out", str(out)])  # fmt: skip
+    result = CliRunner().invoke(
+        cli, ["record", "device", "--port", device.url, "--label", "Doll1", "--duration", "30", "--out", str(out)]
+    )
     assert result.exit_code == 3, result.output
     assert "before --duration 30 s; 59 frames kept" in result.stderr
     info = file_info(out)
@@ -284,8 +316,23 @@ def test_disconnect_mid_session_keeps_data_and_exits_3(original: Path, tmp_path:
 
 def test_malformed_lines_are_skipped_and_counted(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
     good = [json.dumps({"joints": {"a": i / 10}, "z": 0.3}) for i in range(5)]
-    payload = "\n".join(["\x00\x13garbage from a board reset", good[0], "{oops", good[1], '{"joints": {"b": 1}}',
-                         good[2], "", good[3], '{"z": "high"}', good[4]]) + "\n"  # fmt: skip
+    payload = (
+        "\n".join(
+            [
+                "\x00\x13garbage from a board reset",
+                good[0],
+                "{oops",
+                good[1],
+                '{"joints": {"b": 1}}',
+                good[2],
+                "",
+                good[3],
+                '{"z": "high"}',
+                good[4],
+            ]
+        )
+        + "\n"
+    )
     device = LineServer(payload.encode())
     with caplog.at_level("WARNING", logger="tactool.device"), pytest.raises(DeviceDisconnected) as caught:
         record_device(device.url, tmp_path / "m.mcap", "x")
@@ -372,8 +419,21 @@ def test_a_device_path_on_a_pseudo_terminal(tmp_path: Path) -> None:
 
 
 def test_a_silent_device_ends_at_duration_with_exit_2(tmp_path: Path) -> None:
-    result = CliRunner().invoke(cli, ["record", "device", "--port", "loop://", "--label", "x", "--duration", "0.3",
-                                      "--out", str(tmp_path / "silent.mcap")])  # fmt: skip
+    result = CliRunner().invoke(
+        cli,
+        [
+            "record",
+            "device",
+            "--port",
+            "loop://",
+            "--label",
+            "x",
+            "--duration",
+            "0.3",
+            "--out",
+            str(tmp_path / "silent.mcap"),
+        ],
+    )
     assert result.exit_code == 2
     assert result.stderr.strip() == (
         "tactool: error: loop://: no valid jsonl frame arrived (no data; check --format, see docs/device.md)"
@@ -384,8 +444,19 @@ def test_a_silent_device_ends_at_duration_with_exit_2(tmp_path: Path) -> None:
 
 
 def start_recorder(emulator: DeviceEmulator, out: Path) -> subprocess.Popen[str]:
-    cmd = [TACTOOL, "record", "device", "--port", emulator.url, "--format", emulator.fmt.value, "--label", "Doll1",
-           "--out", str(out)]  # fmt: skip
+    cmd = [
+        TACTOOL,
+        "record",
+        "device",
+        "--port",
+        emulator.url,
+        "--format",
+        emulator.fmt.value,
+        "--label",
+        "Doll1",
+        "--out",
+        str(out),
+    ]
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
@@ -426,8 +497,9 @@ def test_sigkill_leaves_a_part_file_that_info_reads_and_recover_mends(emulator: 
     (row,) = json.loads(info.stdout)
     assert row["clean"] is False and row["source"] == "device"
     mended = tmp_path / "mended.mcap"
-    rec = subprocess.run([TACTOOL, "recover", str(part), "--out", str(mended)], capture_output=True, text=True,
-                         timeout=30)  # fmt: skip
+    rec = subprocess.run(
+        [TACTOOL, "recover", str(part), "--out", str(mended)], capture_output=True, text=True, timeout=30
+    )
     assert rec.returncode == 0, rec.stderr
     frames = file_info(mended)["messages"]["/hand/joint_states"]
     print(f"sent {sent} frames, recovered {frames}")
@@ -437,9 +509,24 @@ def test_sigkill_leaves_a_part_file_that_info_reads_and_recover_mends(emulator: 
 
 
 def test_emulate_device_cli_serves_one_client_then_exits(original: Path, tmp_path: Path) -> None:
-    proc = subprocess.Popen([TACTOOL, "emulate-device", str(original), "--listen", "127.0.0.1:0", "--speed", "inf",
-                             "--format", "csv", "--clients", "1"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)  # fmt: skip
+    proc = subprocess.Popen(
+        [
+            TACTOOL,
+            "emulate-device",
+            str(original),
+            "--listen",
+            "127.0.0.1:0",
+            "--speed",
+            "inf",
+            "--format",
+            "csv",
+            "--clients",
+            "1",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         url = proc.stdout.readline().split()[-1]
         assert url.startswith("socket://127.0.0.1:")
@@ -453,14 +540,32 @@ def test_emulate_device_cli_serves_one_client_then_exits(original: Path, tmp_pat
 
 
 def test_emulate_device_cli_drop_end_makes_the_recorder_exit_3(original: Path, tmp_path: Path) -> None:
-    proc = subprocess.Popen([TACTOOL, "emulate-device", str(original), "--listen", "127.0.0.1:0", "--speed", "inf",
-                             "--clients", "1", "--drop-end"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)  # fmt: skip
+    proc = subprocess.Popen(
+        [
+            TACTOOL,
+            "emulate-device",
+            str(original),
+            "--listen",
+            "127.0.0.1:0",
+            "--speed",
+            "inf",
+            "--clients",
+            "1",
+            "--drop-end",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         url = proc.stdout.readline().split()[-1]
         out = tmp_path / "d.mcap"
-        rec = subprocess.run([TACTOOL, "record", "device", "--port", url, "--label", "Doll1", "--out", str(out)],
-                             capture_output=True, text=True, timeout=60)  # fmt: skip
+        rec = subprocess.run(
+            [TACTOOL, "record", "device", "--port", url, "--label", "Doll1", "--out", str(out)],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
         assert proc.wait(15) == 0
     finally:
         if proc.poll() is None:
@@ -475,7 +580,9 @@ def test_end_line_round_trip_and_is_not_a_frame(fmt: LineFormat) -> None:
     for frames in (None, 0, 382):
         line = format_end_line(fmt, frames)
         assert line.endswith("\n") and parse_end_line(line, fmt) == SessionEnd(frames)
-    frame = [line for _, line in session_lines(read_session(ROOT / 'recordings' / 'taps' / 'backward' / 'tap_00.mcap'), fmt)][-1]
+    frame = [
+        line for _, line in session_lines(read_session(ROOT / "recordings" / "taps" / "backward" / "tap_00.mcap"), fmt)
+    ][-1]
     assert parse_end_line(frame, fmt) is None
 
 
@@ -499,7 +606,6 @@ def test_emulator_refuses_bad_speed_and_a_busy_address(original: Path) -> None:
             DeviceEmulator(session, host, port)
 
 
-
 def test_the_bridge_script_in_the_docs_records(tmp_path: Path) -> None:
     doc = (ROOT / "docs" / "device.md").read_text()
     script = doc.split("```python\n", 1)[1].split("```", 1)[0]
@@ -515,8 +621,9 @@ def test_the_bridge_script_in_the_docs_records(tmp_path: Path) -> None:
 
         wait_for(listening)
         out = tmp_path / "bridge.mcap"
-        result = CliRunner().invoke(cli, ["record", "device", "--port", url, "--label", "Doll1", "--duration", "0.5",
-                                          "--out", str(out)])  # fmt: skip
+        result = CliRunner().invoke(
+            cli, ["record", "device", "--port", url, "--label", "Doll1", "--duration", "0.5", "--out", str(out)]
+        )
         assert result.exit_code == 0, result.output
     finally:
         bridge.kill()

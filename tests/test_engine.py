@@ -197,8 +197,13 @@ def test_three_features_score_and_floor_like_the_reference() -> None:
     S, M, D = 3, 2, 3
     a = rng.normal(size=(S, M, D, D))
     covars = a @ np.swapaxes(a, -1, -2) + 0.1 * np.eye(D)
-    params = (np.full(S, 1 / S), rng.dirichlet(np.ones(S), size=S), rng.dirichlet(np.ones(M), size=S),
-              rng.normal(size=(S, M, D)), covars)  # fmt: skip
+    params = (
+        np.full(S, 1 / S),
+        rng.dirichlet(np.ones(S), size=S),
+        rng.dirichlet(np.ones(M), size=S),
+        rng.normal(size=(S, M, D)),
+        covars,
+    )
     seqs = [rng.normal(size=(n, D)) for n in (30, 45)]
     m = GMMHMM(n_components=S, n_mix=M, covariance_type="full")
     m.n_features = D
@@ -222,8 +227,13 @@ def test_a_step_far_from_every_reachable_state_stays_finite(kernel: str) -> None
     unreachable one (hmmlearn, in log space, gives a finite value there; so must we)."""
     from hmmlearn.hmm import GMMHMM
 
-    params = (np.array([1.0, 0.0]), np.array([[1.0, 0.0], [0.0, 1.0]]), np.ones((2, 1)),
-              np.array([[[0.0, 0.0]], [[60.0, 60.0]]]), np.tile(np.eye(2), (2, 1, 1, 1)))  # fmt: skip
+    params = (
+        np.array([1.0, 0.0]),
+        np.array([[1.0, 0.0], [0.0, 1.0]]),
+        np.ones((2, 1)),
+        np.array([[[0.0, 0.0]], [[60.0, 60.0]]]),
+        np.tile(np.eye(2), (2, 1, 1, 1)),
+    )
     x = np.array([[1.0, 0.0], [59.0, 60.0], [60.0, 61.0]])  # from t = 1 far from state 0, the only one reachable
     m = GMMHMM(n_components=2, n_mix=1, covariance_type="full")
     m.n_features = 2

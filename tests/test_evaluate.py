@@ -23,9 +23,15 @@ def P(file: str, label: str, predicted: str, run: int, **ll: float) -> Predictio
 
 def test_summarize_matches_hand_counts() -> None:
     preds = [
-        P("a1", "A", "A", 0), P("a2", "A", "B", 0), P("b1", "B", "B", 0), P("b2", "B", "B", 0),
-        P("a1", "A", "A", 1), P("a2", "A", "A", 1), P("b1", "B", "A", 1), P("b2", "B", "B", 1),
-    ]  # fmt: skip
+        P("a1", "A", "A", 0),
+        P("a2", "A", "B", 0),
+        P("b1", "B", "B", 0),
+        P("b2", "B", "B", 0),
+        P("a1", "A", "A", 1),
+        P("a2", "A", "A", 1),
+        P("b1", "B", "A", 1),
+        P("b2", "B", "B", 1),
+    ]
     s = summarize(preds, classifier="hmm", protocol="leave-one-out", seconds=1.23456)
     assert s["runs"] == 2 and s["labels"] == ["A", "B"]
     assert s["accuracy"] == 6 / 8
@@ -46,7 +52,12 @@ def test_margin_is_footnote_4() -> None:
     assert doc["trajectories"] == [{"file": "a", "label": "A", "margins": [2.0, -6.0]}]
     # one trajectory in two runs: the run means are the margins themselves
     assert doc["per_label"]["A"] == {
-        "mean": -2.0, "std": 4.0, "std_of_run_means": 4.0, "runs": 2, "n": 2, "negative": 1
+        "mean": -2.0,
+        "std": 4.0,
+        "std_of_run_means": 4.0,
+        "runs": 2,
+        "n": 2,
+        "negative": 1,
     }
 
 
@@ -124,8 +135,9 @@ def test_dask_scheduler_gives_the_same_predictions() -> None:
     distributed = pytest.importorskip("distributed")
     features = hmm_features(labels=("A", "B"), n=2, T=30, seed=SEED)
     local = algorithm1(features, params=SMALL, runs=1, seed=SEED)
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, host="127.0.0.1", dashboard_address=None,
-                                  processes=True) as cluster:  # fmt: skip
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, host="127.0.0.1", dashboard_address=None, processes=True
+    ) as cluster:
         assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
         remote = algorithm1(features, params=SMALL, runs=1, seed=SEED, scheduler=cluster.scheduler_address)
     assert [p.loglik for p in remote.predictions] == [p.loglik for p in local.predictions]

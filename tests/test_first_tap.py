@@ -64,13 +64,24 @@ def test_report_has_the_papers_tables_and_fig5() -> None:
     assert any(line.split() == ["edge", "100%", "0%", "4"] for line in lines)
     assert any(line.split() == ["plane", "25.0%", "75.0%", "4"] for line in lines)
     rows = per_tap_rows(summary, taps)
-    assert [r["predicted"] for r in rows] == ["(train)", "plane", "plane", "edge", "plane",
-                                              "(train)", "edge", "edge", "edge", "edge"]
+    assert [r["predicted"] for r in rows] == [
+        "(train)",
+        "plane",
+        "plane",
+        "edge",
+        "plane",
+        "(train)",
+        "edge",
+        "edge",
+        "edge",
+        "edge",
+    ]
     assert rows[3]["correct"] is False and rows[3]["x_mm"] == 3.0
 
 
 def test_localise_finds_the_position_when_the_pattern_moves_with_it() -> None:
     """Pressure moves from taxel 1 towards taxel 12 as x grows: each 1-mm class is recognisable."""
+
     def sweep(seed: int) -> list:
         taps = []
         for i in range(6):
@@ -113,8 +124,11 @@ def test_localise_between_training_positions(train_seed: int) -> None:
         return [preprocess_tap(sim.tap(scenario, t.index, seed)) for t in taps]
 
     with sim:
-        result = localise(sweep("across", train_seed, "inside_mm", 0), sweep("across", train_seed + 1, "inside_mm", 1),
-                          key="inside_mm")  # fmt: skip
+        result = localise(
+            sweep("across", train_seed, "inside_mm", 0),
+            sweep("across", train_seed + 1, "inside_mm", 1),
+            key="inside_mm",
+        )
     assert len(result["classes"]) == 5 and len(result["taps"]) == 6  # trained at +4 … −4, tested at +5 … −5
     assert all(t["error_mm"] >= 1.0 for t in result["taps"])  # no test position was trained on
     assert result["mean_abs_error_mm"] < 0.5 * result["chance_any_mm"]

@@ -22,8 +22,10 @@ CASES = int(os.environ.get("TACTOOL_FUZZ_CASES", "1000"))
 def test_fuzzed_files_give_results_or_tactool_errors_only() -> None:
     print(f"fuzz seed={SEED} cases={CASES}")
     report = fuzz(SEED, CASES, face_frames=100)
-    print(f"{report.cases} cases in {report.seconds:.1f} s: {report.outcomes}; mutations {report.mutations}; "
-          f"largest peak {report.peak_ratio:.1%} of its budget")  # fmt: skip
+    print(
+        f"{report.cases} cases in {report.seconds:.1f} s: {report.outcomes}; mutations {report.mutations}; "
+        f"largest peak {report.peak_ratio:.1%} of its budget"
+    )
     assert report.cases == CASES
     assert not report.findings, "\n".join(map(str, report.findings[:20]))
     assert set(report.mutations) == set(MUTATIONS)  # every kind of mutation was tried

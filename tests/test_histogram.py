@@ -109,17 +109,20 @@ def _state() -> dict:
     return TaxelHistograms(edges=np.array([[0.0, 1.0, 2.0]]), prob=np.array([[0.25, 0.75]])).to_state()
 
 
-@pytest.mark.parametrize(("change", "message"), [
-    (lambda s: s.pop("prob"), "lacks 'prob'"),
-    (lambda s: s.update(prob=[[0.5, 0.6]]), "sum to 1.1"),
-    (lambda s: s.update(prob=[[1.0, 0.0]]), "0 or negative"),
-    (lambda s: s.update(prob=[[float("nan"), 0.5]]), "not finite"),
-    (lambda s: s.update(edges=[[0.0, 1.0]]), "edges must have shape"),
-    (lambda s: s.update(edges=[[0.0, 2.0, 1.0]]), "strictly increasing"),
-    (lambda s: s.update(prob="bad"), "not numeric"),
-    (lambda s: s.update(prob=[0.25, 0.75]), "probabilities must be"),
-    (lambda s: s.update(prob=[[0.25], [0.5, 0.5]]), "not numeric"),
-])
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda s: s.pop("prob"), "lacks 'prob'"),
+        (lambda s: s.update(prob=[[0.5, 0.6]]), "sum to 1.1"),
+        (lambda s: s.update(prob=[[1.0, 0.0]]), "0 or negative"),
+        (lambda s: s.update(prob=[[float("nan"), 0.5]]), "not finite"),
+        (lambda s: s.update(edges=[[0.0, 1.0]]), "edges must have shape"),
+        (lambda s: s.update(edges=[[0.0, 2.0, 1.0]]), "strictly increasing"),
+        (lambda s: s.update(prob="bad"), "not numeric"),
+        (lambda s: s.update(prob=[0.25, 0.75]), "probabilities must be"),
+        (lambda s: s.update(prob=[[0.25], [0.5, 0.5]]), "not numeric"),
+    ],
+)
 def test_state_validation(change, message) -> None:
     state = _state()
     change(state)
@@ -144,7 +147,8 @@ def test_model_file_round_trip(tmp_path) -> None:
 
     rng = np.random.default_rng(SEED)
     clf = HistogramClassifier(bins=9, alpha=0.5, random_state=3).fit(
-        [rng.normal(0, 1, (60, 12)), rng.normal(2, 1, (60, 12))], ["edge", "plane"])
+        [rng.normal(0, 1, (60, 12)), rng.normal(2, 1, (60, 12))], ["edge", "plane"]
+    )
     path = save_model(tmp_path / "taps.json", clf)
     back, doc = load_model(path)
     assert isinstance(back, HistogramClassifier) and doc["kind"] == "histogram"

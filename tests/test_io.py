@@ -126,7 +126,9 @@ def test_killed_writer_leaves_readable_part(tmp_path: Path) -> None:
     assert info["clean"] is False and info["label"] == "Doll1"
     assert info["messages"]["/hand/joint_states"] >= 290
     report = recover(part, out)
-    assert read_session(report.out, allow_partial=True).joint_position.shape[0] == info["messages"]["/hand/joint_states"]
+    assert (
+        read_session(report.out, allow_partial=True).joint_position.shape[0] == info["messages"]["/hand/joint_states"]
+    )
 
 
 def test_features_round_trip(tmp_path: Path) -> None:
@@ -185,9 +187,12 @@ def test_fast_cdr_decoders_agree_with_mcap_ros2(tmp_path: Path, session, monkeyp
 
     path = write_session(tmp_path / "s.mcap", session)
     fs = FeatureSet(
-        meta=SessionMeta(label="HOAP", experiment=Experiment.FACE_SCAN), coordinate_name="z",
-        coordinate=np.linspace(0, 1, 7), channel_names=("index", "middle"), values=np.arange(14.0).reshape(7, 2),
-    )  # fmt: skip
+        meta=SessionMeta(label="HOAP", experiment=Experiment.FACE_SCAN),
+        coordinate_name="z",
+        coordinate=np.linspace(0, 1, 7),
+        channel_names=("index", "middle"),
+        values=np.arange(14.0).reshape(7, 2),
+    )
     fpath = write_features(tmp_path / "f.mcap", fs)
     fast_s, fast_f = read_session(path), read_features(fpath)
     monkeypatch.setattr(reader, "fast_decoder", lambda *_: None)
@@ -219,25 +224,63 @@ def test_fast_cdr_encoders_match_mcap_ros2_bytes() -> None:
     t = 946_684_800_123_456_789
     stamp = {"sec": t // 10**9, "nanosec": t % 10**9}
     pos, layout, values = rng.normal(size=4), rng.normal(size=(12, 3)), rng.uniform(0, 255, (2, 12)).astype(np.float32)
-    assert cdr.encode_joint_state(t, "hand", ["a", "bb", "ccc", "d"], pos) == reference(schemas.JOINT_STATE, {
-        "header": {"stamp": stamp, "frame_id": "hand"}, "name": ["a", "bb", "ccc", "d"],
-        "position": pos.tolist(), "velocity": [], "effort": []})  # fmt: skip
+    assert cdr.encode_joint_state(t, "hand", ["a", "bb", "ccc", "d"], pos) == reference(
+        schemas.JOINT_STATE,
+        {
+            "header": {"stamp": stamp, "frame_id": "hand"},
+            "name": ["a", "bb", "ccc", "d"],
+            "position": pos.tolist(),
+            "velocity": [],
+            "effort": [],
+        },
+    )
     assert cdr.encode_taxels(t, "h", ["index", "middle"], values, "pressure-0-255", layout, layout) == reference(
-        schemas.TAXELS, {"header": {"stamp": stamp, "frame_id": "h"}, "finger_names": ["index", "middle"],
-                         "taxels_per_finger": 12, "values": values.ravel().tolist(), "encoding": "pressure-0-255",
-                         "layout": layout.ravel().tolist(), "normals": layout.ravel().tolist()})  # fmt: skip
+        schemas.TAXELS,
+        {
+            "header": {"stamp": stamp, "frame_id": "h"},
+            "finger_names": ["index", "middle"],
+            "taxels_per_finger": 12,
+            "values": values.ravel().tolist(),
+            "encoding": "pressure-0-255",
+            "layout": layout.ravel().tolist(),
+            "normals": layout.ravel().tolist(),
+        },
+    )
     assert cdr.encode_taxels(t, "", ["f"], values[:1], "capacitive-0-244", np.zeros(0), np.zeros(0)) == reference(
-        schemas.TAXELS, {"header": {"stamp": stamp, "frame_id": ""}, "finger_names": ["f"], "taxels_per_finger": 12,
-                         "values": values[0].tolist(), "encoding": "capacitive-0-244", "layout": [], "normals": []})  # fmt: skip
+        schemas.TAXELS,
+        {
+            "header": {"stamp": stamp, "frame_id": ""},
+            "finger_names": ["f"],
+            "taxels_per_finger": 12,
+            "values": values[0].tolist(),
+            "encoding": "capacitive-0-244",
+            "layout": [],
+            "normals": [],
+        },
+    )
     xyz, q = rng.normal(size=3), rng.normal(size=4)
-    assert cdr.encode_pose_stamped(t, "world", xyz, q) == reference(schemas.POSE_STAMPED, {
-        "header": {"stamp": stamp, "frame_id": "world"},
-        "pose": {"position": dict(zip("xyz", xyz.tolist(), strict=True)), "orientation": dict(zip("xyzw", q.tolist(), strict=True))}})  # fmt: skip
+    assert cdr.encode_pose_stamped(t, "world", xyz, q) == reference(
+        schemas.POSE_STAMPED,
+        {
+            "header": {"stamp": stamp, "frame_id": "world"},
+            "pose": {
+                "position": dict(zip("xyz", xyz.tolist(), strict=True)),
+                "orientation": dict(zip("xyzw", q.tolist(), strict=True)),
+            },
+        },
+    )
     row = rng.normal(size=5)
     for name, channels in (("z", ["index", "middle"]), ("t", [f"t{k:02d}" for k in range(1, 13)][:5])):
-        assert cdr.encode_features(t, name, name, 0.125, channels, row[: len(channels)]) == reference(schemas.FEATURES, {
-            "header": {"stamp": stamp, "frame_id": name}, "coordinate_name": name, "coordinate": 0.125,
-            "channel_names": channels, "values": row[: len(channels)].tolist()})  # fmt: skip
+        assert cdr.encode_features(t, name, name, 0.125, channels, row[: len(channels)]) == reference(
+            schemas.FEATURES,
+            {
+                "header": {"stamp": stamp, "frame_id": name},
+                "coordinate_name": name,
+                "coordinate": 0.125,
+                "channel_names": channels,
+                "values": row[: len(channels)].tolist(),
+            },
+        )
 
 
 def test_written_files_carry_a_data_section_crc_so_any_flipped_bit_is_caught(tmp_path: Path, session) -> None:
@@ -248,7 +291,8 @@ def test_written_files_carry_a_data_section_crc_so_any_flipped_bit_is_caught(tmp
     from mcap.stream_reader import StreamReader
 
     path = write_session(tmp_path / "s.mcap", session)
-    ends = [r for r in StreamReader(open(path, "rb"), emit_chunks=True).records if isinstance(r, DataEnd)]
+    with open(path, "rb") as fh:
+        ends = [r for r in StreamReader(fh, emit_chunks=True).records if isinstance(r, DataEnd)]
     assert ends and ends[0].data_section_crc != 0
     data = bytearray(path.read_bytes())
     at = data.index(b"Doll1")
@@ -342,7 +386,9 @@ def test_messages_whose_shapes_disagree_name_the_message(tmp_path: Path) -> None
 
 def test_partial_sessions_are_refused_then_flagged(tmp_path: Path) -> None:
     session = make_session(seed=8, n=3000)
-    session = session.__class__(**{**session.__dict__, "meta": session.meta.replace(params={"z_start_m": 0.3, "z_end_m": 0.0})})
+    session = session.__class__(
+        **{**session.__dict__, "meta": session.meta.replace(params={"z_start_m": 0.3, "z_end_m": 0.0})}
+    )
     path = write_session(tmp_path / "s.mcap", session)  # its hand moved 10 of the 30 cm planned
     with pytest.raises(PartialSessionError, match="travelled 10.0 cm of the 30.0 cm"):
         read_session(path)

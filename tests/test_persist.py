@@ -19,7 +19,9 @@ SEED = 0
 def fitted() -> GMMHMMClassifier:
     print(f"seed={SEED}")
     fs = hmm_features(labels=("A", "B"), n=3, T=40, seed=SEED)
-    return GMMHMMClassifier(n_states=2, n_mix=2, n_iter=20, random_state=SEED).fit([f.values for f in fs], [f.label for f in fs])
+    return GMMHMMClassifier(n_states=2, n_mix=2, n_iter=20, random_state=SEED).fit(
+        [f.values for f in fs], [f.label for f in fs]
+    )
 
 
 def test_round_trip_gives_the_same_likelihoods(fitted, tmp_path) -> None:
@@ -46,6 +48,7 @@ def _tampered(tmp_path, fitted, edit) -> str:
 def _set(label_key: str, value):
     def edit(doc):
         doc["models"]["A"][label_key] = value
+
     return edit
 
 
@@ -111,12 +114,16 @@ def test_an_edit_that_stays_valid_is_edited_or_corrupted(fitted, tmp_path) -> No
     assert loaded.loglik_by_label(X)["A"] != fitted.loglik_by_label(X)["A"]  # the edit is what was loaded
 
 
-@pytest.mark.parametrize("edit", [
-    lambda d: d.pop("checksum"),
-    lambda d: d["checksum"].update(algorithm="md5"),
-    lambda d: d["training"].update(files=["someone else's"]),
-    lambda d: d["params"].update(random_state=d["params"]["random_state"] + 1),
-], ids=["no checksum", "other algorithm", "training files", "a parameter"])  # fmt: skip
+@pytest.mark.parametrize(
+    "edit",
+    [
+        lambda d: d.pop("checksum"),
+        lambda d: d["checksum"].update(algorithm="md5"),
+        lambda d: d["training"].update(files=["someone else's"]),
+        lambda d: d["params"].update(random_state=d["params"]["random_state"] + 1),
+    ],
+    ids=["no checksum", "other algorithm", "training files", "a parameter"],
+)
 def test_every_field_is_covered(fitted, tmp_path, edit) -> None:
     with pytest.raises(ModelError, match="checksum"):
         load_model(_tampered(tmp_path, fitted, edit))
@@ -134,7 +141,10 @@ def test_the_checksum_survives_load_and_save_and_is_generic_over_kinds(fitted, t
     rng = np.random.default_rng(SEED)
     hist = make_classifier("histogram", bins=5).fit([rng.normal(0, 1, (40, 3)), rng.normal(2, 1, (40, 3))], ["a", "b"])
     hdoc = json.loads(save_model(tmp_path / "h.json", hist).read_text())
-    hdoc["models"]["a"]["prob"][0][0], hdoc["models"]["a"]["prob"][0][1] = hdoc["models"]["a"]["prob"][0][1], hdoc["models"]["a"]["prob"][0][0]
+    hdoc["models"]["a"]["prob"][0][0], hdoc["models"]["a"]["prob"][0][1] = (
+        hdoc["models"]["a"]["prob"][0][1],
+        hdoc["models"]["a"]["prob"][0][0],
+    )
     (tmp_path / "h2.json").write_text(json.dumps(hdoc))  # still sums to 1: only the checksum tells
     with pytest.raises(ModelError, match="edited or corrupted"):
         load_model(tmp_path / "h2.json")

@@ -73,7 +73,10 @@ def test_pieces_equations_2_and_3() -> None:
 
 def test_finger_joints_are_found_by_name() -> None:
     names = (
-        "l_hand_thumb_joint", "l_hand_index_distal_joint", "l_hand_index_proximal_joint", "l_hand_medium_proximal_joint"
+        "l_hand_thumb_joint",
+        "l_hand_index_distal_joint",
+        "l_hand_index_proximal_joint",
+        "l_hand_medium_proximal_joint",
     )
     assert finger_joint_indices(names) == {"index": 2, "middle": 3}
     with pytest.raises(FeatureError, match="no middle finger joint"):
@@ -84,14 +87,19 @@ def test_finger_joints_are_found_by_name() -> None:
     ("change", "message"),
     [
         (lambda s: dataclasses.replace(s, joint_t=s.joint_t[:5], joint_position=s.joint_position[:5]), "too short"),
-        (lambda s: dataclasses.replace(
-            s, joint_position=np.where(np.arange(len(s.joint_t))[:, None] == 7, np.nan, s.joint_position)),
-         "NaN or inf"),
+        (
+            lambda s: dataclasses.replace(
+                s, joint_position=np.where(np.arange(len(s.joint_t))[:, None] == 7, np.nan, s.joint_position)
+            ),
+            "NaN or inf",
+        ),
         (lambda s: dataclasses.replace(s, position=s.position * [1, 1, 0] + [0, 0, 0.2]), r"moved only 0\.00 mm"),
         (lambda s: dataclasses.replace(s, position=s.position * [1, 1, 0.01] + [0, 0, 0.2]), r"moved only 2\.00 mm"),
         (lambda s: dataclasses.replace(s, pose_t=s.pose_t[:0], position=s.position[:0]), "missing topic /hand/pose"),
-        (lambda s: dataclasses.replace(s, joint_t=s.joint_t[:0], joint_position=s.joint_position[:0]),
-         "missing topic /hand/joint_states"),
+        (
+            lambda s: dataclasses.replace(s, joint_t=s.joint_t[:0], joint_position=s.joint_position[:0]),
+            "missing topic /hand/joint_states",
+        ),
     ],
 )
 def test_unusable_sessions_are_refused_naming_the_file(change, message) -> None:

@@ -66,8 +66,9 @@ def _altered_after(session, cut: int, rng: np.random.Generator):
     contact, another drift, noise (anything a later part of the recording might hold)."""
     taxels = session.taxels.copy()
     rest = taxels[cut:]
-    taxels[cut:] = np.clip(rest - rng.uniform(-40, 40, (1, 1, rest.shape[2]))
-                           + rng.normal(0, 5, rest.shape), 0, 244).round()  # fmt: skip
+    taxels[cut:] = np.clip(
+        rest - rng.uniform(-40, 40, (1, 1, rest.shape[2])) + rng.normal(0, 5, rest.shape), 0, 244
+    ).round()
     return dataclasses.replace(session, taxels=taxels)
 
 
@@ -112,13 +113,17 @@ def test_threshold_decision_at_n_does_not_change_when_later_samples_do(seed: int
     with TapSimulator() as sim:
         model = fit_histograms([preprocess_tap(sim.tap("backward", i, seed)) for i in (0, 10)], 20, 0)
         sessions = {index: sim.tap("backward", index, seed) for index in (5, 15, 19)}
-    for index, session in sessions.items():
+    for session in sessions.values():
         for threshold in (0.99, 0.999999):
             predicted, posterior, used = classify_until_sure(model, preprocess_tap(session), threshold)
             # Streamed: one raw sample at a time, the decision at the first sure sample.
-            online = OnlineTap(baseline_samples=DEFAULTS["baseline_samples"], guard=DEFAULTS["guard"],
-                               edge_samples=DEFAULTS["edge_samples"], noise_k=DEFAULTS["noise_k"],
-                               min_rise=DEFAULTS["min_rise"])  # fmt: skip
+            online = OnlineTap(
+                baseline_samples=DEFAULTS["baseline_samples"],
+                guard=DEFAULTS["guard"],
+                edge_samples=DEFAULTS["edge_samples"],
+                noise_k=DEFAULTS["noise_k"],
+                min_rise=DEFAULTS["min_rise"],
+            )
             rows, decided = [], None
             for t, raw_row in enumerate(to_pressure(session.taxels[:, 0, :], session.taxel_encoding)):
                 out = online.push(raw_row)
@@ -137,8 +142,9 @@ def test_threshold_decision_at_n_does_not_change_when_later_samples_do(seed: int
 
 def test_pressure_encoding_is_not_inverted() -> None:
     session = make_tap_session("plane", seed=5)
-    flipped = dataclasses.replace(session, taxels=(244.0 - session.taxels).astype(np.float32),
-                                  taxel_encoding=TaxelEncoding.PRESSURE_0_255)
+    flipped = dataclasses.replace(
+        session, taxels=(244.0 - session.taxels).astype(np.float32), taxel_encoding=TaxelEncoding.PRESSURE_0_255
+    )
     np.testing.assert_allclose(preprocess_tap(flipped).values, preprocess_tap(session).values, atol=1e-4)
 
 

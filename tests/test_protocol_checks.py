@@ -23,9 +23,14 @@ SMALL_HMM = {"n_states": 3, "n_mix": 1, "n_iter": 10, "engine": "hmmlearn"}
 def _sequence(label: str, index: int, mean: float, sd: float, rng: np.random.Generator, T: int = 40) -> FeatureSet:
     X = mean + sd * rng.standard_normal((T, 2))
     meta = SessionMeta(label=label, experiment=Experiment.FACE_SCAN, index=index, source=Source.SIM, seed=0)
-    return FeatureSet(meta, "z", np.linspace(0.3, 0.1, T), ("index", "middle"), X,
-                      {"preprocess": "synthetic", "params": {"grid": T}, "t0_ns": SIM_EPOCH_NS,
-                       "file": f"{label}_{index:02d}.mcap"})  # fmt: skip
+    return FeatureSet(
+        meta,
+        "z",
+        np.linspace(0.3, 0.1, T),
+        ("index", "middle"),
+        X,
+        {"preprocess": "synthetic", "params": {"grid": T}, "t0_ns": SIM_EPOCH_NS, "file": f"{label}_{index:02d}.mcap"},
+    )
 
 
 def _odd_one_out(seed: int) -> list[FeatureSet]:

@@ -61,8 +61,9 @@ def _session_copy(path: Path, edit) -> None:
 
 def _frames_writer(path: Path, frames) -> None:
     s = read_session(FACE)
-    with SessionWriter(path, s.meta, joint_names=s.joint_names, finger_names=s.finger_names,
-                       taxel_encoding=s.taxel_encoding) as w:  # fmt: skip
+    with SessionWriter(
+        path, s.meta, joint_names=s.joint_names, finger_names=s.finger_names, taxel_encoding=s.taxel_encoding
+    ) as w:
         for f in frames(s):
             w.write(f)
 
@@ -132,11 +133,13 @@ def build_inputs(root: Path) -> dict[str, tuple[str, Path]]:
     CliRunner().invoke(cli, ["preprocess", str(FACE), "--out", str(features), "-q"], catch_exceptions=False)
     out["a feature file where a session is expected"] = ("features", next(features.rglob("*.mcap")))
 
-    for name, build in (("a wrong taxel count", lambda p: _frames_writer(p, _wrong_taxel_count)),
-                        ("timestamps going backwards", lambda p: _frames_writer(p, _backwards)),
-                        ("NaN values", lambda p: _session_copy(p, _nan)),
-                        ("inf values", lambda p: _session_copy(p, _inf)),
-                        ("a single sample", lambda p: _session_copy(p, _single))):  # fmt: skip
+    for name, build in (
+        ("a wrong taxel count", lambda p: _frames_writer(p, _wrong_taxel_count)),
+        ("timestamps going backwards", lambda p: _frames_writer(p, _backwards)),
+        ("NaN values", lambda p: _session_copy(p, _nan)),
+        ("inf values", lambda p: _session_copy(p, _inf)),
+        ("a single sample", lambda p: _session_copy(p, _single)),
+    ):
         path = root / f"{name}.mcap"
         build(path)
         out[name] = ("session", path)
@@ -175,8 +178,17 @@ def command(name: str, path: Path, out: Path, model: Path) -> list[str]:
         "recover": ["recover", p, "--out", str(out / "mended.mcap")],
         "preprocess": ["preprocess", p, "--out", str(out / "features")],
         "export": ["export", p, "--out", str(out / "table.csv")],
-        "train": ["train", p, str(RECORDINGS / "faces" / "HOAP" / "HOAP_00.mcap"), "--out", str(out / "m.json"),
-                  "--states", "2", "--mix", "1"],
+        "train": [
+            "train",
+            p,
+            str(RECORDINGS / "faces" / "HOAP" / "HOAP_00.mcap"),
+            "--out",
+            str(out / "m.json"),
+            "--states",
+            "2",
+            "--mix",
+            "1",
+        ],
         "classify": ["classify", "--model", str(model), p],
         "crossval": ["crossval", p, "--runs", "1", "--states", "2", "--mix", "1", "--save-json", str(out / "cv.json")],
         "margin": ["margin", p, "--runs", "1", "--states", "2", "--mix", "1", "--save-json", str(out / "m.json")],
@@ -185,8 +197,18 @@ def command(name: str, path: Path, out: Path, model: Path) -> list[str]:
     }[name]
 
 
-FILE_COMMANDS = ["info", "recover", "preprocess", "export", "train", "classify", "crossval", "margin", "view",
-                 "emulate-device"]  # fmt: skip
+FILE_COMMANDS = [
+    "info",
+    "recover",
+    "preprocess",
+    "export",
+    "train",
+    "classify",
+    "crossval",
+    "margin",
+    "view",
+    "emulate-device",
+]
 SESSION_COMMANDS = ["info", "preprocess", "export", "train", "classify", "crossval", "margin"]
 #: Inputs each command is given: a feature file is a bad input only where a raw session is required.
 FEATURE_COMMANDS = ["preprocess", "emulate-device"]
@@ -266,8 +288,12 @@ COLUMNS = FILE_COMMANDS
 
 def matrix_text(rows: dict[str, dict[str, str]]) -> str:
     """One row per input: each command's exit code, then the message the analysis commands give."""
-    lines = [BEGIN, "", "| input | " + " | ".join(f"`{c}`" for c in COLUMNS) + " | the one line (analysis commands) |",
-             "|---|" + "---|" * (len(COLUMNS) + 1)]  # fmt: skip
+    lines = [
+        BEGIN,
+        "",
+        "| input | " + " | ".join(f"`{c}`" for c in COLUMNS) + " | the one line (analysis commands) |",
+        "|---|" + "---|" * (len(COLUMNS) + 1),
+    ]
     for name, cells in rows.items():
         codes = [cells[c].split(":", 1)[0] if c in cells else "" for c in COLUMNS]
         message = next((cells[c] for c in ("preprocess", "classify", "info", "recover") if c in cells), "")
@@ -290,7 +316,9 @@ def check_docs(rows: dict[str, dict[str, str]]) -> None:
     if os.environ.get("TACTOOL_UPDATE_DOCS"):
         DOCS.write_text(new)
         return
-    assert new == text, "docs/reliability.md's matrix is out of date: TACTOOL_UPDATE_DOCS=1 pytest tests/test_reliability.py"
+    assert new == text, (
+        "docs/reliability.md's matrix is out of date: TACTOOL_UPDATE_DOCS=1 pytest tests/test_reliability.py"
+    )
 
 
 # -- batches: every bad file named; --skip-invalid; --allow-partial -------------------------------
@@ -312,7 +340,9 @@ def test_a_batch_names_every_bad_file_and_writes_nothing(batch: Path, tmp_path: 
     result = CliRunner().invoke(cli, ["preprocess", str(batch), "--out", str(tmp_path / "f")])
     assert result.exit_code == 2
     lines = result.stderr.strip().splitlines()
-    assert [line.split(": ")[2] for line in lines[:-1]] == [str(batch / f) for f in ("Doll1_half.mcap", "empty.mcap", "notes.mcap")]
+    assert [line.split(": ")[2] for line in lines[:-1]] == [
+        str(batch / f) for f in ("Doll1_half.mcap", "empty.mcap", "notes.mcap")
+    ]
     assert lines[-1] == "tactool: error: 3 of 9 inputs are bad (--skip-invalid goes on without them)"
     assert not (tmp_path / "f").exists()
 
@@ -327,8 +357,9 @@ def warnings(caplog: pytest.LogCaptureFixture):
 
 
 def test_skip_invalid_goes_on_and_says_what_it_skipped(batch: Path, tmp_path: Path, warnings) -> None:
-    result = CliRunner().invoke(cli, ["crossval", str(batch), "--runs", "1", "--states", "2", "--mix", "1",
-                                      "--skip-invalid", "--json"])  # fmt: skip
+    result = CliRunner().invoke(
+        cli, ["crossval", str(batch), "--runs", "1", "--states", "2", "--mix", "1", "--skip-invalid", "--json"]
+    )
     assert result.exit_code == 0, result.output
     doc = json.loads(result.stdout)
     assert sorted(Path(s["file"]).name for s in doc["skipped"]) == ["Doll1_half.mcap", "empty.mcap", "notes.mcap"]
@@ -361,29 +392,42 @@ def test_a_scan_short_of_its_label_is_partial_even_when_its_file_is_clean(batch:
         setattr(short, name, getattr(short, name)[:keep])
     own = write_session(tmp_path / "own" / "Doll1_short.mcap", short)  # its metadata says how far it should go
     result = CliRunner().invoke(cli, ["preprocess", str(own), "--out", str(tmp_path / "f")])
-    assert result.exit_code == 2 and re.search(r"travelled \d+\.\d cm of the \d+\.\d cm of z it was to scan", result.stderr), result.output
+    assert result.exit_code == 2 and re.search(
+        r"travelled \d+\.\d cm of the \d+\.\d cm of z it was to scan", result.stderr
+    ), result.output
     short.meta = short.meta.replace(params={})  # no planned extent: only its label's other scans can tell
     peer = write_session(tmp_path / "peer" / "Doll1_short.mcap", short)
     alone = CliRunner().invoke(cli, ["preprocess", str(peer), "--out", str(tmp_path / "g")])
     assert alone.exit_code == 0, alone.output  # nothing to compare it with
     others = [str(batch / f"Doll1_0{i}.mcap") for i in range(3)]
     result = CliRunner().invoke(cli, ["preprocess", str(peer), *others, "--out", str(tmp_path / "h")])
-    assert result.exit_code == 2 and re.search(r"well short of the \d+\.\d cm \(median\) of the other 3 Doll1 scans", result.stderr)
+    assert result.exit_code == 2 and re.search(
+        r"well short of the \d+\.\d cm \(median\) of the other 3 Doll1 scans", result.stderr
+    )
 
 
 # -- Ctrl-C: a real SIGINT to a real process ----------------------------------------------------
 @pytest.mark.slow
-@pytest.mark.parametrize("args", [
-    ["preprocess", "recordings/faces", "--out", "{out}/features"],
-    ["export", "recordings/faces", "--out", "{out}/table.csv"],
-    ["train", "recordings/faces", "--out", "{out}/m.json", "--states", "3", "--mix", "1"],
-    ["crossval", "recordings/faces", "--runs", "1", "--states", "3", "--mix", "1", "--save-json", "{out}/cv.json"],
-], ids=["preprocess", "export", "train", "crossval"])  # fmt: skip
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["preprocess", "recordings/faces", "--out", "{out}/features"],
+        ["export", "recordings/faces", "--out", "{out}/table.csv"],
+        ["train", "recordings/faces", "--out", "{out}/m.json", "--states", "3", "--mix", "1"],
+        ["crossval", "recordings/faces", "--runs", "1", "--states", "3", "--mix", "1", "--save-json", "{out}/cv.json"],
+    ],
+    ids=["preprocess", "export", "train", "crossval"],
+)
 def test_ctrl_c_leaves_nothing_half_written_and_exits_130(args: list[str], tmp_path: Path) -> None:
     out = tmp_path / "out"
     out.mkdir()
-    proc = subprocess.Popen([TACTOOL, *(a.format(out=out) for a in args)], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)  # fmt: skip
+    proc = subprocess.Popen(
+        [TACTOOL, *(a.format(out=out) for a in args)],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     time.sleep(1.5)  # mid-run: reading the 40 scans takes several seconds
     assert proc.poll() is None, "finished before the signal"
     proc.send_signal(signal.SIGINT)

@@ -19,8 +19,15 @@ from tactool.io import read_session
 from tactool.session import Experiment, Source, TaxelEncoding
 from tactool.sim import hand as hand_model
 from tactool.sim._bullet import pybullet
-from tactool.sim.face_scan import (RECORD_HZ, Controller, FaceSimulator, clearance, record_faces, run_scan,
-                                   simulate_scan)  # fmt: skip
+from tactool.sim.face_scan import (
+    RECORD_HZ,
+    Controller,
+    FaceSimulator,
+    clearance,
+    record_faces,
+    run_scan,
+    simulate_scan,
+)
 from tactool.sim.faces import FACE_NAMES, load_face
 
 SEED = 11
@@ -216,13 +223,20 @@ def test_the_simulator_owns_its_world_and_closes_it():
 
 def test_file_contents_round_trip(tmp_path, sim):
     runner = CliRunner()
-    result = runner.invoke(cli, ["record", "sim-face", "--face", "Doll2", "--trajectories", "1",
-                                 "--seed", str(SEED), "--out", str(tmp_path)])  # fmt: skip
+    result = runner.invoke(
+        cli,
+        ["record", "sim-face", "--face", "Doll2", "--trajectories", "1", "--seed", str(SEED), "--out", str(tmp_path)],
+    )
     assert result.exit_code == 0, result.output
     session = read_session(tmp_path / "Doll2_00.mcap")
     meta = session.meta
     assert (meta.label, meta.experiment, meta.index, meta.source, meta.seed) == (
-        "Doll2", Experiment.FACE_SCAN, 0, Source.SIM, SEED)
+        "Doll2",
+        Experiment.FACE_SCAN,
+        0,
+        Source.SIM,
+        SEED,
+    )
     for key in ("horizontal_offset_m", "hand_face_distance_m", "speed_scale", "pd_kp", "pd_kd", "pd_target"):
         assert key in meta.params
     assert session.taxel_encoding == TaxelEncoding.PRESSURE_0_255
@@ -310,8 +324,10 @@ def test_recorded_z_carries_the_end_effector_error_and_scans_vary(seed):
     assert s.meta.params["z_offset_m"] == round(m.z_offset, 6) and s.meta.params["z_scale"] == round(m.z_scale, 6)
     with FaceSimulator() as sim:
         pads = sim.nominal_pads
-    others = [face_scan.plan_motion(load_face("Robota"), i, 10, face_scan.trajectory_rng("Robota", i, seed), pads)
-              for i in range(10)]  # fmt: skip
+    others = [
+        face_scan.plan_motion(load_face("Robota"), i, 10, face_scan.trajectory_rng("Robota", i, seed), pads)
+        for i in range(10)
+    ]
     starts = np.array([o.z_start for o in others])
     assert np.ptp(starts) > 0.001 and np.ptp(starts) <= 2 * face_scan.START_STOP_JITTER
     assert len({round(o.z_offset, 6) for o in others}) == 10

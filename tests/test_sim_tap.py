@@ -12,8 +12,8 @@ from click.testing import CliRunner
 
 from tactool.cli import cli
 from tactool.io import read_session
-from tactool.session import SIM_EPOCH_NS, Experiment, Source, TaxelEncoding
 from tactool.sensor import CAPACITIVE_NO_CONTACT as NO_CONTACT
+from tactool.session import SIM_EPOCH_NS, Experiment, Source, TaxelEncoding
 from tactool.sim.tap import TapModel, TapSimulator, record_taps, scenario_taps, simulate_tap
 
 SEED = 0

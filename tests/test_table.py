@@ -26,4 +26,11 @@ def test_explicit_alignment_and_no_trailing_spaces():
 
 
 def test_cells():
-    assert [cell(v) for v in (0.0001234, 0.5, 2.0, 1234.56, True, "x")] == ["0.000123", "0.5", "2", "1234.6", "True", "x"]
+    assert [cell(v) for v in (0.0001234, 0.5, 2.0, 1234.56, True, "x")] == [
+        "0.000123",
+        "0.5",
+        "2",
+        "1234.6",
+        "True",
+        "x",
+    ]

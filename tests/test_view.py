@@ -25,8 +25,12 @@ from tactool.session import SIM_EPOCH_NS, Experiment, Session, SessionMeta, Taxe
 SEED = 20261213
 REPO = Path(__file__).resolve().parent.parent
 RECORDINGS = REPO / "recordings"
-JOINTS = ("l_hand_index_proximal_joint", "l_hand_index_distal_joint",
-          "l_hand_medium_proximal_joint", "l_hand_medium_distal_joint")  # fmt: skip
+JOINTS = (
+    "l_hand_index_proximal_joint",
+    "l_hand_index_distal_joint",
+    "l_hand_medium_proximal_joint",
+    "l_hand_medium_distal_joint",
+)
 
 
 @pytest.fixture(autouse=True)
@@ -44,13 +48,23 @@ def face_session(label: str, index: int, n: int, rng: np.random.Generator) -> Se
     prox = 0.5 + 0.2 * np.sin(40 * z + index) + rng.normal(0, 0.002, n)
     q = np.column_stack([prox, 1.1 * prox, prox + 0.1, 1.1 * (prox + 0.1)])
     return Session(
-        meta=SessionMeta(label=label, experiment=Experiment.FACE_SCAN, index=index, seed=SEED,
-                         params={"horizontal_offset_m": 0.01 * index}),
-        joint_names=JOINTS, joint_t=t, joint_position=q, finger_names=("index", "middle"),
-        taxel_t=t, taxels=rng.uniform(0, 120, (n, 2, 12)).astype(np.float32),
-        pose_t=t, position=np.column_stack([np.zeros(n), np.full(n, 0.1), z]),
+        meta=SessionMeta(
+            label=label,
+            experiment=Experiment.FACE_SCAN,
+            index=index,
+            seed=SEED,
+            params={"horizontal_offset_m": 0.01 * index},
+        ),
+        joint_names=JOINTS,
+        joint_t=t,
+        joint_position=q,
+        finger_names=("index", "middle"),
+        taxel_t=t,
+        taxels=rng.uniform(0, 120, (n, 2, 12)).astype(np.float32),
+        pose_t=t,
+        position=np.column_stack([np.zeros(n), np.full(n, 0.1), z]),
         orientation=np.tile([0.0, 0.0, 0.0, 1.0], (n, 1)),
-    )  # fmt: skip
+    )
 
 
 def tap_session(label: str, index: int, n: int, rng: np.random.Generator) -> Session:
@@ -59,12 +73,23 @@ def tap_session(label: str, index: int, n: int, rng: np.random.Generator) -> Ses
     raw = 243.0 - rng.uniform(0, 1, (n, 1, 12))
     raw[n // 3 : 2 * n // 3, 0, :] -= 80.0 if label == "plane" else np.linspace(20, 120, 12)
     return Session(
-        meta=SessionMeta(label=label, experiment=Experiment.TAP, index=index, seed=SEED,
-                         params={"x_mm": float(index), "scenario": "backward"}),
-        joint_names=("table_x", "table_y", "table_z"), joint_t=t, joint_position=np.zeros((n, 3)),
-        finger_names=("fingertip",), taxel_encoding=TaxelEncoding.CAPACITIVE_0_244, taxel_t=t,
-        taxels=raw.astype(np.float32), pose_t=t, position=np.column_stack([np.full(n, index / 1000), np.zeros(n), np.zeros(n)]),
-    )  # fmt: skip
+        meta=SessionMeta(
+            label=label,
+            experiment=Experiment.TAP,
+            index=index,
+            seed=SEED,
+            params={"x_mm": float(index), "scenario": "backward"},
+        ),
+        joint_names=("table_x", "table_y", "table_z"),
+        joint_t=t,
+        joint_position=np.zeros((n, 3)),
+        finger_names=("fingertip",),
+        taxel_encoding=TaxelEncoding.CAPACITIVE_0_244,
+        taxel_t=t,
+        taxels=raw.astype(np.float32),
+        pose_t=t,
+        position=np.column_stack([np.full(n, index / 1000), np.zeros(n), np.zeros(n)]),
+    )
 
 
 @pytest.fixture(scope="module")
@@ -82,29 +107,57 @@ def dataset(tmp_path_factory: pytest.TempPathFactory) -> dict:
         sessions[f"/taps/backward/{label}/tap_{i:02d}"] = s = tap_session(label, i, 90, rng)
         write_session(root / "rec" / "taps" / "backward" / f"tap_{i:02d}.mcap", s)
     crossval = {
-        "classifier": "hmm", "protocol": "leave-one-out", "runs": 2, "labels": ["Doll1", "HOAP"], "accuracy": 0.75,
-        "per_label": {"Doll1": {"accuracy": 0.5, "median": 0.5, "q1": 0.25, "q3": 0.75, "min": 0.0, "max": 1.0},
-                      "HOAP": {"accuracy": 1.0, "median": 1.0, "q1": 1.0, "q3": 1.0, "min": 1.0, "max": 1.0}},
+        "classifier": "hmm",
+        "protocol": "leave-one-out",
+        "runs": 2,
+        "labels": ["Doll1", "HOAP"],
+        "accuracy": 0.75,
+        "per_label": {
+            "Doll1": {"accuracy": 0.5, "median": 0.5, "q1": 0.25, "q3": 0.75, "min": 0.0, "max": 1.0},
+            "HOAP": {"accuracy": 1.0, "median": 1.0, "q1": 1.0, "q3": 1.0, "min": 1.0, "max": 1.0},
+        },
         "misclassified": {"mean": 1.0, "std": 1.0, "best_run": 0},
         "confusion": {"labels": ["Doll1", "HOAP"], "counts": [[2, 2], [0, 4]]},
         "trajectories": [{"file": "a.mcap", "label": "Doll1", "correct_runs": 1, "predicted": {"HOAP": 1}}],
         "seconds": 1.0,
-    }  # fmt: skip
+    }
     margin = {
         "per_label": {"Doll1": {"mean": 2.0, "std": 3.0}, "HOAP": {"mean": 500.0, "std": 10.0}},
-        "trajectories": [{"file": "d0.mcap", "label": "Doll1", "margins": [5.0, 4.0]},
-                         {"file": "d1.mcap", "label": "Doll1", "margins": [-1.5, 2.0]},
-                         {"file": "h0.mcap", "label": "HOAP", "margins": [510.0, 490.0]}],
-    }  # fmt: skip
+        "trajectories": [
+            {"file": "d0.mcap", "label": "Doll1", "margins": [5.0, 4.0]},
+            {"file": "d1.mcap", "label": "Doll1", "margins": [-1.5, 2.0]},
+            {"file": "h0.mcap", "label": "HOAP", "margins": [510.0, 490.0]},
+        ],
+    }
     taps = {
-        "classifier": "histogram", "protocol": "first-tap", "runs": 1, "labels": ["edge", "plane"], "accuracy": 0.5,
+        "classifier": "histogram",
+        "protocol": "first-tap",
+        "runs": 1,
+        "labels": ["edge", "plane"],
+        "accuracy": 0.5,
         "per_label": {"edge": {"accuracy": 1.0}, "plane": {"accuracy": 0.0}},
         "confusion": {"labels": ["edge", "plane"], "counts": [[1, 0], [1, 0]]},
-        "trajectories": [{"file": "t1.mcap", "label": "plane", "runs": 1, "correct_runs": 0, "predicted": {"edge": 1},
-                          "x_mm": 1.0, "scenario": "backward"},
-                         {"file": "t3.mcap", "label": "edge", "runs": 1, "correct_runs": 1, "predicted": {},
-                          "x_mm": 3.0, "scenario": "backward"}],
-    }  # fmt: skip
+        "trajectories": [
+            {
+                "file": "t1.mcap",
+                "label": "plane",
+                "runs": 1,
+                "correct_runs": 0,
+                "predicted": {"edge": 1},
+                "x_mm": 1.0,
+                "scenario": "backward",
+            },
+            {
+                "file": "t3.mcap",
+                "label": "edge",
+                "runs": 1,
+                "correct_runs": 1,
+                "predicted": {},
+                "x_mm": 3.0,
+                "scenario": "backward",
+            },
+        ],
+    }
     for name, doc in (("crossval", crossval), ("margin", margin), ("taps_crossval", taps)):
         (root / f"{name}.json").write_text(json.dumps(doc))
     return {"root": root, "sessions": sessions, "crossval": crossval, "margin": margin}
@@ -121,8 +174,7 @@ def read_rrd(path: Path) -> tuple[Counter, Counter, dict[str, set[str]], int]:
     columns: dict[str, set[str]] = {}
     for chunk in reader.stream():
         (static if chunk.is_static else temporal)[chunk.entity_path] += chunk.num_rows
-        columns.setdefault(chunk.entity_path, set()).update(
-            n for n in chunk.to_record_batch().schema.names if ":" in n)  # fmt: skip
+        columns.setdefault(chunk.entity_path, set()).update(n for n in chunk.to_record_batch().schema.names if ":" in n)
     return temporal, static, columns, len(reader.blueprints())
 
 
@@ -201,8 +253,10 @@ def test_feature_files_find_their_raw_recording(dataset: dict, tmp_path: Path) -
 
 def test_results_documents(dataset: dict, tmp_path: Path) -> None:
     root = dataset["root"]
-    _, static, columns, _ = view_save([str(root / "crossval.json"), str(root / "margin.json"),
-                                       str(root / "taps_crossval.json")], tmp_path / "results.rrd")  # fmt: skip
+    _, static, columns, _ = view_save(
+        [str(root / "crossval.json"), str(root / "margin.json"), str(root / "taps_crossval.json")],
+        tmp_path / "results.rrd",
+    )
     assert not any(p.startswith(("/faces", "/taps")) for p in static)
     for part in ("accuracy", "confusion", "confusion_table", "summary", "boxplot/median", "boxplot/quartiles"):
         assert static[f"/results/crossval/{part}"] == 1, part
@@ -235,7 +289,10 @@ def test_result_plots_name_classes_and_write_counts(dataset: dict, tmp_path: Pat
     cv = "/results/crossval"
     assert labels[f"{cv}/confusion_plot/counts"] == ["2", "2", "0", "4"]  # written in the cells, rows true
     assert labels[f"{cv}/confusion_plot/axes/cols"] == ["Doll1", "HOAP"] == labels[f"{cv}/confusion_plot/axes/rows"]
-    assert labels[f"{cv}/confusion_plot/colorbar_ticks"][0] == "0" and labels[f"{cv}/confusion_plot/colorbar_ticks"][-1] == "4"
+    assert (
+        labels[f"{cv}/confusion_plot/colorbar_ticks"][0] == "0"
+        and labels[f"{cv}/confusion_plot/colorbar_ticks"][-1] == "4"
+    )
     assert labels[f"{cv}/accuracy_plot/axes/xticks"] == ["Doll1", "HOAP"]  # bars by class, not 0, 1
     assert labels[f"{cv}/accuracy_plot/values"] == ["50%", "100%"]
     assert labels[f"{cv}/boxplot/axes/xticks"] == ["Doll1", "HOAP"]
@@ -363,7 +420,9 @@ def test_bad_inputs_exit_2_and_name_the_file(dataset: dict, tmp_path: Path) -> N
 
 def test_save_excludes_the_viewers(dataset: dict, tmp_path: Path) -> None:
     for mode in ("--spawn", "--serve"):
-        result = CliRunner().invoke(cli, ["view", str(dataset["root"] / "margin.json"), "--save", str(tmp_path / "x.rrd"), mode])
+        result = CliRunner().invoke(
+            cli, ["view", str(dataset["root"] / "margin.json"), "--save", str(tmp_path / "x.rrd"), mode]
+        )
         assert result.exit_code == 2 and "exclude" in result.output
     assert not (tmp_path / "x.rrd").exists()
 
@@ -412,7 +471,9 @@ def scalars(path: Path, entity: str) -> np.ndarray:
         if chunk.entity_path == entity and not chunk.is_static:
             batch = chunk.to_record_batch()
             timeline = chunk.timeline_names[0]
-            rows += list(zip(batch.column(timeline).to_pylist(), batch.column("Scalars:scalars").to_pylist(), strict=True))
+            rows += list(
+                zip(batch.column(timeline).to_pylist(), batch.column("Scalars:scalars").to_pylist(), strict=True)
+            )
     rows.sort(key=lambda r: r[0])
     return np.array([v[0] for _, v in rows], dtype=np.float64)
 
@@ -428,8 +489,9 @@ def test_rerun_mcap_convert_shows_joint_states_natively(dataset: dict, tmp_path:
         pytest.skip("the rerun CLI is not installed")
     src = dataset["root"] / "rec" / "faces" / "Doll1" / "Doll1_01.mcap"
     out = tmp_path / "converted.rrd"
-    subprocess.run([exe, "mcap", "convert", str(src), "-o", str(out)], env=dict(os.environ), capture_output=True,
-                   timeout=120)  # fmt: skip
+    subprocess.run(
+        [exe, "mcap", "convert", str(src), "-o", str(out)], env=dict(os.environ), capture_output=True, timeout=120
+    )
     # it exits 0 even when it fails: judge it by what it wrote
     assert out.exists() and out.stat().st_size > 0
     temporal, _, columns, _ = read_rrd(out)
@@ -459,7 +521,9 @@ def test_the_sample_dataset(tmp_path: Path) -> None:
     for f in taps[:: max(1, len(taps) // 4)]:
         s = read_session(f)
         scenario = s.meta.params.get("scenario", f.parent.name)
-        assert temporal[f"/taps/{scenario}/{s.meta.label}/tap_{s.meta.index:02d}/taxels/{s.finger_names[0]}"] == len(s.taxel_t)
+        assert temporal[f"/taps/{scenario}/{s.meta.label}/tap_{s.meta.index:02d}/taxels/{s.finger_names[0]}"] == len(
+            s.taxel_t
+        )
 
 
 def test_rerun_verifies_the_saved_file(dataset: dict, tmp_path: Path) -> None:
@@ -468,8 +532,9 @@ def test_rerun_verifies_the_saved_file(dataset: dict, tmp_path: Path) -> None:
         pytest.skip("the rerun CLI is not installed")
     out = tmp_path / "verify.rrd"
     view_save([str(dataset["root"])], out)
-    done = subprocess.run([exe, "rrd", "verify", str(out)], env=dict(os.environ), capture_output=True, text=True,
-                          timeout=120)  # fmt: skip
+    done = subprocess.run(
+        [exe, "rrd", "verify", str(out)], env=dict(os.environ), capture_output=True, text=True, timeout=120
+    )
     assert done.returncode == 0 and "verified without error" in done.stdout + done.stderr, done.stderr
 
 
@@ -479,10 +544,14 @@ def test_viewing_a_simulated_scan_needs_no_pybullet(tmp_path: Path) -> None:
     if not sample:
         pytest.skip("no sample recordings in recordings/ yet")
     out = tmp_path / "one.rrd"
-    code = ("import sys; from tactool.view import save_rrd; "
-            f"c = save_rrd([{str(sample[0])!r}], {str(out)!r}); "
-            "assert 'pybullet' not in sys.modules, 'pybullet was imported'; print(len(c.sessions))")  # fmt: skip
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, env=dict(os.environ))
+    code = (
+        "import sys; from tactool.view import save_rrd; "
+        f"c = save_rrd([{str(sample[0])!r}], {str(out)!r}); "
+        "assert 'pybullet' not in sys.modules, 'pybullet was imported'; print(len(c.sessions))"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=300, env=dict(os.environ)
+    )
     assert done.returncode == 0, done.stderr[-2000:]
     temporal, static, _, _ = read_rrd(out)
     path = next(p for p in static if p.endswith("/scene/fingertip_paths"))

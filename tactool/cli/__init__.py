@@ -98,10 +98,23 @@ def _configure_logging(ctx: click.Context) -> None:
 
 def common_options(fn: F) -> F:
     """--debug and --quiet, accepted by every command as well as by the group."""
-    fn = click.option("--quiet", "-q", is_flag=True, expose_value=False, is_eager=True, callback=_set_quiet,
-                      help="No progress bars or warnings on stderr.")(fn)
-    fn = click.option("--debug", is_flag=True, expose_value=False, is_eager=True, callback=_set_debug,
-                      help="Show debug logs, and a traceback on errors.")(fn)
+    fn = click.option(
+        "--quiet",
+        "-q",
+        is_flag=True,
+        expose_value=False,
+        is_eager=True,
+        callback=_set_quiet,
+        help="No progress bars or warnings on stderr.",
+    )(fn)
+    fn = click.option(
+        "--debug",
+        is_flag=True,
+        expose_value=False,
+        is_eager=True,
+        callback=_set_debug,
+        help="Show debug logs, and a traceback on errors.",
+    )(fn)
     return fn
 
 

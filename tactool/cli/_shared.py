@@ -5,7 +5,7 @@ from __future__ import annotations
 import contextlib
 import json
 import sys
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -21,9 +21,14 @@ def json_option(fn: Any) -> Any:
 
 def save_json_option(fn: Any) -> Any:
     """--save-json FILE: also write the --json document to FILE (for `tactool view`, scripts)."""
-    return click.option("--save-json", "save_json", type=click.Path(path_type=Path), default=None, metavar="FILE",
-                        help="Also write the JSON document to FILE (e.g. for `tactool view FILE`), "
-                             "while printing the table.")(fn)  # fmt: skip
+    return click.option(
+        "--save-json",
+        "save_json",
+        type=click.Path(path_type=Path),
+        default=None,
+        metavar="FILE",
+        help="Also write the JSON document to FILE (e.g. for `tactool view FILE`), while printing the table.",
+    )(fn)
 
 
 def check_outputs(*paths: Path | None, force: bool) -> None:
@@ -44,8 +49,13 @@ def write_json(path: Path | None, data: Any, force: bool) -> None:
 
 
 def seed_option(fn: Any) -> Any:
-    return click.option("--seed", type=int, default=0, show_default=True,
-                        help="Seed of every random choice; the same seed gives the same result.")(fn)  # fmt: skip
+    return click.option(
+        "--seed",
+        type=int,
+        default=0,
+        show_default=True,
+        help="Seed of every random choice; the same seed gives the same result.",
+    )(fn)
 
 
 def force_option(fn: Any) -> Any:
@@ -87,19 +97,31 @@ def emit_json(data: Any) -> None:
 
 # -- bad inputs: --allow-partial, --skip-invalid, --trust-edited (../shared/CLI.md, Additions) --------
 def allow_partial_option(fn: Any) -> Any:
-    return click.option("--allow-partial", "allow_partial", is_flag=True,
-                        help="Analyse sessions that were not closed cleanly or stop short (a warning each; "
-                             "\"partial\": true in JSON). Without it they are refused.")(fn)  # fmt: skip
+    return click.option(
+        "--allow-partial",
+        "allow_partial",
+        is_flag=True,
+        help="Analyse sessions that were not closed cleanly or stop short (a warning each; "
+        '"partial": true in JSON). Without it they are refused.',
+    )(fn)
 
 
 def skip_invalid_option(fn: Any) -> Any:
-    return click.option("--skip-invalid", "skip_invalid", is_flag=True,
-                        help="Go on past bad files: name each on stderr (and under \"skipped\" in JSON).")(fn)  # fmt: skip
+    return click.option(
+        "--skip-invalid",
+        "skip_invalid",
+        is_flag=True,
+        help='Go on past bad files: name each on stderr (and under "skipped" in JSON).',
+    )(fn)
 
 
 def trust_edited_option(fn: Any) -> Any:
-    return click.option("--trust-edited", "trust_edited", is_flag=True,
-                        help="Accept a model file whose checksum does not match (a deliberate edit).")(fn)  # fmt: skip
+    return click.option(
+        "--trust-edited",
+        "trust_edited",
+        is_flag=True,
+        help="Accept a model file whose checksum does not match (a deliberate edit).",
+    )(fn)
 
 
 def batch_policy(allow_partial: bool = False, skip_invalid: bool = False) -> Any:

@@ -33,24 +33,46 @@ from tactool.cli._shared import (
 from tactool.models.hmm import DEFAULT_ENGINE, ENGINE_CHOICES
 
 
-
 # -- shared options ----------------------------------------------------------------------------
 def _grid_frac_options(fn: Any) -> Any:
-    fn = click.option("--frac", type=float, default=None,
-                      help="lowess span, fraction of the grid points in each local fit (face scans; default 0.05).")(fn)  # fmt: skip
-    fn = click.option("--grid", type=int, default=None, callback=positive,
-                      help="G, points of the regular z grid (face scans; default 140, the paper's).")(fn)  # fmt: skip
-    fn = click.option("--lowess-robust", "lowess_robust", is_flag=True, default=None,
-                      help="statsmodels' robust lowess (it=3) instead of the paper's plain one (face scans).")(fn)  # fmt: skip
-    fn = click.option("--baseline", "baseline", type=click.Choice(["before", "after"]), default=None,
-                      help="Taps: drift baseline from the samples before the contact, detected online "
-                           "(default, causal) or from after the release (not causal).")(fn)  # fmt: skip
+    fn = click.option(
+        "--frac",
+        type=float,
+        default=None,
+        help="lowess span, fraction of the grid points in each local fit (face scans; default 0.05).",
+    )(fn)
+    fn = click.option(
+        "--grid",
+        type=int,
+        default=None,
+        callback=positive,
+        help="G, points of the regular z grid (face scans; default 140, the paper's).",
+    )(fn)
+    fn = click.option(
+        "--lowess-robust",
+        "lowess_robust",
+        is_flag=True,
+        default=None,
+        help="statsmodels' robust lowess (it=3) instead of the paper's plain one (face scans).",
+    )(fn)
+    fn = click.option(
+        "--baseline",
+        "baseline",
+        type=click.Choice(["before", "after"]),
+        default=None,
+        help="Taps: drift baseline from the samples before the contact, detected online "
+        "(default, causal) or from after the release (not causal).",
+    )(fn)
     return fn
 
 
 def _classifier_option(fn: Any) -> Any:
-    return click.option("--classifier", type=click.Choice(["hmm", "histogram"]), default=None,
-                        help="hmm (face scans) or histogram (taps). Default: from the sessions' experiment.")(fn)  # fmt: skip
+    return click.option(
+        "--classifier",
+        type=click.Choice(["hmm", "histogram"]),
+        default=None,
+        help="hmm (face scans) or histogram (taps). Default: from the sessions' experiment.",
+    )(fn)
 
 
 def _hmm_options(grid: bool) -> Callable[[F], F]:
@@ -58,10 +80,21 @@ def _hmm_options(grid: bool) -> Callable[[F], F]:
     mix_help = "Gaussians per state, or A:B for a grid search" if grid else "Gaussians per state"
 
     def deco(fn: F) -> F:
-        fn = click.option("--restarts", type=int, default=1, show_default=True, callback=positive,
-                          help="Fit K HMMs per label from different seeds; keep the best training likelihood.")(fn)  # fmt: skip
-        fn = click.option("--engine", type=click.Choice(ENGINE_CHOICES), default=DEFAULT_ENGINE, show_default=True,
-                          help="EM implementation: fast (batched, many models per call) or hmmlearn (the reference).")(fn)  # fmt: skip
+        fn = click.option(
+            "--restarts",
+            type=int,
+            default=1,
+            show_default=True,
+            callback=positive,
+            help="Fit K HMMs per label from different seeds; keep the best training likelihood.",
+        )(fn)
+        fn = click.option(
+            "--engine",
+            type=click.Choice(ENGINE_CHOICES),
+            default=DEFAULT_ENGINE,
+            show_default=True,
+            help="EM implementation: fast (batched, many models per call) or hmmlearn (the reference).",
+        )(fn)
         fn = click.option("--mix", "mix", default="2", show_default=True, help=mix_help)(fn)
         fn = click.option("--states", "states", default="7", show_default=True, help=states_help)(fn)
         return fn
@@ -70,20 +103,31 @@ def _hmm_options(grid: bool) -> Callable[[F], F]:
 
 
 def _bins_option(fn: Any) -> Any:
-    return click.option("--bins", type=int, default=None, callback=positive,
-                        help="Histogram bins per taxel (histogram classifier; default 20).")(fn)  # fmt: skip
+    return click.option(
+        "--bins",
+        type=int,
+        default=None,
+        callback=positive,
+        help="Histogram bins per taxel (histogram classifier; default 20).",
+    )(fn)
 
 
 def _parallel_options(fn: Any) -> Any:
-    fn = click.option("--scheduler", default=None, metavar="tcp://HOST:PORT",
-                      help="Send the model fits to this Dask distributed scheduler (needs tactool[dask]).")(fn)  # fmt: skip
-    fn = click.option("--jobs", type=int, default=1, show_default=True, callback=positive,
-                      help="Worker processes for the model fits.")(fn)  # fmt: skip
+    fn = click.option(
+        "--scheduler",
+        default=None,
+        metavar="tcp://HOST:PORT",
+        help="Send the model fits to this Dask distributed scheduler (needs tactool[dask]).",
+    )(fn)
+    fn = click.option(
+        "--jobs", type=int, default=1, show_default=True, callback=positive, help="Worker processes for the model fits."
+    )(fn)
     return fn
 
 
-def _load(ctx: click.Context, paths: tuple[Path, ...], policy: Any = None, analyse: bool = True,
-          **params: Any) -> tuple[list[Any], Any]:  # fmt: skip
+def _load(
+    ctx: click.Context, paths: tuple[Path, ...], policy: Any = None, analyse: bool = True, **params: Any
+) -> tuple[list[Any], Any]:
     """Features of every file, and the batch report (skipped and partial files).
 
     ``analyse``: refuse a constant signal too (tactool.evaluate.checks), as a bad file.
@@ -94,8 +138,9 @@ def _load(ctx: click.Context, paths: tuple[Path, ...], policy: Any = None, analy
 
     files = expand_paths(paths)
     with progress(ctx, len(files), "reading") as advance:
-        return load_features_batch(files, advance=advance, policy=policy, validate=check_signal if analyse else None,
-                                   **params)  # fmt: skip
+        return load_features_batch(
+            files, advance=advance, policy=policy, validate=check_signal if analyse else None, **params
+        )
 
 
 def _single(value: str, name: str) -> int:
@@ -117,9 +162,18 @@ def _single(value: str, name: str) -> int:
 @force_option
 @common_options
 @click.pass_context
-def preprocess(ctx: click.Context, paths: tuple[Path, ...], out: Path, grid: int | None, frac: float | None,
-               lowess_robust: bool | None, baseline: str | None, allow_partial: bool, skip_invalid: bool,
-               force: bool) -> None:  # fmt: skip
+def preprocess(
+    ctx: click.Context,
+    paths: tuple[Path, ...],
+    out: Path,
+    grid: int | None,
+    frac: float | None,
+    lowess_robust: bool | None,
+    baseline: str | None,
+    allow_partial: bool,
+    skip_invalid: bool,
+    force: bool,
+) -> None:
     """Turn raw recordings into feature files, one per session (OUT/<label>/<name>.mcap).
 
     Face scans: x = sin(θ) of each finger's proximal joint (Eq. 2 of the face paper), resampled
@@ -139,9 +193,17 @@ def preprocess(ctx: click.Context, paths: tuple[Path, ...], out: Path, grid: int
 
     files = expand_paths(paths)
     with progress(ctx, len(files), "preprocessing") as advance:
-        written, report = preprocess_batch(files, out, force=force, advance=advance, grid=grid, frac=frac,
-                                           lowess_robust=lowess_robust or None, baseline=baseline,
-                                           policy=batch_policy(allow_partial, skip_invalid))  # fmt: skip
+        written, report = preprocess_batch(
+            files,
+            out,
+            force=force,
+            advance=advance,
+            grid=grid,
+            frac=frac,
+            lowess_robust=lowess_robust or None,
+            baseline=baseline,
+            policy=batch_policy(allow_partial, skip_invalid),
+        )
     skipped = f", {len(report.skipped)} bad files skipped" if report.skipped else ""
     partial = f", {len(report.partial)} of them partial" if report.partial else ""
     click.echo(f"{len(written)} feature files written to {out}{partial}{skipped}")
@@ -157,9 +219,19 @@ def preprocess(ctx: click.Context, paths: tuple[Path, ...], out: Path, grid: int
 @force_option
 @common_options
 @click.pass_context
-def export(ctx: click.Context, paths: tuple[Path, ...], fmt: str, out: Path | None, grid: int | None,
-           frac: float | None, lowess_robust: bool | None, baseline: str | None, allow_partial: bool,
-           skip_invalid: bool, force: bool) -> None:  # fmt: skip
+def export(
+    ctx: click.Context,
+    paths: tuple[Path, ...],
+    fmt: str,
+    out: Path | None,
+    grid: int | None,
+    frac: float | None,
+    lowess_robust: bool | None,
+    baseline: str | None,
+    allow_partial: bool,
+    skip_invalid: bool,
+    force: bool,
+) -> None:
     """Write features as a table: file,label,finger,g,z,value (one row per value).
 
     For taps the `finger` column holds the channel (taxel) name and `z` the time in seconds.
@@ -173,8 +245,16 @@ def export(ctx: click.Context, paths: tuple[Path, ...], fmt: str, out: Path | No
     from tactool.io.export import features_csv, write_text
 
     check_outputs(out, force=force)
-    features, _report = _load(ctx, paths, batch_policy(allow_partial, skip_invalid), analyse=False, grid=grid, frac=frac,
-                              lowess_robust=lowess_robust or None, baseline=baseline)  # fmt: skip
+    features, _report = _load(
+        ctx,
+        paths,
+        batch_policy(allow_partial, skip_invalid),
+        analyse=False,
+        grid=grid,
+        frac=frac,
+        lowess_robust=lowess_robust or None,
+        baseline=baseline,
+    )
     text = features_csv(features)
     if out is None:
         sys.stdout.write(text)
@@ -197,9 +277,22 @@ def export(ctx: click.Context, paths: tuple[Path, ...], fmt: str, out: Path | No
 @json_option
 @common_options
 @click.pass_context
-def train(ctx: click.Context, paths: tuple[Path, ...], out: Path, classifier: str | None, states: str, mix: str,
-          engine: str, restarts: int, bins: int | None, seed: int, allow_partial: bool, skip_invalid: bool,
-          force: bool, as_json: bool) -> None:  # fmt: skip
+def train(
+    ctx: click.Context,
+    paths: tuple[Path, ...],
+    out: Path,
+    classifier: str | None,
+    states: str,
+    mix: str,
+    engine: str,
+    restarts: int,
+    bins: int | None,
+    seed: int,
+    allow_partial: bool,
+    skip_invalid: bool,
+    force: bool,
+    as_json: bool,
+) -> None:
     """Fit one model per label on every session and save it as a safe JSON model file.
 
     hmm: one GMM-HMM per face (7 states, 2 Gaussians, full covariance, K-means init).
@@ -219,8 +312,16 @@ def train(ctx: click.Context, paths: tuple[Path, ...], out: Path, classifier: st
     n_states, n_mix = _single(states, "--states"), _single(mix, "--mix")
     check_outputs(out, force=force)
     features, report = _load(ctx, paths, batch_policy(allow_partial, skip_invalid))
-    clf, finfo, training = do_train(features, classifier=classifier, n_states=n_states, n_mix=n_mix, engine=engine,
-                                    restarts=restarts, bins=bins, seed=seed)  # fmt: skip
+    clf, finfo, training = do_train(
+        features,
+        classifier=classifier,
+        n_states=n_states,
+        n_mix=n_mix,
+        engine=engine,
+        restarts=restarts,
+        bins=bins,
+        seed=seed,
+    )
     save_model(out, clf, features=finfo, training=training, force=force)
     if as_json:
         emit_json({"model": str(out), "kind": clf.kind, "params": clf.get_params(), **training, **report.to_dict()})
@@ -231,19 +332,36 @@ def train(ctx: click.Context, paths: tuple[Path, ...], out: Path, classifier: st
 @cli.command()
 @click.option("--model", "model_path", required=True, type=click.Path(path_type=Path), help="Model file from train.")
 @paths_argument
-@click.option("--window", default=None, metavar="A:B",
-              help="Score only part of each scan: fractions of it (0:0.5 = first half) or z in metres (0.20m:0.25m).")  # fmt: skip
-@click.option("--threshold", type=float, default=None, metavar="P",
-              help="Decide as soon as the top posterior reaches P (histogram models); adds samples_used.")  # fmt: skip
+@click.option(
+    "--window",
+    default=None,
+    metavar="A:B",
+    help="Score only part of each scan: fractions of it (0:0.5 = first half) or z in metres (0.20m:0.25m).",
+)
+@click.option(
+    "--threshold",
+    type=float,
+    default=None,
+    metavar="P",
+    help="Decide as soon as the top posterior reaches P (histogram models); adds samples_used.",
+)
 @trust_edited_option
 @allow_partial_option
 @skip_invalid_option
 @json_option
 @common_options
 @click.pass_context
-def classify(ctx: click.Context, model_path: Path, paths: tuple[Path, ...], window: str | None,
-             threshold: float | None, trust_edited: bool, allow_partial: bool, skip_invalid: bool,
-             as_json: bool) -> None:  # fmt: skip
+def classify(
+    ctx: click.Context,
+    model_path: Path,
+    paths: tuple[Path, ...],
+    window: str | None,
+    threshold: float | None,
+    trust_edited: bool,
+    allow_partial: bool,
+    skip_invalid: bool,
+    as_json: bool,
+) -> None:
     """Classify sessions by maximum likelihood: predicted label, log-likelihood per label, margin.
 
     The margin is the true label's log-likelihood minus the best other (face paper, footnote
@@ -283,15 +401,28 @@ def run_crossval(ctx: click.Context, features: list[Any], spec: Any) -> Any:
 
 @cli.command()
 @paths_argument
-@click.option("--runs", type=int, default=None, callback=positive,
-              help="Repetitions with different seeds (default 10 for hmm, 1 for the deterministic histogram).")  # fmt: skip
+@click.option(
+    "--runs",
+    type=int,
+    default=None,
+    callback=positive,
+    help="Repetitions with different seeds (default 10 for hmm, 1 for the deterministic histogram).",
+)
 @_classifier_option
-@click.option("--protocol", type=click.Choice(["leave-one-out", "first-tap"]), default=None,
-              help="leave-one-out (Algorithm 1; default for hmm) or first-tap (default for histogram).")  # fmt: skip
+@click.option(
+    "--protocol",
+    type=click.Choice(["leave-one-out", "first-tap"]),
+    default=None,
+    help="leave-one-out (Algorithm 1; default for hmm) or first-tap (default for histogram).",
+)
 @_hmm_options(grid=True)
 @_bins_option
-@click.option("--threshold", default=None, metavar="P[,P...]",
-              help="Histogram: also sweep decide-when-sure thresholds (accuracy vs samples used).")  # fmt: skip
+@click.option(
+    "--threshold",
+    default=None,
+    metavar="P[,P...]",
+    help="Histogram: also sweep decide-when-sure thresholds (accuracy vs samples used).",
+)
 @_parallel_options
 @seed_option
 @allow_partial_option
@@ -301,10 +432,27 @@ def run_crossval(ctx: click.Context, features: list[Any], spec: Any) -> Any:
 @force_option
 @common_options
 @click.pass_context
-def crossval(ctx: click.Context, paths: tuple[Path, ...], runs: int | None, classifier: str | None,
-             protocol: str | None, states: str, mix: str, engine: str, restarts: int, bins: int | None,
-             threshold: str | None, jobs: int, scheduler: str | None, seed: int, allow_partial: bool,
-             skip_invalid: bool, as_json: bool, save_json: Path | None, force: bool) -> None:  # fmt: skip
+def crossval(
+    ctx: click.Context,
+    paths: tuple[Path, ...],
+    runs: int | None,
+    classifier: str | None,
+    protocol: str | None,
+    states: str,
+    mix: str,
+    engine: str,
+    restarts: int,
+    bins: int | None,
+    threshold: str | None,
+    jobs: int,
+    scheduler: str | None,
+    seed: int,
+    allow_partial: bool,
+    skip_invalid: bool,
+    as_json: bool,
+    save_json: Path | None,
+    force: bool,
+) -> None:
     """Cross-validate: Algorithm 1 of the face paper (hmm) or the tap paper's first-tap protocol.
 
     Algorithm 1: in each run, fit every label's model on all its sessions, and score each
@@ -328,9 +476,20 @@ def crossval(ctx: click.Context, paths: tuple[Path, ...], runs: int | None, clas
     from tactool.evaluate.render import format_crossval_report
     from tactool.io.batch import annotate
 
-    spec = CrossvalSpec.from_options(classifier=classifier, protocol=protocol, runs=runs, states=states, mix=mix,
-                                     engine=engine, restarts=restarts, bins=bins, seed=seed, jobs=jobs,
-                                     scheduler=scheduler, thresholds=threshold)  # fmt: skip
+    spec = CrossvalSpec.from_options(
+        classifier=classifier,
+        protocol=protocol,
+        runs=runs,
+        states=states,
+        mix=mix,
+        engine=engine,
+        restarts=restarts,
+        bins=bins,
+        seed=seed,
+        jobs=jobs,
+        scheduler=scheduler,
+        thresholds=threshold,
+    )
     check_outputs(save_json, force=force)
     features, report = _load(ctx, paths, batch_policy(allow_partial, skip_invalid))
     summary = annotate(run_crossval(ctx, features, spec).summary, report)
@@ -343,7 +502,9 @@ def crossval(ctx: click.Context, paths: tuple[Path, ...], runs: int | None, clas
 
 @cli.command()
 @paths_argument
-@click.option("--runs", type=int, default=None, callback=positive, help="Repetitions with different seeds (default 10 for hmm).")
+@click.option(
+    "--runs", type=int, default=None, callback=positive, help="Repetitions with different seeds (default 10 for hmm)."
+)
 @_classifier_option
 @_hmm_options(grid=False)
 @_bins_option
@@ -356,9 +517,25 @@ def crossval(ctx: click.Context, paths: tuple[Path, ...], runs: int | None, clas
 @force_option
 @common_options
 @click.pass_context
-def margin(ctx: click.Context, paths: tuple[Path, ...], runs: int | None, classifier: str | None, states: str,
-           mix: str, engine: str, restarts: int, bins: int | None, jobs: int, scheduler: str | None, seed: int,
-           allow_partial: bool, skip_invalid: bool, as_json: bool, save_json: Path | None, force: bool) -> None:  # fmt: skip
+def margin(
+    ctx: click.Context,
+    paths: tuple[Path, ...],
+    runs: int | None,
+    classifier: str | None,
+    states: str,
+    mix: str,
+    engine: str,
+    restarts: int,
+    bins: int | None,
+    jobs: int,
+    scheduler: str | None,
+    seed: int,
+    allow_partial: bool,
+    skip_invalid: bool,
+    as_json: bool,
+    save_json: Path | None,
+    force: bool,
+) -> None:
     """Margins of log-likelihood per label, as the face paper's Table I (mean ± std).
 
     Runs the same cross-validation as `crossval` and, for each session and run, takes its true
@@ -374,8 +551,18 @@ def margin(ctx: click.Context, paths: tuple[Path, ...], runs: int | None, classi
     from tactool.evaluate.render import format_margins
     from tactool.io.batch import annotate
 
-    spec = CrossvalSpec.from_options(classifier=classifier, runs=runs, states=states, mix=mix, engine=engine,
-                                     restarts=restarts, bins=bins, seed=seed, jobs=jobs, scheduler=scheduler)  # fmt: skip
+    spec = CrossvalSpec.from_options(
+        classifier=classifier,
+        runs=runs,
+        states=states,
+        mix=mix,
+        engine=engine,
+        restarts=restarts,
+        bins=bins,
+        seed=seed,
+        jobs=jobs,
+        scheduler=scheduler,
+    )
     check_outputs(save_json, force=force)
     features, report = _load(ctx, paths, batch_policy(allow_partial, skip_invalid))
     result = run_crossval(ctx, features, spec)

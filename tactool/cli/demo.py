@@ -56,15 +56,37 @@ def _record(out: Path, seed: int, force: bool) -> None:
 def _taps(out: Path, results: Path, seed: int, overwrite: list[str]) -> None:
     for scenario in SCENARIOS:
         _step(f"Edge or plane, {scenario} scenario: first-tap protocol")
-        _run(["crossval", str(out / "taps" / scenario), "--classifier", "histogram", "--seed", str(seed),
-              "--save-json", str(results / f"crossval_taps_{scenario}.json"), *overwrite])  # fmt: skip
+        _run(
+            [
+                "crossval",
+                str(out / "taps" / scenario),
+                "--classifier",
+                "histogram",
+                "--seed",
+                str(seed),
+                "--save-json",
+                str(results / f"crossval_taps_{scenario}.json"),
+                *overwrite,
+            ]
+        )
 
 
 @cli.command()
-@click.option("--out", "out", type=click.Path(path_type=Path), default=Path("demo"), show_default=True,
-              help="Folder for the recordings, the results and demo.rrd.")
-@click.option("--runs", type=int, default=1, show_default=True,
-              help="Cross-validation runs (the paper's protocol uses 10; see docs/results.md).")
+@click.option(
+    "--out",
+    "out",
+    type=click.Path(path_type=Path),
+    default=Path("demo"),
+    show_default=True,
+    help="Folder for the recordings, the results and demo.rrd.",
+)
+@click.option(
+    "--runs",
+    type=int,
+    default=1,
+    show_default=True,
+    help="Cross-validation runs (the paper's protocol uses 10; see docs/results.md).",
+)
 @click.option("--jobs", type=int, default=2, show_default=True, help="Worker processes for cross-validation.")
 @seed_option
 @force_option

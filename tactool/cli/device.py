@@ -27,21 +27,54 @@ def _speed(_ctx: click.Context, param: click.Parameter, value: float) -> float:
 
 @cli.command("emulate-device")
 @click.argument("session_path", metavar="SESSION.mcap", type=click.Path(path_type=Path))
-@click.option("--listen", required=True, callback=_listen, metavar="HOST:PORT",
-              help="Address to serve on; PORT 0 picks a free port (printed on stdout).")
-@click.option("--speed", type=float, default=1.0, show_default=True, callback=_speed,
-              help="Times the recorded rate; 0 or inf sends as fast as possible.")
-@click.option("--format", "fmt", type=click.Choice(["jsonl", "csv"]), default="jsonl", show_default=True,
-              help="Line format to send (docs/device.md).")
+@click.option(
+    "--listen",
+    required=True,
+    callback=_listen,
+    metavar="HOST:PORT",
+    help="Address to serve on; PORT 0 picks a free port (printed on stdout).",
+)
+@click.option(
+    "--speed",
+    type=float,
+    default=1.0,
+    show_default=True,
+    callback=_speed,
+    help="Times the recorded rate; 0 or inf sends as fast as possible.",
+)
+@click.option(
+    "--format",
+    "fmt",
+    type=click.Choice(["jsonl", "csv"]),
+    default="jsonl",
+    show_default=True,
+    help="Line format to send (docs/device.md).",
+)
 @click.option("--loop", is_flag=True, help="Repeat the session until the client leaves, its clock running on.")
-@click.option("--clients", type=click.IntRange(min=1), default=None,
-              help="Exit after serving this many clients. Default: serve until Ctrl-C or SIGTERM.")
-@click.option("--drop-end", "drop_end", is_flag=True,
-              help="Close the connection without the end-of-session line: simulates a disconnect (exit 3).")
+@click.option(
+    "--clients",
+    type=click.IntRange(min=1),
+    default=None,
+    help="Exit after serving this many clients. Default: serve until Ctrl-C or SIGTERM.",
+)
+@click.option(
+    "--drop-end",
+    "drop_end",
+    is_flag=True,
+    help="Close the connection without the end-of-session line: simulates a disconnect (exit 3).",
+)
 @allow_partial_option
 @common_options
-def emulate_device(session_path: Path, listen: tuple[str, int], speed: float, fmt: str, loop: bool,
-                   clients: int | None, drop_end: bool, allow_partial: bool) -> None:
+def emulate_device(
+    session_path: Path,
+    listen: tuple[str, int],
+    speed: float,
+    fmt: str,
+    loop: bool,
+    clients: int | None,
+    drop_end: bool,
+    allow_partial: bool,
+) -> None:
     """Serve a recording over TCP in the device line format, like a real device would stream it.
 
     One client at a time receives the session's frames at the recorded rate times --speed,
@@ -66,6 +99,16 @@ def emulate_device(session_path: Path, listen: tuple[str, int], speed: float, fm
         sys.stdout.flush()
 
     with stop_on_signals() as stop:
-        report = serve_session(session, *listen, speed, fmt, loop=loop, clients=clients, stop=stop,
-                               on_listening=listening, name=str(session_path), drop_end=drop_end)
+        report = serve_session(
+            session,
+            *listen,
+            speed,
+            fmt,
+            loop=loop,
+            clients=clients,
+            stop=stop,
+            on_listening=listening,
+            name=str(session_path),
+            drop_end=drop_end,
+        )
     click.echo(f"served {report.frames_sent} frames to {report.clients} clients", err=True)

@@ -7,7 +7,6 @@ from pathlib import Path
 import click
 
 from tactool.cli import cli, common_options
-from tactool.evaluate import render
 from tactool.cli._shared import (
     batch_policy,
     emit_json,
@@ -16,6 +15,7 @@ from tactool.cli._shared import (
     paths_argument,
     skip_invalid_option,
 )
+from tactool.evaluate import render
 
 
 @cli.command()
@@ -47,11 +47,18 @@ def info(paths: tuple[Path, ...], skip_invalid: bool, as_json: bool) -> None:
     topics = sorted({t for r in rows for t in r["messages"]})
     headers = ["file", "label", "experiment", "source", "duration_s", *topics, "clean", "partial"]
     table = [
-        [r["file"], r["label"], r["experiment"], r["source"], r["duration_s"],
-         *(r["messages"].get(t, 0) for t in topics), "yes" if r["clean"] else "no",
-         "yes" if r["partial"] else "no"]
+        [
+            r["file"],
+            r["label"],
+            r["experiment"],
+            r["source"],
+            r["duration_s"],
+            *(r["messages"].get(t, 0) for t in topics),
+            "yes" if r["clean"] else "no",
+            "yes" if r["partial"] else "no",
+        ]
         for r in rows
-    ]  # fmt: skip
+    ]
     click.echo(render.table(headers, table))
     for r in rows:
         if r["partial"]:

@@ -14,11 +14,22 @@ from tactool.sim.faces import FACE_NAMES  # numpy only: PyBullet is imported whe
 
 @record.command("sim-face")
 @click.option("--face", required=True, type=click.Choice(FACE_NAMES), help="Which face the iCub hand scans.")
-@click.option("--trajectories", type=int, default=10, show_default=True, callback=positive,
-              help="Scans, shifted horizontally to span the face's width.")
+@click.option(
+    "--trajectories",
+    type=int,
+    default=10,
+    show_default=True,
+    callback=positive,
+    help="Scans, shifted horizontally to span the face's width.",
+)
 @seed_option
-@click.option("--out", "out", required=True, type=click.Path(path_type=Path),
-              help="Folder for the recordings, one <Face>_<NN>.mcap per trajectory.")
+@click.option(
+    "--out",
+    "out",
+    required=True,
+    type=click.Path(path_type=Path),
+    help="Folder for the recordings, one <Face>_<NN>.mcap per trajectory.",
+)
 @force_option
 @common_options
 @click.pass_context

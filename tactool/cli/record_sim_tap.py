@@ -14,14 +14,23 @@ SCENARIOS = ("backward", "lateral", "across")  # tactool.sim.tap.SCENARIOS, with
 
 
 @record.command("sim-tap")
-@click.option("--scenario", required=True, type=click.Choice(SCENARIOS),
-              help="backward: 20 taps 1 mm apart, 10 on the plane then 10 on the edge; "
-                   "lateral: 6 positions 10 mm apart along the edge, on the plane and on the edge; "
-                   "across: 11 taps stepping the pad centre from 5 mm inside the wall to 5 mm beyond "
-                   "the edge, 1 mm apart (for localisation).")
+@click.option(
+    "--scenario",
+    required=True,
+    type=click.Choice(SCENARIOS),
+    help="backward: 20 taps 1 mm apart, 10 on the plane then 10 on the edge; "
+    "lateral: 6 positions 10 mm apart along the edge, on the plane and on the edge; "
+    "across: 11 taps stepping the pad centre from 5 mm inside the wall to 5 mm beyond "
+    "the edge, 1 mm apart (for localisation).",
+)
 @seed_option
-@click.option("--out", "out", required=True, type=click.Path(path_type=Path),
-              help="Folder for the recordings, one tap_NN.mcap per tap.")
+@click.option(
+    "--out",
+    "out",
+    required=True,
+    type=click.Path(path_type=Path),
+    help="Folder for the recordings, one tap_NN.mcap per tap.",
+)
 @force_option
 @common_options
 @click.pass_context

@@ -14,19 +14,39 @@ from tactool.cli._shared import force_option, paths_argument, progress
 
 @cli.command()
 @paths_argument
-@click.option("--save", "save", type=click.Path(path_type=Path), metavar="OUT.rrd",
-              help="Write a .rrd file without any viewer (for CI, tests and sharing); open it with `rerun OUT.rrd`.")
+@click.option(
+    "--save",
+    "save",
+    type=click.Path(path_type=Path),
+    metavar="OUT.rrd",
+    help="Write a .rrd file without any viewer (for CI, tests and sharing); open it with `rerun OUT.rrd`.",
+)
 @click.option("--spawn", "mode", flag_value="spawn", help="Open the native Rerun viewer (the default).")
-@click.option("--serve", "mode", flag_value="serve", help="Serve to a browser viewer; print its URL and wait for Ctrl-C.")
+@click.option(
+    "--serve", "mode", flag_value="serve", help="Serve to a browser viewer; print its URL and wait for Ctrl-C."
+)
 @click.option("--web-port", type=int, default=9090, show_default=True, help="HTTP port of --serve's web viewer.")
-@click.option("--bind", default="127.0.0.1", show_default=True, metavar="ADDRESS",
-              help="Address --serve listens on: loopback by default; 0.0.0.0 (or ::) serves other machines too.")
+@click.option(
+    "--bind",
+    default="127.0.0.1",
+    show_default=True,
+    metavar="ADDRESS",
+    help="Address --serve listens on: loopback by default; 0.0.0.0 (or ::) serves other machines too.",
+)
 @click.option("--grpc-port", type=int, default=9876, show_default=True, help="gRPC port of --serve and --spawn.")
 @force_option
 @common_options
 @click.pass_context
-def view(ctx: click.Context, paths: tuple[Path, ...], save: Path | None, mode: str | None, web_port: int,
-         bind: str, grpc_port: int, force: bool) -> None:  # fmt: skip
+def view(
+    ctx: click.Context,
+    paths: tuple[Path, ...],
+    save: Path | None,
+    mode: str | None,
+    web_port: int,
+    bind: str,
+    grpc_port: int,
+    force: bool,
+) -> None:
     """Look at recordings, features and results in Rerun, laid out like the papers' figures.
 
     PATH is a recording, a feature file from `tactool preprocess`, a folder (searched
@@ -51,13 +71,16 @@ def view(ctx: click.Context, paths: tuple[Path, ...], save: Path | None, mode: s
         if save is not None:
             contents = v.save_rrd(paths, save, force=force, advance=advance)
         elif mode == "serve":
-            url, contents, server = v.serve_viewer(paths, bind=bind, grpc_port=grpc_port, web_port=web_port,
-                                                   advance=advance)  # fmt: skip
+            url, contents, server = v.serve_viewer(
+                paths, bind=bind, grpc_port=grpc_port, web_port=web_port, advance=advance
+            )
         else:
             contents = v.spawn_viewer(paths, port=grpc_port, advance=advance)
     if save is not None:
-        click.echo(f"{save}: {len(contents.sessions)} recordings, {len(contents.features)} feature sequences, "
-                   f"{len(contents.results)} results; open it with: rerun {save}")  # fmt: skip
+        click.echo(
+            f"{save}: {len(contents.sessions)} recordings, {len(contents.features)} feature sequences, "
+            f"{len(contents.results)} results; open it with: rerun {save}"
+        )
         return
     if mode == "serve":
         click.echo(f"serving {len(contents.sessions) + len(contents.features) + len(contents.results)} items at {url}")
@@ -73,5 +96,7 @@ def view(ctx: click.Context, paths: tuple[Path, ...], save: Path | None, mode: s
         if code is not None:
             raise click.ClickException(f"the Rerun web server stopped (exit code {code})")
         return
-    click.echo(f"sent {len(contents.sessions)} recordings, {len(contents.features)} feature sequences, "
-               f"{len(contents.results)} results to the Rerun viewer")  # fmt: skip
+    click.echo(
+        f"sent {len(contents.sessions)} recordings, {len(contents.features)} feature sequences, "
+        f"{len(contents.results)} results to the Rerun viewer"
+    )

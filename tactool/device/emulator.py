@@ -138,7 +138,7 @@ class DeviceEmulator:
     def close(self) -> None:
         self._server.close()
 
-    def __enter__(self) -> "DeviceEmulator":
+    def __enter__(self) -> DeviceEmulator:
         return self
 
     def __exit__(self, *exc: object) -> None:

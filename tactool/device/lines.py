@@ -276,7 +276,7 @@ class CsvColumns:
     orientation: list[int] = field(default_factory=list)
 
     @classmethod
-    def from_header(cls, header: tuple[str, ...], names: StreamNames) -> "CsvColumns":
+    def from_header(cls, header: tuple[str, ...], names: StreamNames) -> CsvColumns:
         if len(set(header)) != len(header):
             raise MalformedLine("header repeats a column name")
         cols = cls(header)

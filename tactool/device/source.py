@@ -106,8 +106,11 @@ class DeviceClock:
         if self.offset_ns is None or (self._last_t_ns is not None and t_ns < self._last_t_ns):
             if self.offset_ns is not None:
                 self.resets += 1
-                log.warning("device clock went back from %.3f s to %.3f s; re-anchored on the host clock",
-                            (self._last_t_ns or 0) / 1e9, t_s)  # fmt: skip
+                log.warning(
+                    "device clock went back from %.3f s to %.3f s; re-anchored on the host clock",
+                    (self._last_t_ns or 0) / 1e9,
+                    t_s,
+                )
             self.offset_ns = received_ns - t_ns
         self._last_t_ns = t_ns
         return self.offset_ns + t_ns
@@ -250,15 +253,23 @@ def record_device(
     part = partial_path(out)
     if part.exists() and not force:
         # SessionWriter would truncate it: it may be all that is left of an earlier session
-        raise OutputError(f"exists, left by an interrupted recording: mend it with `tactool recover {part} "
-                          "--out FILE`, or use --force to overwrite it", part)  # fmt: skip
+        raise OutputError(
+            f"exists, left by an interrupted recording: mend it with `tactool recover {part} "
+            "--out FILE`, or use --force to overwrite it",
+            part,
+        )
     stop = stop or threading.Event()
     names = StreamNames()
     parser = make_parser(fmt, names)
     clock = DeviceClock()
     fallback_encoding = TaxelEncoding(encoding) if encoding else default_encoding(experiment)
-    meta = SessionMeta(label=label, experiment=experiment, index=index, source=Source.DEVICE,
-                       params={"port": url, "format": fmt.value, "baud": baud})  # fmt: skip
+    meta = SessionMeta(
+        label=label,
+        experiment=experiment,
+        index=index,
+        source=Source.DEVICE,
+        params={"port": url, "format": fmt.value, "baud": baud},
+    )
     report = RecordReport(None, url, fmt)
     writer: SessionWriter | None = None
     port = open_port(url, baud)
@@ -309,8 +320,13 @@ def record_device(
     if clock.resets:
         log.warning("%s: the device clock went back %d times", url, clock.resets)
     if report.announced is not None and report.announced != report.frames:
-        log.warning("%s: the device sent %d frames, %d were recorded (%d malformed lines skipped)",
-                    url, report.announced, report.frames, report.malformed)  # fmt: skip
+        log.warning(
+            "%s: the device sent %d frames, %d were recorded (%d malformed lines skipped)",
+            url,
+            report.announced,
+            report.frames,
+            report.malformed,
+        )
     if report.frames == 0:
         seen = f"{report.lines} lines, all malformed" if report.lines else "no data"
         raise DeviceError(f"no valid {fmt.value} frame arrived ({seen}; check --format, see docs/device.md)", url)

@@ -27,8 +27,9 @@ from tactool.session import FeatureSet
 def posterior_path(model: Any, X: np.ndarray) -> tuple[list[str], np.ndarray]:
     """Labels and the posterior after every sample of ``X`` (T, D): array (T, n_labels), rows sum to 1."""
     if not hasattr(model, "cumulative_loglik"):
-        raise ModelError(f"a {type(model).__name__} cannot accumulate evidence sample by sample "
-                         "(only the histogram classifier can)")
+        raise ModelError(
+            f"a {type(model).__name__} cannot accumulate evidence sample by sample (only the histogram classifier can)"
+        )
     cum = model.cumulative_loglik(X)  # label -> (T,)
     labels = sorted(cum)
     L = np.stack([cum[lab] for lab in labels], axis=1)  # (T, n_labels)
@@ -72,35 +73,48 @@ def sample_period_s(fs: FeatureSet) -> float:
     return round(float(np.median(steps)), 9) if len(steps) else float("nan")
 
 
-def _sweep_predictions(features: Sequence[FeatureSet], thresholds: Sequence[float], bins: int, seed: int,
-                       protocol: str) -> list[list[Prediction]]:
+def _sweep_predictions(
+    features: Sequence[FeatureSet], thresholds: Sequence[float], bins: int, seed: int, protocol: str
+) -> list[list[Prediction]]:
     for th in thresholds:
         _check_threshold(th)
     out: list[list[Prediction]] = [[] for _ in thresholds]
     for model, fs, scores in scored_taps(features, bins, seed, protocol):
         for k, th in enumerate(thresholds):
             predicted, posterior, used = classify_until_sure(model, fs, th)
-            info = {**tap_info(fs), "samples_used": used, "time_s": used * sample_period_s(fs),
-                    "posterior": posterior[predicted]}
-            out[k].append(Prediction(file=feature_file(fs), label=fs.label, predicted=predicted,
-                                     loglik=scores, run=0, info=info))
+            info = {
+                **tap_info(fs),
+                "samples_used": used,
+                "time_s": used * sample_period_s(fs),
+                "posterior": posterior[predicted],
+            }
+            out[k].append(
+                Prediction(file=feature_file(fs), label=fs.label, predicted=predicted, loglik=scores, run=0, info=info)
+            )
     return out
 
 
-def threshold_sweep(features: Sequence[FeatureSet], thresholds: Sequence[float], bins: int = DEFAULT_BINS,
-                    seed: int = 0, protocol: str = "first-tap") -> list[dict[str, float]]:
+def threshold_sweep(
+    features: Sequence[FeatureSet],
+    thresholds: Sequence[float],
+    bins: int = DEFAULT_BINS,
+    seed: int = 0,
+    protocol: str = "first-tap",
+) -> list[dict[str, float]]:
     """The speed–accuracy trade-off: per threshold, ``accuracy`` over the protocol's test taps,
     ``mean_samples`` read before deciding, ``mean_time_s`` (s, at the taps' sample rate) and
     ``max_samples``. One fit per split serves every threshold."""
     rows = []
     for th, preds in zip(thresholds, _sweep_predictions(features, thresholds, bins, seed, protocol), strict=True):
         used = np.array([p.info["samples_used"] for p in preds], dtype=float)
-        rows.append({
-            "threshold": float(th),
-            "accuracy": float(np.mean([p.correct for p in preds])),
-            "mean_samples": float(used.mean()),
-            "mean_time_s": float(np.mean([p.info["time_s"] for p in preds])),
-            "max_samples": int(used.max()),
-            "taps": len(preds),
-        })
+        rows.append(
+            {
+                "threshold": float(th),
+                "accuracy": float(np.mean([p.correct for p in preds])),
+                "mean_samples": float(used.mean()),
+                "mean_time_s": float(np.mean([p.info["time_s"] for p in preds])),
+                "max_samples": int(used.max()),
+                "taps": len(preds),
+            }
+        )
     return rows

@@ -62,8 +62,10 @@ def check_features(features: Sequence[FeatureSet], min_per_label: int = 2) -> di
     channels = features[0].channel_names
     for fs in features:
         if fs.channel_names != channels:
-            raise InputError(f"channels {list(fs.channel_names)} differ from {list(channels)} of the first session",
-                             sequence_name(fs))
+            raise InputError(
+                f"channels {list(fs.channel_names)} differ from {list(channels)} of the first session",
+                sequence_name(fs),
+            )
         if fs.values.ndim != 2 or len(fs.values) == 0:
             raise InputError(f"empty feature sequence (shape {fs.values.shape})", sequence_name(fs))
     by_label: dict[str, list[int]] = {}
@@ -129,8 +131,9 @@ def n_fits(features: Sequence[FeatureSet], runs: int) -> int:
 Key = tuple[int, str, int | None]  # (run, label, held-out sequence index or None for the full model)
 
 
-def _jobs(features: Sequence[FeatureSet], by_label: dict[str, list[int]], runs: int,
-          seed: int) -> list[tuple[Key, list[int], int]]:
+def _jobs(
+    features: Sequence[FeatureSet], by_label: dict[str, list[int]], runs: int, seed: int
+) -> list[tuple[Key, list[int], int]]:
     """Every fit of ``runs`` runs: (key, indices of its training sequences, seed)."""
     jobs: list[tuple[Key, list[int], int]] = []
     for run in range(runs):
@@ -141,9 +144,16 @@ def _jobs(features: Sequence[FeatureSet], by_label: dict[str, list[int]], runs: 
     return jobs
 
 
-def fit_all(features: Sequence[FeatureSet], by_label: dict[str, list[int]], estimator: Any, runs: int, seed: int,
-            jobs: int = 1, scheduler: str | None = None,
-            advance: Callable[[int], None] | None = None) -> dict[Key, Any]:
+def fit_all(
+    features: Sequence[FeatureSet],
+    by_label: dict[str, list[int]],
+    estimator: Any,
+    runs: int,
+    seed: int,
+    jobs: int = 1,
+    scheduler: str | None = None,
+    advance: Callable[[int], None] | None = None,
+) -> dict[Key, Any]:
     """Fit every model of ``runs`` runs of Algorithm 1, keyed by (run, label, held-out index).
 
     ``estimator`` is cloned, never fitted itself. One with a batch method (the GMM-HMM's
@@ -166,8 +176,14 @@ def fit_all(features: Sequence[FeatureSet], by_label: dict[str, list[int]], esti
     return {key: m for (key, _, _), m in zip(plan, fitted, strict=True)}
 
 
-def _score(features: Sequence[FeatureSet], by_label: dict[str, list[int]], models: dict[Key, Any],
-           runs: int, window: Window | None, leave_one_out: bool = True) -> list[Prediction]:
+def _score(
+    features: Sequence[FeatureSet],
+    by_label: dict[str, list[int]],
+    models: dict[Key, Any],
+    runs: int,
+    window: Window | None,
+    leave_one_out: bool = True,
+) -> list[Prediction]:
     X = [fs.values if window is None else fs.values[window_rows(len(fs.values), window)] for fs in features]
     # Algorithm 1, lines 5-11: other labels' full models, own label's leave-one-out model
     wants: dict[Key, list[int]] = {}
@@ -185,8 +201,10 @@ def _score(features: Sequence[FeatureSet], by_label: dict[str, list[int]], model
     for run in range(runs):
         for label, idx in by_label.items():
             for i in idx:
-                loglik = {other: value[((run, other, i if other == label and leave_one_out else None), i)]
-                          for other in sorted(by_label)}
+                loglik = {
+                    other: value[((run, other, i if other == label and leave_one_out else None), i)]
+                    for other in sorted(by_label)
+                }
                 info = {} if window is None else {"window": list(window)}
                 preds.append(Prediction(sequence_name(features[i]), label, predicted_label(loglik), loglik, run, info))
     return preds
@@ -206,10 +224,20 @@ def _estimator(estimator: Any, kind: str, params: dict[str, Any] | None) -> Any:
     return make_classifier(kind, **dict(params or {}))
 
 
-def algorithm1(features: Sequence[FeatureSet], *, estimator: Any = None, kind: str = "hmm",
-               params: dict[str, Any] | None = None, runs: int = 10, seed: int = 0, jobs: int = 1,
-               scheduler: str | None = None, windows: Sequence[Window] = (),
-               advance: Callable[[int], None] | None = None, leave_one_out: bool = True) -> Algorithm1Result:
+def algorithm1(
+    features: Sequence[FeatureSet],
+    *,
+    estimator: Any = None,
+    kind: str = "hmm",
+    params: dict[str, Any] | None = None,
+    runs: int = 10,
+    seed: int = 0,
+    jobs: int = 1,
+    scheduler: str | None = None,
+    windows: Sequence[Window] = (),
+    advance: Callable[[int], None] | None = None,
+    leave_one_out: bool = True,
+) -> Algorithm1Result:
     """Run Algorithm 1 of the face paper for ``runs`` runs.
 
     ``leave_one_out=False`` scores each sequence's own label with the full model, which was
@@ -234,10 +262,19 @@ def algorithm1(features: Sequence[FeatureSet], *, estimator: Any = None, kind: s
     return Algorithm1Result(preds, dict(degenerate), time.perf_counter() - started, len(models), windowed)
 
 
-def grid_search(features: Sequence[FeatureSet], states: Sequence[int], mixes: Sequence[int], *,
-                estimator: Any = None, params: dict[str, Any] | None = None, runs: int = 10, seed: int = 0,
-                jobs: int = 1, scheduler: str | None = None, advance: Callable[[int], None] | None = None,
-                ) -> tuple[Algorithm1Result, list[dict[str, Any]]]:
+def grid_search(
+    features: Sequence[FeatureSet],
+    states: Sequence[int],
+    mixes: Sequence[int],
+    *,
+    estimator: Any = None,
+    params: dict[str, Any] | None = None,
+    runs: int = 10,
+    seed: int = 0,
+    jobs: int = 1,
+    scheduler: str | None = None,
+    advance: Callable[[int], None] | None = None,
+) -> tuple[Algorithm1Result, list[dict[str, Any]]]:
     """Algorithm 1 for every (n_states, n_mix) cell, ranked by mean leave-one-out accuracy.
 
     This is how the paper chose 7 states × 2 Gaussians. Each cell's fits go to the engine as one
@@ -261,8 +298,15 @@ def grid_search(features: Sequence[FeatureSet], states: Sequence[int], mixes: Se
     grid: list[dict[str, Any]] = []
     for (s, m), res in results.items():
         per_run = [np.mean([p.correct for p in res.predictions if p.run == r]) for r in range(runs)]
-        grid.append({"states": s, "mix": m, "accuracy": float(np.mean(per_run)), "std": float(np.std(per_run)),
-                     "degenerate": sum(res.degenerate.values())})
+        grid.append(
+            {
+                "states": s,
+                "mix": m,
+                "accuracy": float(np.mean(per_run)),
+                "std": float(np.std(per_run)),
+                "degenerate": sum(res.degenerate.values()),
+            }
+        )
     grid.sort(key=lambda c: (-c["accuracy"], c["states"], c["mix"]))
     best = results[(grid[0]["states"], grid[0]["mix"])]
     best.seconds = time.perf_counter() - started

@@ -32,8 +32,11 @@ def check_signal(fs: FeatureSet) -> FeatureSet:
     if not np.all(np.isfinite(values)):
         raise FeatureError(f"{int(np.count_nonzero(~np.isfinite(values)))} NaN or inf feature values", _name(fs))
     if float(np.ptp(values)) == 0.0:
-        raise FeatureError(f"constant signal: all {values.size} feature values are {values.flat[0]:g} "
-                           "(the sensors never changed; nothing to classify)", _name(fs))
+        raise FeatureError(
+            f"constant signal: all {values.size} feature values are {values.flat[0]:g} "
+            "(the sensors never changed; nothing to classify)",
+            _name(fs),
+        )
     return fs
 
 
@@ -41,8 +44,9 @@ def check_labels(features: Sequence[FeatureSet]) -> None:
     """InputError unless the sessions have at least 2 labels (``train``)."""
     labels = sorted({fs.label for fs in features})
     if len(labels) < 2:
-        raise InputError(f"training needs sessions of at least 2 labels (a classifier chooses between them), "
-                         f"found only {labels}")
+        raise InputError(
+            f"training needs sessions of at least 2 labels (a classifier chooses between them), found only {labels}"
+        )
 
 
 def check_samples(features: Sequence[FeatureSet], n_states: int, n_mix: int, leave_one_out: bool = False) -> None:
@@ -65,5 +69,7 @@ def check_samples(features: Sequence[FeatureSet], n_states: int, n_mix: int, lea
     if short:
         said = ", ".join(f"{label} {n}" for label, n in short.items())
         fold = " in a leave-one-out fold" if leave_one_out else ""
-        raise InputError(f"too few feature rows{fold} for {n_states} states x {n_mix} Gaussians = {need} "
-                         f"(one sample per Gaussian at least): {said}; use fewer --states/--mix or more sessions")
+        raise InputError(
+            f"too few feature rows{fold} for {n_states} states x {n_mix} Gaussians = {need} "
+            f"(one sample per Gaussian at least): {said}; use fewer --states/--mix or more sessions"
+        )

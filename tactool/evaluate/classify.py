@@ -33,9 +33,17 @@ def features_description(features: Sequence[FeatureSet]) -> dict[str, Any]:
     }
 
 
-def train(features: Sequence[FeatureSet], *, classifier: str | None = None, n_states: int = 7, n_mix: int = 2,
-          engine: str = "fast", restarts: int = 1, bins: int | None = None,
-          seed: int = 0) -> tuple[PerClassClassifier, dict[str, Any], dict[str, Any]]:  # fmt: skip
+def train(
+    features: Sequence[FeatureSet],
+    *,
+    classifier: str | None = None,
+    n_states: int = 7,
+    n_mix: int = 2,
+    engine: str = "fast",
+    restarts: int = 1,
+    bins: int | None = None,
+    seed: int = 0,
+) -> tuple[PerClassClassifier, dict[str, Any], dict[str, Any]]:
     """Fit one model per label on all ``features``. Returns (classifier, features info, training info).
 
     Degenerate data is refused first: a single label, and for the HMM fewer feature rows than
@@ -123,8 +131,9 @@ def check_compatible(doc: dict[str, Any], fs: FeatureSet) -> None:
     info = doc.get("features") or {}
     channels = info.get("channels")
     if channels and list(fs.channel_names) != list(channels):
-        raise ModelError(f"features have channels {list(fs.channel_names)}, the model was trained on {channels}",
-                         sequence_name(fs))
+        raise ModelError(
+            f"features have channels {list(fs.channel_names)}, the model was trained on {channels}", sequence_name(fs)
+        )
     trained = info.get("preprocess") or {}
     given = fs.provenance.get("params", {})
     differ = sorted(k for k in trained.keys() & given.keys() if trained[k] != given[k])
@@ -133,8 +142,14 @@ def check_compatible(doc: dict[str, Any], fs: FeatureSet) -> None:
         raise ModelError(f"features were preprocessed differently from the model's: {said}", sequence_name(fs))
 
 
-def classify(clf: PerClassClassifier, doc: dict[str, Any], features: Sequence[FeatureSet], *,
-             window: ScoreWindow | None = None, threshold: float | None = None) -> list[dict[str, Any]]:
+def classify(
+    clf: PerClassClassifier,
+    doc: dict[str, Any],
+    features: Sequence[FeatureSet],
+    *,
+    window: ScoreWindow | None = None,
+    threshold: float | None = None,
+) -> list[dict[str, Any]]:
     """The ``classify --json`` list of ../shared/CLI.md: one object per session.
 
     ``margin`` is footnote 4's (true label minus best other) when the session's label is one of

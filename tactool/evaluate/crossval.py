@@ -34,8 +34,10 @@ def infer_classifier(features: Sequence[FeatureSet], classifier: str | None = No
         return classifier
     experiments = {fs.meta.experiment for fs in features}
     if len(experiments) != 1:
-        raise InputError(f"the sessions mix experiments ({', '.join(sorted(e.value for e in experiments))}); "
-                         "give --classifier or pass one experiment's files")
+        raise InputError(
+            f"the sessions mix experiments ({', '.join(sorted(e.value for e in experiments))}); "
+            "give --classifier or pass one experiment's files"
+        )
     return DEFAULT_CLASSIFIER[experiments.pop()]
 
 
@@ -91,19 +93,24 @@ class CrossvalSpec:
     thresholds: list[float] | None = None
 
     @classmethod
-    def from_options(cls, *, states: str | int = "7", mix: str | int = "2", thresholds: str | None = None,
-                     **kw: Any) -> "CrossvalSpec":  # fmt: skip
+    def from_options(
+        cls, *, states: str | int = "7", mix: str | int = "2", thresholds: str | None = None, **kw: Any
+    ) -> CrossvalSpec:
         """A spec from the command line's spellings: ``states``/``mix`` as ``N`` or ``A:B``,
         ``thresholds`` as ``P[,P...]``; other keywords are fields. Errors name the option."""
+
         def option(name: str, parse: Callable[[Any], Any], value: Any) -> Any:
             try:
                 return parse(value)
             except InputError as exc:
                 raise InputError(f"--{name}: {exc.problem}") from None
 
-        return cls(states=option("states", parse_range, states), mixes=option("mix", parse_range, mix),
-                   thresholds=None if thresholds is None else option("threshold", parse_thresholds, thresholds),
-                   **{k: v for k, v in kw.items() if v is not None or k in ("classifier", "protocol", "runs")})  # fmt: skip
+        return cls(
+            states=option("states", parse_range, states),
+            mixes=option("mix", parse_range, mix),
+            thresholds=None if thresholds is None else option("threshold", parse_thresholds, thresholds),
+            **{k: v for k, v in kw.items() if v is not None or k in ("classifier", "protocol", "runs")},
+        )
 
     def resolved(self, features: Sequence[FeatureSet]) -> CrossvalSpec:
         classifier = infer_classifier(features, self.classifier)
@@ -148,8 +155,9 @@ def histogram_bins(bins: int | None) -> int:
     return DEFAULT_BINS
 
 
-def crossval(features: Sequence[FeatureSet], spec: CrossvalSpec,
-             advance: Callable[[int], None] | None = None) -> CrossvalResult:  # fmt: skip
+def crossval(
+    features: Sequence[FeatureSet], spec: CrossvalSpec, advance: Callable[[int], None] | None = None
+) -> CrossvalResult:
     """Run the protocol of ``spec`` on ``features`` and summarize it (../shared/CLI.md shape).
 
     Degenerate data is refused before any fit (:mod:`tactool.evaluate.checks`). With
@@ -170,12 +178,30 @@ def crossval(features: Sequence[FeatureSet], spec: CrossvalSpec,
         get_engine(spec.engine)  # refuse an unknown engine before any work
         params = spec.hmm_params()
         if len(spec.states) > 1 or len(spec.mixes) > 1:
-            result, grid = grid_search(features, spec.states, spec.mixes, params=params, runs=spec.runs or 1,
-                                       seed=spec.seed, jobs=spec.jobs, scheduler=spec.scheduler, advance=advance)
+            result, grid = grid_search(
+                features,
+                spec.states,
+                spec.mixes,
+                params=params,
+                runs=spec.runs or 1,
+                seed=spec.seed,
+                jobs=spec.jobs,
+                scheduler=spec.scheduler,
+                advance=advance,
+            )
             params.update(n_states=grid[0]["states"], n_mix=grid[0]["mix"])
         else:
-            result = algorithm1(features, kind="hmm", params=params, runs=spec.runs or 1, seed=spec.seed,
-                                jobs=spec.jobs, scheduler=spec.scheduler, windows=spec.windows, advance=advance)
+            result = algorithm1(
+                features,
+                kind="hmm",
+                params=params,
+                runs=spec.runs or 1,
+                seed=spec.seed,
+                jobs=spec.jobs,
+                scheduler=spec.scheduler,
+                windows=spec.windows,
+                advance=advance,
+            )
             windowed = result.windowed
         predictions, degenerate = result.predictions, result.degenerate
         described = {**params, "runs": spec.runs, "seed": spec.seed}
@@ -186,13 +212,25 @@ def crossval(features: Sequence[FeatureSet], spec: CrossvalSpec,
         assert spec.protocol is not None  # resolved() sets it
         predictions = first_tap.crossval(list(features), bins=bins, seed=spec.seed, protocol=spec.protocol)
         described = {"bins": bins, "seed": spec.seed}
-    summary = summarize(predictions, classifier=spec.classifier or "", protocol=spec.protocol or "", grid=grid,
-                        seconds=time.perf_counter() - started, degenerate=degenerate, params=described)  # fmt: skip
+    summary = summarize(
+        predictions,
+        classifier=spec.classifier or "",
+        protocol=spec.protocol or "",
+        grid=grid,
+        seconds=time.perf_counter() - started,
+        degenerate=degenerate,
+        params=described,
+    )
     if spec.thresholds is not None:
         from tactool.evaluate.active import threshold_sweep
 
-        summary["threshold_sweep"] = threshold_sweep(features, spec.thresholds, bins=histogram_bins(spec.bins),
-                                                     seed=spec.seed, protocol=spec.protocol or "first-tap")  # fmt: skip
+        summary["threshold_sweep"] = threshold_sweep(
+            features,
+            spec.thresholds,
+            bins=histogram_bins(spec.bins),
+            seed=spec.seed,
+            protocol=spec.protocol or "first-tap",
+        )
     return CrossvalResult(summary, predictions, windowed)
 
 
@@ -201,6 +239,12 @@ def window_curve(result: CrossvalResult) -> list[dict[str, Any]]:
     rows = []
     for (a, b), preds in sorted(result.windowed.items()):
         s = summarize(preds, classifier="hmm", protocol="leave-one-out")
-        rows.append({"window": [a, b], "fraction": round(b - a, 6), "accuracy": s["accuracy"],
-                     "per_label": {k: v["accuracy"] for k, v in s["per_label"].items()}})
+        rows.append(
+            {
+                "window": [a, b],
+                "fraction": round(b - a, 6),
+                "accuracy": s["accuracy"],
+                "per_label": {k: v["accuracy"] for k, v in s["per_label"].items()},
+            }
+        )
     return rows

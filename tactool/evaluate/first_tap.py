@@ -108,8 +108,9 @@ def check_taps(features: Sequence[FeatureSet]) -> None:
     ref = features[0]
     for fs in features[1:]:
         if fs.channel_names != ref.channel_names:
-            raise InputError(f"channels {fs.channel_names} differ from {ref.channel_names} of "
-                             f"{feature_file(ref)}", feature_file(fs))
+            raise InputError(
+                f"channels {fs.channel_names} differ from {ref.channel_names} of {feature_file(ref)}", feature_file(fs)
+            )
 
 
 def fit_histograms(
@@ -120,8 +121,9 @@ def fit_histograms(
     return HistogramClassifier(bins=bins, random_state=seed).fit([fs.values for fs in features], labels)
 
 
-def scored_taps(features: Sequence[FeatureSet], bins: int = DEFAULT_BINS, seed: int = 0,
-                protocol: str = "first-tap", k: int = 1) -> Iterator[tuple[HistogramClassifier, FeatureSet, dict[str, float]]]:  # fmt: skip
+def scored_taps(
+    features: Sequence[FeatureSet], bins: int = DEFAULT_BINS, seed: int = 0, protocol: str = "first-tap", k: int = 1
+) -> Iterator[tuple[HistogramClassifier, FeatureSet, dict[str, float]]]:
     """Run ``protocol``'s splits: for each test tap in turn, the classifier fitted on its
     split's training taps, the tap, and the tap's log-likelihood per class (Eq. 1)."""
     check_taps(features)
@@ -131,12 +133,22 @@ def scored_taps(features: Sequence[FeatureSet], bins: int = DEFAULT_BINS, seed: 
             yield model, features[i], model.loglik_by_label(features[i].values)
 
 
-def crossval(features: Sequence[FeatureSet], bins: int = DEFAULT_BINS, seed: int = 0,
-             protocol: str = "first-tap", k: int = 1) -> list[Prediction]:
+def crossval(
+    features: Sequence[FeatureSet], bins: int = DEFAULT_BINS, seed: int = 0, protocol: str = "first-tap", k: int = 1
+) -> list[Prediction]:
     """Run ``protocol`` on the taps: one Prediction per test tap, ``info`` = :func:`tap_info`.
     ``k``: with ``first-tap``, train each class on its first k taps."""
-    out = [Prediction(file=feature_file(fs), label=fs.label, predicted=predicted_label(scores), loglik=scores,
-                      run=0, info=tap_info(fs)) for _, fs, scores in scored_taps(features, bins, seed, protocol, k)]  # fmt: skip
+    out = [
+        Prediction(
+            file=feature_file(fs),
+            label=fs.label,
+            predicted=predicted_label(scores),
+            loglik=scores,
+            run=0,
+            info=tap_info(fs),
+        )
+        for _, fs, scores in scored_taps(features, bins, seed, protocol, k)
+    ]
     log.debug("%s: %d taps scored", protocol, len(out))
     return out
 
@@ -169,9 +181,16 @@ def per_tap_rows(summary: dict[str, Any], features: Sequence[FeatureSet]) -> lis
     for fs in sorted(features, key=lambda f: (str(f.meta.params.get("scenario", "")), f.meta.index, f.label)):
         entry = by_file.get(feature_file(fs))
         predicted = _predicted(entry) if entry else "(train)"
-        rows.append({"index": int(fs.meta.index), "x_mm": fs.meta.params.get("x_mm"), "label": fs.label,
-                     "predicted": predicted, "correct": None if entry is None else predicted == fs.label,
-                     "file": feature_file(fs)})
+        rows.append(
+            {
+                "index": int(fs.meta.index),
+                "x_mm": fs.meta.params.get("x_mm"),
+                "label": fs.label,
+                "predicted": predicted,
+                "correct": None if entry is None else predicted == fs.label,
+                "file": feature_file(fs),
+            }
+        )
     return rows
 
 
@@ -201,8 +220,9 @@ class TapLocation(TypedDict):
     error_mm: float
 
 
-def localise(train: Sequence[FeatureSet], test: Sequence[FeatureSet], bins: int = DEFAULT_BINS,
-             seed: int = 0, key: str = "x_mm") -> dict[str, Any]:
+def localise(
+    train: Sequence[FeatureSet], test: Sequence[FeatureSet], bins: int = DEFAULT_BINS, seed: int = 0, key: str = "x_mm"
+) -> dict[str, Any]:
     """Perceive where as well as what: one histogram class per (surface, position) of ``train``.
 
     The position is ``params[key]`` in mm: ``x_mm`` (the table's position along the scan) by
@@ -223,18 +243,31 @@ def localise(train: Sequence[FeatureSet], test: Sequence[FeatureSet], bins: int 
         predicted = predicted_label(model.loglik_by_label(fs.values))
         label, x_hat = _parse_position(predicted)
         x = float(fs.meta.params[key]) if key in fs.meta.params else float("nan")
-        taps.append({"file": feature_file(fs), "label": fs.label, "x_mm": x, "predicted_label": label,
-                     "x_hat_mm": x_hat, "error_mm": abs(x_hat - x)})
+        taps.append(
+            {
+                "file": feature_file(fs),
+                "label": fs.label,
+                "x_mm": x,
+                "predicted_label": label,
+                "x_hat_mm": x_hat,
+                "error_mm": abs(x_hat - x),
+            }
+        )
     errors = np.array([t["error_mm"] for t in taps])
-    per_label = {lab: float(np.mean([t["error_mm"] for t in taps if t["label"] == lab]))
-                 for lab in sorted({t["label"] for t in taps})}
+    per_label = {
+        lab: float(np.mean([t["error_mm"] for t in taps if t["label"] == lab]))
+        for lab in sorted({t["label"] for t in taps})
+    }
     # Chance: the error of guessing uniformly among the training positions of the tap's surface.
     positions: dict[str, list[float]] = defaultdict(list)
     for cls in model.labels_:
         label, x = _parse_position(cls)
         positions[label].append(x)
-    chance = {lab: float(np.mean([np.mean(np.abs(np.array(positions[lab]) - t["x_mm"]))
-                                  for t in taps if t["label"] == lab])) for lab in per_label if positions.get(lab)}
+    chance = {
+        lab: float(np.mean([np.mean(np.abs(np.array(positions[lab]) - t["x_mm"])) for t in taps if t["label"] == lab]))
+        for lab in per_label
+        if positions.get(lab)
+    }
     every = [x for xs in positions.values() for x in xs]
     chance_any = float(np.mean([np.mean(np.abs(np.array(every) - t["x_mm"])) for t in taps])) if taps else float("nan")
     return {

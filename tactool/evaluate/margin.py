@@ -46,7 +46,12 @@ def margins(predictions: Iterable[Prediction]) -> dict[str, Any]:
     for label, runs in sorted(by_run.items()):
         v = [m for run in sorted(runs) for m in runs[run]]
         run_means = [float(np.mean(runs[run])) for run in sorted(runs)]
-        per_label[label] = {"mean": float(np.mean(v)), "std": float(np.std(v)),
-                            "std_of_run_means": float(np.std(run_means)), "runs": len(run_means),
-                            "n": len(v), "negative": int(np.sum(np.less(v, 0)))}
+        per_label[label] = {
+            "mean": float(np.mean(v)),
+            "std": float(np.std(v)),
+            "std_of_run_means": float(np.std(run_means)),
+            "runs": len(run_means),
+            "n": len(v),
+            "negative": int(np.sum(np.less(v, 0))),
+        }
     return {"per_label": per_label, "trajectories": list(per_traj.values())}

@@ -30,9 +30,15 @@ def _no_progress(n: int = 1) -> None:
     """The progress callback when the caller gives none."""
 
 
-def run_tasks(fn: Callable[..., Any], tasks: Sequence[tuple[Any, ...]], *, jobs: int = 1,
-              scheduler: str | None = None, advance: Callable[[int], None] | None = None,
-              sizes: Sequence[int] | None = None) -> list[Any]:
+def run_tasks(
+    fn: Callable[..., Any],
+    tasks: Sequence[tuple[Any, ...]],
+    *,
+    jobs: int = 1,
+    scheduler: str | None = None,
+    advance: Callable[[int], None] | None = None,
+    sizes: Sequence[int] | None = None,
+) -> list[Any]:
     """``[fn(*t) for t in tasks]``, computed by ``jobs`` processes or the Dask ``scheduler``.
 
     ``fn`` must be a module-level function (it is sent to other processes). ``advance(sizes[i])``
@@ -65,8 +71,9 @@ def run_tasks(fn: Callable[..., Any], tasks: Sequence[tuple[Any, ...]], *, jobs:
     return results
 
 
-def _run_dask(fn: Callable[..., Any], tasks: Sequence[tuple[Any, ...]], scheduler: str,
-              done: Callable[[int], None]) -> list[Any]:
+def _run_dask(
+    fn: Callable[..., Any], tasks: Sequence[tuple[Any, ...]], scheduler: str, done: Callable[[int], None]
+) -> list[Any]:
     try:
         from distributed import Client
         from distributed import as_completed as dask_completed
@@ -106,8 +113,9 @@ def split_evenly(items: Sequence[Any], n: int) -> list[list[Any]]:
     return out
 
 
-def piece_runner(engine: str, *, jobs: int = 1,
-                 scheduler: str | None = None) -> Callable[[Sequence[Any], Callable[[int], None] | None], list[Any]]:
+def piece_runner(
+    engine: str, *, jobs: int = 1, scheduler: str | None = None
+) -> Callable[[Sequence[Any], Callable[[int], None] | None], list[Any]]:
     """A runner for :meth:`tactool.models.hmm.GMMHMMClassifier.fit_classes`.
 
     In one process the engine gets the whole list; with ``jobs`` > 1 or a ``scheduler`` the list
@@ -121,8 +129,14 @@ def piece_runner(engine: str, *, jobs: int = 1,
         if not scheduler and jobs <= 1:
             return get_engine(engine).fit_piece(problems, advance)
         pieces = split_evenly(problems, DASK_PIECES if scheduler else PIECES_PER_JOB * jobs)
-        results = run_tasks(fit_piece_task, [(engine, p) for p in pieces], jobs=jobs, scheduler=scheduler,
-                            advance=advance, sizes=[len(p) for p in pieces])
+        results = run_tasks(
+            fit_piece_task,
+            [(engine, p) for p in pieces],
+            jobs=jobs,
+            scheduler=scheduler,
+            advance=advance,
+            sizes=[len(p) for p in pieces],
+        )
         return [r for piece in results for r in piece]
 
     return run

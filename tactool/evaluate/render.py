@@ -18,8 +18,9 @@ from tactool.table import format_table
 
 
 # -- tables ---------------------------------------------------------------------------------
-def table(headers: Sequence[str], rows: Sequence[Sequence[Any]], title: str | None = None,
-          align: str = "numbers") -> str:  # fmt: skip
+def table(
+    headers: Sequence[str], rows: Sequence[Sequence[Any]], title: str | None = None, align: str = "numbers"
+) -> str:
     """A plain-text table (:func:`tactool.table.format_table`, the one renderer).
 
     ``align="numbers"``: numeric columns right-aligned, text left; ``"first"``: the first column
@@ -54,28 +55,50 @@ def _degenerate(counts: dict[str, int] | None) -> str | None:
 def format_crossval(summary: dict[str, Any]) -> str:
     """The readable crossval report: per label, misclassified, confusion, trajectories, grid."""
     p = summary.get("params", {})
-    model = f"{p.get('n_states')} states x {p.get('n_mix')} Gaussians" if summary["classifier"] == "hmm" else f"{p.get('bins')} bins"
-    title = (f"{summary['classifier']} ({model}), {summary['protocol']}, {summary['runs']} run(s): "
-             f"accuracy {_pct(summary['accuracy'])}%")  # fmt: skip
-    rows = [[lab, _pct(v["accuracy"]), _pct(v["median"]), _pct(v["q1"]), _pct(v["q3"]), _pct(v["min"]), _pct(v["max"])]
-            for lab, v in summary["per_label"].items()]  # fmt: skip
+    model = (
+        f"{p.get('n_states')} states x {p.get('n_mix')} Gaussians"
+        if summary["classifier"] == "hmm"
+        else f"{p.get('bins')} bins"
+    )
+    title = (
+        f"{summary['classifier']} ({model}), {summary['protocol']}, {summary['runs']} run(s): "
+        f"accuracy {_pct(summary['accuracy'])}%"
+    )
+    rows = [
+        [lab, _pct(v["accuracy"]), _pct(v["median"]), _pct(v["q1"]), _pct(v["q3"]), _pct(v["min"]), _pct(v["max"])]
+        for lab, v in summary["per_label"].items()
+    ]
     parts = [table(["label", "accuracy %", "median", "q1", "q3", "min", "max"], rows, title=title)]
     mis = summary["misclassified"]
-    parts.append(f"misclassified per run: {mis['mean']:.1f} ± {mis['std']:.1f} of {mis['out_of']}, best run {mis['best_run']}")
+    parts.append(
+        f"misclassified per run: {mis['mean']:.1f} ± {mis['std']:.1f} of {mis['out_of']}, best run {mis['best_run']}"
+    )
     labels = summary["confusion"]["labels"]
     conf = [[lab, *row] for lab, row in zip(labels, summary["confusion"]["counts"], strict=True)]
     parts.append(table(["true \\ predicted", *labels], conf, title="confusion (summed over runs)"))
     wrong = [t for t in summary["trajectories"] if t["correct_runs"] < t["runs"]]
     if wrong:
-        trows = [[t["file"], t["label"], f"{t['runs'] - t['correct_runs']}/{t['runs']}",
-                  ", ".join(f"{k} {v}" for k, v in t["predicted"].items())] for t in wrong]  # fmt: skip
+        trows = [
+            [
+                t["file"],
+                t["label"],
+                f"{t['runs'] - t['correct_runs']}/{t['runs']}",
+                ", ".join(f"{k} {v}" for k, v in t["predicted"].items()),
+            ]
+            for t in wrong
+        ]
         parts.append(table(["file", "label", "wrong runs", "predicted as"], trows, title="misclassified sessions"))
     else:
         parts.append("no session was misclassified")
     if summary.get("grid"):
         grows = [[c["states"], c["mix"], _pct(c["accuracy"]), _pct(c["std"]), c["degenerate"]] for c in summary["grid"]]
-        parts.append(table(["states", "mix", "accuracy %", "std", "degenerate"], grows,
-                           title="grid (ranked by mean leave-one-out accuracy)"))  # fmt: skip
+        parts.append(
+            table(
+                ["states", "mix", "accuracy %", "std", "degenerate"],
+                grows,
+                title="grid (ranked by mean leave-one-out accuracy)",
+            )
+        )
     if (line := _degenerate(summary.get("degenerate"))) is not None:
         parts.append(line)
     if "seconds" in summary:
@@ -85,11 +108,16 @@ def format_crossval(summary: dict[str, Any]) -> str:
 
 def format_margins(doc: dict[str, Any], runs: int) -> str:
     """Table I of the face paper: margin mean ± std per label, the std of run means, counts."""
-    rows = [[lab, f"{v['mean']:.2f} ± {v['std']:.2f}", f"{v['std_of_run_means']:.2f}", v["n"], v["negative"]]
-            for lab, v in doc["per_label"].items()]  # fmt: skip
-    return table(["label", "margin of log-likelihood (mean ± std)", "std of run means", "scored", "negative"], rows,
-                 title=f"margin = log-likelihood of the true label minus the best other, over {runs} run(s) "
-                       "(face paper, Table I)")  # fmt: skip
+    rows = [
+        [lab, f"{v['mean']:.2f} ± {v['std']:.2f}", f"{v['std_of_run_means']:.2f}", v["n"], v["negative"]]
+        for lab, v in doc["per_label"].items()
+    ]
+    return table(
+        ["label", "margin of log-likelihood (mean ± std)", "std of run means", "scored", "negative"],
+        rows,
+        title=f"margin = log-likelihood of the true label minus the best other, over {runs} run(s) "
+        "(face paper, Table I)",
+    )
 
 
 def format_train(kind: str, out: Any, training: dict[str, Any]) -> str:
@@ -109,7 +137,13 @@ def format_classify(results: Sequence[dict[str, Any]], labels: Sequence[str], th
         headers.append("samples_used")
     rows = []
     for r in results:
-        row = [r["file"], r["label"], r["predicted"], *(round(r["loglik"][lab], 2) for lab in labels), round(r["margin"], 2)]
+        row = [
+            r["file"],
+            r["label"],
+            r["predicted"],
+            *(round(r["loglik"][lab], 2) for lab in labels),
+            round(r["margin"], 2),
+        ]
         if threshold is not None:
             row.append(r["samples_used"])
         rows.append(row)
@@ -144,24 +178,47 @@ def format_tap_report(summary: dict[str, Any], features: Sequence[FeatureSet]) -
     from tactool.evaluate.first_tap import per_tap_rows
 
     n_test = sum(sum(r) for r in summary["confusion"]["counts"])
-    head = (f"{summary.get('classifier', 'histogram')} classifier, {summary.get('protocol', 'first-tap')} protocol: "
-            f"accuracy {100 * summary['accuracy']:.1f}% over {n_test} test taps")  # fmt: skip
+    head = (
+        f"{summary.get('classifier', 'histogram')} classifier, {summary.get('protocol', 'first-tap')} protocol: "
+        f"accuracy {100 * summary['accuracy']:.1f}% over {n_test} test taps"
+    )
     taps = per_tap_rows(summary, features)
-    tap_rows = [[str(r["index"]), "" if r["x_mm"] is None else f"{float(r['x_mm']):g}", r["label"], r["predicted"],
-                 "" if r["correct"] is None else ("yes" if r["correct"] else "NO")] for r in taps]  # fmt: skip
-    return "\n\n".join([
-        head,
-        "Confusion (rows: true class, % of its test taps; the tap paper's Tables 1-2)\n" + confusion_table(summary),
-        "Per tap (the tap paper's Fig. 5)\n" + table(["tap", "x (mm)", "true", "predicted", "correct"], tap_rows, align="first"),
-    ])  # fmt: skip
+    tap_rows = [
+        [
+            str(r["index"]),
+            "" if r["x_mm"] is None else f"{float(r['x_mm']):g}",
+            r["label"],
+            r["predicted"],
+            "" if r["correct"] is None else ("yes" if r["correct"] else "NO"),
+        ]
+        for r in taps
+    ]
+    return "\n\n".join(
+        [
+            head,
+            "Confusion (rows: true class, % of its test taps; the tap paper's Tables 1-2)\n" + confusion_table(summary),
+            "Per tap (the tap paper's Fig. 5)\n"
+            + table(["tap", "x (mm)", "true", "predicted", "correct"], tap_rows, align="first"),
+        ]
+    )
 
 
 def format_threshold_sweep(rows: Sequence[dict[str, float]]) -> str:
     """The sweep as a readable table; thresholds printed in full (0.999999, not 1)."""
-    body = [[f"{r['threshold']:.15g}", f"{100 * r['accuracy']:.1f}", f"{r['mean_samples']:.2f}",
-             f"{r['mean_time_s']:.3f}", str(r["max_samples"]), str(r["taps"])] for r in rows]  # fmt: skip
+    body = [
+        [
+            f"{r['threshold']:.15g}",
+            f"{100 * r['accuracy']:.1f}",
+            f"{r['mean_samples']:.2f}",
+            f"{r['mean_time_s']:.3f}",
+            str(r["max_samples"]),
+            str(r["taps"]),
+        ]
+        for r in rows
+    ]
     return "decide when sure: speed vs accuracy\n" + table(
-        ["threshold", "accuracy %", "mean samples", "mean time (s)", "max samples", "taps"], body, align="first")
+        ["threshold", "accuracy %", "mean samples", "mean time (s)", "max samples", "taps"], body, align="first"
+    )
 
 
 def format_crossval_report(summary: dict[str, Any], features: Sequence[FeatureSet]) -> str:

@@ -51,9 +51,14 @@ class Prediction:
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> Prediction:
-        return cls(file=d["file"], label=d["label"], predicted=d["predicted"],
-                   loglik={k: float(v) for k, v in d["loglik"].items()}, run=int(d.get("run", 0)),
-                   info=dict(d.get("info", {})))
+        return cls(
+            file=d["file"],
+            label=d["label"],
+            predicted=d["predicted"],
+            loglik={k: float(v) for k, v in d["loglik"].items()},
+            run=int(d.get("run", 0)),
+            info=dict(d.get("info", {})),
+        )
 
 
 def predicted_label(loglik: dict[str, float]) -> str:

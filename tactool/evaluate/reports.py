@@ -27,8 +27,14 @@ class LabelAccuracy:
     max: float
 
     def to_dict(self) -> dict[str, float]:
-        return {"accuracy": self.accuracy, "median": self.median, "q1": self.q1, "q3": self.q3, "min": self.min,
-                "max": self.max}
+        return {
+            "accuracy": self.accuracy,
+            "median": self.median,
+            "q1": self.q1,
+            "q3": self.q3,
+            "min": self.min,
+            "max": self.max,
+        }
 
 
 @dataclass(frozen=True)
@@ -42,8 +48,13 @@ class Misclassified:
     out_of: int
 
     def to_dict(self) -> dict[str, Any]:
-        return {"mean": self.mean, "std": self.std, "best_run": self.best_run, "per_run": list(self.per_run),
-                "out_of": self.out_of}
+        return {
+            "mean": self.mean,
+            "std": self.std,
+            "best_run": self.best_run,
+            "per_run": list(self.per_run),
+            "out_of": self.out_of,
+        }
 
 
 @dataclass(frozen=True)
@@ -70,14 +81,26 @@ class TrajectoryResult:
     info: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"file": self.file, "label": self.label, "runs": self.runs, "correct_runs": self.correct_runs,
-                "predicted": dict(self.predicted), **self.info}
+        return {
+            "file": self.file,
+            "label": self.label,
+            "runs": self.runs,
+            "correct_runs": self.correct_runs,
+            "predicted": dict(self.predicted),
+            **self.info,
+        }
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> TrajectoryResult:
         core = ("file", "label", "runs", "correct_runs", "predicted")
-        return cls(str(d["file"]), str(d["label"]), int(d["runs"]), int(d["correct_runs"]), dict(d["predicted"]),
-                   {k: v for k, v in d.items() if k not in core})
+        return cls(
+            str(d["file"]),
+            str(d["label"]),
+            int(d["runs"]),
+            int(d["correct_runs"]),
+            dict(d["predicted"]),
+            {k: v for k, v in d.items() if k not in core},
+        )
 
 
 @dataclass
@@ -116,8 +139,21 @@ class CrossvalReport:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> CrossvalReport:
         """Read a ``crossval --json`` document."""
-        core = {"classifier", "protocol", "runs", "labels", "accuracy", "per_label", "misclassified", "confusion",
-                "trajectories", "grid", "degenerate", "params", "seconds"}
+        core = {
+            "classifier",
+            "protocol",
+            "runs",
+            "labels",
+            "accuracy",
+            "per_label",
+            "misclassified",
+            "confusion",
+            "trajectories",
+            "grid",
+            "degenerate",
+            "params",
+            "seconds",
+        }
         m = d["misclassified"]
         return cls(
             classifier=str(d["classifier"]),
@@ -126,8 +162,13 @@ class CrossvalReport:
             labels=[str(x) for x in d["labels"]],
             accuracy=float(d["accuracy"]),
             per_label={k: LabelAccuracy(**v) for k, v in d["per_label"].items()},
-            misclassified=Misclassified(float(m["mean"]), float(m["std"]), int(m["best_run"]),
-                                        [int(x) for x in m.get("per_run", [])], int(m.get("out_of", 0))),
+            misclassified=Misclassified(
+                float(m["mean"]),
+                float(m["std"]),
+                int(m["best_run"]),
+                [int(x) for x in m.get("per_run", [])],
+                int(m.get("out_of", 0)),
+            ),
             confusion=Confusion(list(d["confusion"]["labels"]), [list(r) for r in d["confusion"]["counts"]]),
             trajectories=[TrajectoryResult.from_dict(t) for t in d["trajectories"]],
             grid=d.get("grid"),
@@ -161,8 +202,10 @@ class CrossvalReport:
     def run_accuracies(self) -> list[float]:
         """Accuracy of each run (needs ``predictions``)."""
         runs = sorted({p.run for p in self.predictions})
-        return [sum(p.correct for p in self.predictions if p.run == r) / sum(1 for p in self.predictions if p.run == r)
-                for r in runs]
+        return [
+            sum(p.correct for p in self.predictions if p.run == r) / sum(1 for p in self.predictions if p.run == r)
+            for r in runs
+        ]
 
 
 @dataclass(frozen=True)
@@ -177,8 +220,14 @@ class MarginStats:
     negative: int  # misclassified (run, sequence) pairs
 
     def to_dict(self) -> dict[str, Any]:
-        return {"mean": self.mean, "std": self.std, "std_of_run_means": self.std_of_run_means, "runs": self.runs,
-                "n": self.n, "negative": self.negative}
+        return {
+            "mean": self.mean,
+            "std": self.std,
+            "std_of_run_means": self.std_of_run_means,
+            "runs": self.runs,
+            "n": self.n,
+            "negative": self.negative,
+        }
 
 
 @dataclass(frozen=True)
@@ -209,14 +258,23 @@ class MarginReport:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> MarginReport:
         """Read a ``margin --json`` document."""
-        trajs = [TrajectoryMargins(str(t["file"]), str(t["label"]), [float(m) for m in t["margins"]],
-                                   {k: v for k, v in t.items() if k not in ("file", "label", "margins")})
-                 for t in d["trajectories"]]
+        trajs = [
+            TrajectoryMargins(
+                str(t["file"]),
+                str(t["label"]),
+                [float(m) for m in t["margins"]],
+                {k: v for k, v in t.items() if k not in ("file", "label", "margins")},
+            )
+            for t in d["trajectories"]
+        ]
         fields = MarginStats.__dataclass_fields__
         per_label = {k: MarginStats(**{f: v[f] for f in fields}) for k, v in d["per_label"].items()}
         return cls(per_label, trajs, {k: v for k, v in d.items() if k not in ("per_label", "trajectories")})
 
     def to_dict(self) -> dict[str, Any]:
         """The ``margin --json`` document (../shared/CLI.md)."""
-        return {"per_label": {k: v.to_dict() for k, v in self.per_label.items()},
-                "trajectories": [t.to_dict() for t in self.trajectories], **self.extra}
+        return {
+            "per_label": {k: v.to_dict() for k, v in self.per_label.items()},
+            "trajectories": [t.to_dict() for t in self.trajectories],
+            **self.extra,
+        }

@@ -72,8 +72,12 @@ def skip_or_raise(errors: Sequence[TactoolError], policy: BatchPolicy, total: in
         report.skipped.append({"file": str(err.path), "problem": err.problem})
 
 
-def load_batch(files: Iterable[str | Path], load: Callable[[Path], T], policy: BatchPolicy = BatchPolicy(),
-               advance: Callable[[int], None] | None = None) -> tuple[list[T], BatchReport]:  # fmt: skip
+def load_batch(
+    files: Iterable[str | Path],
+    load: Callable[[Path], T],
+    policy: BatchPolicy = BatchPolicy(),
+    advance: Callable[[int], None] | None = None,
+) -> tuple[list[T], BatchReport]:
     """Read every file with ``load(path)`` (which raises TactoolError for a bad one).
 
     ``load`` is expected to honour ``policy.allow_partial`` for each file on its own; the batch
@@ -97,7 +101,9 @@ def load_batch(files: Iterable[str | Path], load: Callable[[Path], T], policy: B
     for i, (path, item) in enumerate(loaded):
         if i in short and partial_of(item) is None:
             if not policy.allow_partial:
-                errors.append(PartialSessionError(f"partial session: {short[i]} (--allow-partial analyses it anyway)", path))
+                errors.append(
+                    PartialSessionError(f"partial session: {short[i]} (--allow-partial analyses it anyway)", path)
+                )
                 continue
             log.warning("%s: partial session, analysed anyway: %s", path, short[i])
             mark_partial(item, short[i])
@@ -118,7 +124,8 @@ def annotate(doc: Any, report: BatchReport, *, skipped_as_items: bool = False) -
     """Add the batch's ``partial`` flags and ``skipped`` files to a JSON document of results.
 
     Every object with a ``"file"`` (a list of them, or under ``"trajectories"``) whose file is
-    partial gets ``"partial": true`` and ``"partial_reason"``; whole files keep the contract's keys. A document that is an object gets
+    partial gets ``"partial": true`` and ``"partial_reason"``; whole files keep the contract's
+    keys. A document that is an object gets
     ``"skipped"`` when files were skipped; a list gets one ``{"file", "skipped": true, "problem"}``
     item per skipped file when ``skipped_as_items`` (classify's list stays a list).
     """
@@ -145,7 +152,9 @@ def annotate(doc: Any, report: BatchReport, *, skipped_as_items: bool = False) -
     return doc
 
 
-def describe_batch(files: Iterable[str | Path], policy: BatchPolicy = BatchPolicy()) -> tuple[list[dict[str, Any]], BatchReport]:
+def describe_batch(
+    files: Iterable[str | Path], policy: BatchPolicy = BatchPolicy()
+) -> tuple[list[dict[str, Any]], BatchReport]:
     """``tactool info``: :func:`tactool.io.file_info` of every file, every unreadable file named.
 
     Partial sessions are described, not refused (``info`` is where to look at them); the batch

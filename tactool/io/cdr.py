@@ -81,9 +81,12 @@ class _Cursor:
 def _joint_state(buf: bytes) -> SimpleNamespace:
     c = _Cursor(buf)
     return SimpleNamespace(
-        header=c.header(), name=c.strings(), position=c.array("<f8", 8), velocity=c.array("<f8", 8),
+        header=c.header(),
+        name=c.strings(),
+        position=c.array("<f8", 8),
+        velocity=c.array("<f8", 8),
         effort=c.array("<f8", 8),
-    )  # fmt: skip
+    )
 
 
 def _pose_stamped(buf: bytes) -> SimpleNamespace:
@@ -101,17 +104,25 @@ def _pose_stamped(buf: bytes) -> SimpleNamespace:
 def _taxels(buf: bytes) -> SimpleNamespace:
     c = _Cursor(buf)
     return SimpleNamespace(
-        header=c.header(), finger_names=c.strings(), taxels_per_finger=c.u32(), values=c.array("<f4", 4),
-        encoding=c.string(), layout=c.array("<f4", 4), normals=c.array("<f4", 4),
-    )  # fmt: skip
+        header=c.header(),
+        finger_names=c.strings(),
+        taxels_per_finger=c.u32(),
+        values=c.array("<f4", 4),
+        encoding=c.string(),
+        layout=c.array("<f4", 4),
+        normals=c.array("<f4", 4),
+    )
 
 
 def _features(buf: bytes) -> SimpleNamespace:
     c = _Cursor(buf)
     return SimpleNamespace(
-        header=c.header(), coordinate_name=c.string(), coordinate=c.f64(), channel_names=c.strings(),
+        header=c.header(),
+        coordinate_name=c.string(),
+        coordinate=c.f64(),
+        channel_names=c.strings(),
         values=c.array("<f8", 8),
-    )  # fmt: skip
+    )
 
 
 _DECODERS: dict[str, Callable[[bytes], SimpleNamespace]] = {
@@ -210,9 +221,14 @@ def encode_pose_stamped(t_ns: int, frame_id: str, position: np.ndarray, orientat
 
 
 def encode_taxels(
-    t_ns: int, frame_id: str, finger_names: list[str], values: np.ndarray, encoding: str,
-    layout: np.ndarray, normals: np.ndarray,
-) -> bytes:  # fmt: skip
+    t_ns: int,
+    frame_id: str,
+    finger_names: list[str],
+    values: np.ndarray,
+    encoding: str,
+    layout: np.ndarray,
+    normals: np.ndarray,
+) -> bytes:
     """``tactool_msgs/msg/Taxels``: ``values`` (F, P) raw units, ``layout``/``normals`` (P, 3) or empty."""
     b = _Builder()
     b.header(t_ns, frame_id)
@@ -225,8 +241,14 @@ def encode_taxels(
     return b.done()
 
 
-def encode_features(t_ns: int, frame_id: str, coordinate_name: str, coordinate: float, channel_names: list[str],
-                    values: list[float] | np.ndarray) -> bytes:  # fmt: skip
+def encode_features(
+    t_ns: int,
+    frame_id: str,
+    coordinate_name: str,
+    coordinate: float,
+    channel_names: list[str],
+    values: list[float] | np.ndarray,
+) -> bytes:
     """``tactool_msgs/msg/Features``: one row of a feature sequence, ``values`` (D,)."""
     b = _Builder()
     b.header(t_ns, frame_id)

@@ -90,9 +90,13 @@ def extent_reason(item: Session | FeatureSet) -> str | None:
     if travel is not None and planned and travel < MIN_EXTENT_FRACTION * planned:
         return f"the hand travelled {travel * 100:.1f} cm of the {planned * 100:.1f} cm of z it was to scan"
     planned_s = item.meta.params.get("duration_s")
-    if isinstance(item, Session) and isinstance(planned_s, int | float) and planned_s > 0:
-        if item.duration_s < MIN_EXTENT_FRACTION * planned_s:
-            return f"it lasts {item.duration_s:.2f} s of the {planned_s:.2f} s recorded"
+    if (
+        isinstance(item, Session)
+        and isinstance(planned_s, int | float)
+        and planned_s > 0
+        and item.duration_s < MIN_EXTENT_FRACTION * planned_s
+    ):
+        return f"it lasts {item.duration_s:.2f} s of the {planned_s:.2f} s recorded"
     return None
 
 
@@ -130,6 +134,8 @@ def peer_reasons(items: Sequence[Session | FeatureSet]) -> dict[int, str]:
                 continue
             typical = statistics.median(others)
             if travel < MIN_PEER_FRACTION * typical:
-                out[i] = (f"the hand travelled {travel * 100:.1f} cm, well short of the {typical * 100:.1f} cm "
-                          f"(median) of the other {len(others)} {label} scans")  # fmt: skip
+                out[i] = (
+                    f"the hand travelled {travel * 100:.1f} cm, well short of the {typical * 100:.1f} cm "
+                    f"(median) of the other {len(others)} {label} scans"
+                )
     return out

@@ -26,7 +26,9 @@ def features_csv(features: Sequence[FeatureSet]) -> str:
     for fs in features:
         for c, channel in enumerate(fs.channel_names):
             for g in range(len(fs.coordinate)):
-                writer.writerow([fs.name, fs.label, channel, g, repr(float(fs.coordinate[g])), repr(float(fs.values[g, c]))])
+                writer.writerow(
+                    [fs.name, fs.label, channel, g, repr(float(fs.coordinate[g])), repr(float(fs.values[g, c]))]
+                )
     return buf.getvalue()
 
 

@@ -73,8 +73,11 @@ class ScannedFile:
         msgs = self.messages.get(topic, [])
         for i in range(1, len(msgs)):
             if msgs[i].log_time < msgs[i - 1].log_time:
-                raise RecordingError(f"timestamps go backwards on {topic} at message {i + 1} "
-                                     f"({(msgs[i - 1].log_time - msgs[i].log_time) / 1e9:.6g} s back)", self.path)  # fmt: skip
+                raise RecordingError(
+                    f"timestamps go backwards on {topic} at message {i + 1} "
+                    f"({(msgs[i - 1].log_time - msgs[i].log_time) / 1e9:.6g} s back)",
+                    self.path,
+                )
         out = []
         for i, msg in enumerate(msgs):
             decoder = decoders.get(msg.channel_id)
@@ -100,7 +103,9 @@ class ScannedFile:
             except MemoryError:
                 raise
             except Exception as exc:  # bytes from a file: whatever the decoder trips on, the file is bad
-                raise RecordingError(f"message {i + 1} on {topic} cannot be decoded ({_describe(exc)})", self.path) from None
+                raise RecordingError(
+                    f"message {i + 1} on {topic} cannot be decoded ({_describe(exc)})", self.path
+                ) from None
         return out
 
 
@@ -220,8 +225,12 @@ def scan(path: str | Path) -> ScannedFile:
         footer: Footer | None = None
         chunks = 0
         try:
-            reader = StreamReader(_Bounded(stream, size), emit_chunks=True, validate_crcs=True,  # type: ignore[arg-type]
-                                  record_size_limit=size)  # fmt: skip
+            reader = StreamReader(
+                _Bounded(stream, size),
+                emit_chunks=True,
+                validate_crcs=True,  # type: ignore[arg-type]
+                record_size_limit=size,
+            )
             for outer in reader.records:
                 if isinstance(outer, Chunk):
                     chunks += 1
@@ -308,8 +317,9 @@ def _fields(path: Path, topic: str) -> Iterator[None]:
     try:
         yield
     except (AttributeError, TypeError, ValueError, IndexError, OverflowError) as exc:
-        raise RecordingError(f"messages on {topic} do not have the fields tactool expects ({_describe(exc)})",
-                             path) from None  # fmt: skip
+        raise RecordingError(
+            f"messages on {topic} do not have the fields tactool expects ({_describe(exc)})", path
+        ) from None
 
 
 def session_from_scan(scanned: ScannedFile) -> Session:
@@ -335,8 +345,9 @@ def _session_from_scan(scanned: ScannedFile) -> Session:
             if tuple(m.name) not in ((), session.joint_names):
                 raise RecordingError(f"message {i + 1} on {TOPIC_JOINTS} names other joints than the first", path)
         session.joint_t = _time_array([t for t, _ in joints])
-        session.joint_position = _rows(path, TOPIC_JOINTS, [m.position for _, m in joints], len(session.joint_names),
-                                       "joint positions")  # fmt: skip
+        session.joint_position = _rows(
+            path, TOPIC_JOINTS, [m.position for _, m in joints], len(session.joint_names), "joint positions"
+        )
     taxels = scanned.decoded(TOPIC_TAXELS)
     if taxels:
         first = taxels[0][1]
@@ -353,13 +364,20 @@ def _session_from_scan(scanned: ScannedFile) -> Session:
                 raise RecordingError(f"message {i + 1} on {TOPIC_TAXELS} changes the fingers or taxel count", path)
         session.taxel_t = _time_array([t for t, _ in taxels])
         width = len(session.finger_names) * per_finger
-        values = _rows(path, TOPIC_TAXELS, [m.values for _, m in taxels], width,
-                       f"taxel values ({len(session.finger_names)} fingers x {per_finger})").astype(np.float32)  # fmt: skip
+        values = _rows(
+            path,
+            TOPIC_TAXELS,
+            [m.values for _, m in taxels],
+            width,
+            f"taxel values ({len(session.finger_names)} fingers x {per_finger})",
+        ).astype(np.float32)
         session.taxels = values.reshape(len(taxels), -1, per_finger)
         for name in ("layout", "normals"):
             arr = np.asarray(getattr(first, name), dtype=np.float64)
             if len(arr) and len(arr) != per_finger * 3:
-                raise RecordingError(f"{TOPIC_TAXELS}: taxel {name} has {len(arr)} values, expected {per_finger * 3}", path)
+                raise RecordingError(
+                    f"{TOPIC_TAXELS}: taxel {name} has {len(arr)} values, expected {per_finger * 3}", path
+                )
             if len(arr):
                 setattr(session, f"taxel_{name}", arr.reshape(per_finger, 3))
     poses = scanned.decoded(TOPIC_POSE)
@@ -370,8 +388,11 @@ def _session_from_scan(scanned: ScannedFile) -> Session:
             [(m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w) for _, m in poses]
         )
     if not (joints or taxels or poses):
-        raise RecordingError(f"no tactool messages ({', '.join((TOPIC_JOINTS, TOPIC_TAXELS, TOPIC_POSE))})"
-                             + (f"; damage: {scanned.damage}" if scanned.damage else ""), path)  # fmt: skip
+        raise RecordingError(
+            f"no tactool messages ({', '.join((TOPIC_JOINTS, TOPIC_TAXELS, TOPIC_POSE))})"
+            + (f"; damage: {scanned.damage}" if scanned.damage else ""),
+            path,
+        )
     return session
 
 
@@ -380,8 +401,9 @@ def _features_from_scan(scanned: ScannedFile) -> FeatureSet:
     meta = meta_from_record(path, scanned.metadata.get(SESSION_METADATA), scanned.damage)
     rows = scanned.decoded(TOPIC_FEATURES)
     if not rows:
-        raise RecordingError(f"no {TOPIC_FEATURES} messages"
-                             + (f"; damage: {scanned.damage}" if scanned.damage else ""), path)  # fmt: skip
+        raise RecordingError(
+            f"no {TOPIC_FEATURES} messages" + (f"; damage: {scanned.damage}" if scanned.damage else ""), path
+        )
     first = rows[0][1]
     provenance: dict[str, Any] = {}
     for key, value in scanned.metadata.get(PROVENANCE_METADATA, {}).items():

@@ -56,7 +56,8 @@ def recover(source: str | Path, out: str | Path, force: bool = False) -> Recover
             for cid, c in sorted(scanned.channels.items())
         }
         messages = sorted(
-            (m for msgs in scanned.messages.values() for m in msgs), key=lambda m: (m.log_time, m.channel_id, m.sequence)
+            (m for msgs in scanned.messages.values() for m in msgs),
+            key=lambda m: (m.log_time, m.channel_id, m.sequence),
         )
         for m in messages:
             writer.add_message(channel_ids[m.channel_id], m.log_time, m.data, m.publish_time, m.sequence)

@@ -18,7 +18,7 @@ import os
 import time
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any, BinaryIO
+from typing import BinaryIO
 
 import numpy as np
 from mcap.writer import CompressionType
@@ -113,7 +113,9 @@ class SessionWriter:
             raise OutputError(f"cannot be written: {exc.strerror}", self.path) from None
         self._mcap = _mcap_writer(self._stream, CHUNK_SIZE)
         self._mcap.add_metadata(SESSION_METADATA, meta_to_record(meta))
-        self._schemas = {name: _register(self._mcap, name) for name in (schemas.JOINT_STATE, schemas.TAXELS, schemas.POSE_STAMPED)}
+        self._schemas = {
+            name: _register(self._mcap, name) for name in (schemas.JOINT_STATE, schemas.TAXELS, schemas.POSE_STAMPED)
+        }
         # Messages are encoded by tactool.io.cdr (numpy, byte for byte what mcap-ros2 writes, tested).
         self._channels: dict[str, int] = {}
         self.flush()
@@ -142,8 +144,9 @@ class SessionWriter:
             self._write(TOPIC_JOINTS, schemas.JOINT_STATE, data, t)
         if frame.taxels is not None:
             taxels = np.asarray(frame.taxels, np.float32)
-            data = cdr.encode_taxels(t, FRAME_ID, self.finger_names, taxels, self.taxel_encoding.value,
-                                     self._layout, self._normals)  # fmt: skip
+            data = cdr.encode_taxels(
+                t, FRAME_ID, self.finger_names, taxels, self.taxel_encoding.value, self._layout, self._normals
+            )
             self._write(TOPIC_TAXELS, schemas.TAXELS, data, t)
         if frame.position is not None:
             position = np.asarray(frame.position, float)
@@ -177,7 +180,7 @@ class SessionWriter:
             self._stream.close()
         self.part.unlink(missing_ok=True)
 
-    def __enter__(self) -> "SessionWriter":
+    def __enter__(self) -> SessionWriter:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -248,12 +251,16 @@ def _write_features(part: Path, features: FeatureSet) -> None:
     with open(part, "wb") as stream:
         writer = _mcap_writer(stream, 1024 * 1024)
         writer.add_metadata(SESSION_METADATA, meta_to_record(features.meta))
-        writer.add_metadata(PROVENANCE_METADATA, {
-            k: v if isinstance(v, str) else json.dumps(v, sort_keys=True)
-            for k, v in {**features.provenance, "tactool_version": __version__}.items()
-        })  # fmt: skip
-        channel = writer.register_channel(topic=TOPIC_FEATURES, message_encoding="cdr",
-                                          schema_id=_register(writer, schemas.FEATURES))  # fmt: skip
+        writer.add_metadata(
+            PROVENANCE_METADATA,
+            {
+                k: v if isinstance(v, str) else json.dumps(v, sort_keys=True)
+                for k, v in {**features.provenance, "tactool_version": __version__}.items()
+            },
+        )
+        channel = writer.register_channel(
+            topic=TOPIC_FEATURES, message_encoding="cdr", schema_id=_register(writer, schemas.FEATURES)
+        )
         names = list(features.channel_names)
         for g, (c, row) in enumerate(zip(features.coordinate.tolist(), features.values.tolist(), strict=True)):
             t_ns = int(base_ns) + g * 1_000_000  # rows 1 ms apart: the order, not a time

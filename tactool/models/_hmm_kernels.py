@@ -114,8 +114,16 @@ def _jacobi_eigh(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 @njit(cache=True)
-def _emissions(x: np.ndarray, means: np.ndarray, prec: np.ndarray, const: np.ndarray, logw: np.ndarray,
-               ew: np.ndarray, e: np.ndarray, shift: np.ndarray) -> None:
+def _emissions(
+    x: np.ndarray,
+    means: np.ndarray,
+    prec: np.ndarray,
+    const: np.ndarray,
+    logw: np.ndarray,
+    ew: np.ndarray,
+    e: np.ndarray,
+    shift: np.ndarray,
+) -> None:
     """Scaled emission probabilities of one sequence ``x`` (L, D).
 
     ``shift[t]`` = max over (s, m) of log w_sm + log N(x_t | μ_sm, Σ_sm); ``ew[t, s, m]`` =
@@ -158,8 +166,16 @@ def _emissions(x: np.ndarray, means: np.ndarray, prec: np.ndarray, const: np.nda
 
 
 @njit(cache=True)
-def _rescale_step(x: np.ndarray, means: np.ndarray, prec: np.ndarray, const: np.ndarray, logw: np.ndarray,
-                  pred: np.ndarray, ew: np.ndarray, e: np.ndarray) -> float:
+def _rescale_step(
+    x: np.ndarray,
+    means: np.ndarray,
+    prec: np.ndarray,
+    const: np.ndarray,
+    logw: np.ndarray,
+    pred: np.ndarray,
+    ew: np.ndarray,
+    e: np.ndarray,
+) -> float:
     """Emissions of one step ``x`` (D,) scaled to the best component among the states that can be
     reached (``pred`` > 0), for the rare step where those underflowed against the overall best.
     Fills ew (S, M) and e (S,); returns the new shift (−inf if no reachable state can emit x)."""
@@ -192,9 +208,20 @@ def _rescale_step(x: np.ndarray, means: np.ndarray, prec: np.ndarray, const: np.
 
 
 @njit(cache=True)
-def _forward(x: np.ndarray, means: np.ndarray, prec: np.ndarray, const: np.ndarray, logw: np.ndarray,
-             startprob: np.ndarray, transmat: np.ndarray, ew: np.ndarray, e: np.ndarray, shift: np.ndarray,
-             alpha: np.ndarray, c: np.ndarray) -> float:
+def _forward(
+    x: np.ndarray,
+    means: np.ndarray,
+    prec: np.ndarray,
+    const: np.ndarray,
+    logw: np.ndarray,
+    startprob: np.ndarray,
+    transmat: np.ndarray,
+    ew: np.ndarray,
+    e: np.ndarray,
+    shift: np.ndarray,
+    alpha: np.ndarray,
+    c: np.ndarray,
+) -> float:
     """Scaled forward pass over one sequence; α̂ (L, S) sums to 1 at each step, c (L,) are the
     scale factors. Returns the log-likelihood (−inf only if the sequence is impossible).
 
@@ -235,8 +262,16 @@ def _forward(x: np.ndarray, means: np.ndarray, prec: np.ndarray, const: np.ndarr
 
 
 @njit(cache=True)
-def score_many(X: np.ndarray, starts: np.ndarray, lengths: np.ndarray, startprob: np.ndarray, transmat: np.ndarray,
-               weights: np.ndarray, means: np.ndarray, covars: np.ndarray) -> np.ndarray:
+def score_many(
+    X: np.ndarray,
+    starts: np.ndarray,
+    lengths: np.ndarray,
+    startprob: np.ndarray,
+    transmat: np.ndarray,
+    weights: np.ndarray,
+    means: np.ndarray,
+    covars: np.ndarray,
+) -> np.ndarray:
     """Log-likelihood of each sequence of ``X`` under one model (N,)."""
     S, M = weights.shape
     prec, const = _precisions(covars)
@@ -265,10 +300,22 @@ def score_many(X: np.ndarray, starts: np.ndarray, lengths: np.ndarray, startprob
 
 
 @njit(cache=True)
-def _e_step(X: np.ndarray, starts: np.ndarray, lengths: np.ndarray, startprob: np.ndarray, transmat: np.ndarray,
-            weights: np.ndarray, means: np.ndarray, covars: np.ndarray, stats_start: np.ndarray,
-            stats_trans: np.ndarray, stats_post: np.ndarray, nk: np.ndarray, m1: np.ndarray,
-            m2: np.ndarray) -> float:
+def _e_step(
+    X: np.ndarray,
+    starts: np.ndarray,
+    lengths: np.ndarray,
+    startprob: np.ndarray,
+    transmat: np.ndarray,
+    weights: np.ndarray,
+    means: np.ndarray,
+    covars: np.ndarray,
+    stats_start: np.ndarray,
+    stats_trans: np.ndarray,
+    stats_post: np.ndarray,
+    nk: np.ndarray,
+    m1: np.ndarray,
+    m2: np.ndarray,
+) -> float:
     """Accumulate one model's sufficient statistics over its sequences; returns the total
     log-likelihood of the parameters given (before the M-step)."""
     P, D = X.shape
@@ -376,9 +423,20 @@ def _floor(c: np.ndarray, floor: float) -> bool:
 
 
 @njit(cache=True)
-def _m_step(stats_start: np.ndarray, stats_trans: np.ndarray, stats_post: np.ndarray, nk: np.ndarray,
-            m1: np.ndarray, m2: np.ndarray, startprob: np.ndarray, transmat: np.ndarray, weights: np.ndarray,
-            means: np.ndarray, covars: np.ndarray, floor: float) -> int:
+def _m_step(
+    stats_start: np.ndarray,
+    stats_trans: np.ndarray,
+    stats_post: np.ndarray,
+    nk: np.ndarray,
+    m1: np.ndarray,
+    m2: np.ndarray,
+    startprob: np.ndarray,
+    transmat: np.ndarray,
+    weights: np.ndarray,
+    means: np.ndarray,
+    covars: np.ndarray,
+    floor: float,
+) -> int:
     """Exact EM update in place (see :mod:`tactool.models.hmm_fast`); returns floored covariances."""
     S, M, D = means.shape
     tot = stats_start.sum()
@@ -404,9 +462,20 @@ def _m_step(stats_start: np.ndarray, stats_trans: np.ndarray, stats_post: np.nda
 
 
 @njit(cache=True)
-def fit_one(X: np.ndarray, starts: np.ndarray, lengths: np.ndarray, startprob: np.ndarray, transmat: np.ndarray,
-            weights: np.ndarray, means: np.ndarray, covars: np.ndarray, floor: float, n_iter: int, tol: float,
-            history: np.ndarray) -> tuple[int, bool, int]:
+def fit_one(
+    X: np.ndarray,
+    starts: np.ndarray,
+    lengths: np.ndarray,
+    startprob: np.ndarray,
+    transmat: np.ndarray,
+    weights: np.ndarray,
+    means: np.ndarray,
+    covars: np.ndarray,
+    floor: float,
+    n_iter: int,
+    tol: float,
+    history: np.ndarray,
+) -> tuple[int, bool, int]:
     """Baum-Welch on one model in place from the given initial parameters.
 
     ``history`` (n_iter,) receives the total log-likelihood before each M-step. Returns

@@ -68,8 +68,12 @@ class GMMHMMParams:
     @classmethod
     def from_state(cls, state: dict[str, Any]) -> GMMHMMParams:
         try:
-            return cls(**{k: np.asarray(state[k], dtype=np.float64)
-                          for k in ("startprob", "transmat", "weights", "means", "covars")})
+            return cls(
+                **{
+                    k: np.asarray(state[k], dtype=np.float64)
+                    for k in ("startprob", "transmat", "weights", "means", "covars")
+                }
+            )
         except KeyError as exc:
             raise ModelError(f"HMM parameters lack {exc.args[0]!r}") from None
         except (TypeError, ValueError) as exc:
@@ -187,8 +191,17 @@ class HmmlearnEngine:
     def _model(self, n_states: int, n_mix: int, seed: int, min_covar: float, n_iter: int, tol: float) -> Any:
         from hmmlearn.hmm import GMMHMM
 
-        return GMMHMM(n_components=n_states, n_mix=n_mix, covariance_type="full", min_covar=min_covar,
-                      n_iter=n_iter, tol=tol, random_state=seed, init_params="stmcw", params="stmcw")
+        return GMMHMM(
+            n_components=n_states,
+            n_mix=n_mix,
+            covariance_type="full",
+            min_covar=min_covar,
+            n_iter=n_iter,
+            tol=tol,
+            random_state=seed,
+            init_params="stmcw",
+            params="stmcw",
+        )
 
     def fit_one(self, p: FitProblem) -> FitResult:
         X = np.concatenate(p.sequences)  # (sum T_n, D)
@@ -197,8 +210,13 @@ class HmmlearnEngine:
         with warnings.catch_warnings(), one_thread(), _global_numpy_seed(p.seed), _hmmlearn_quiet():
             warnings.simplefilter("ignore")  # sklearn/hmmlearn chatter; problems are counted instead
             model.fit(X, lengths)
-            params = GMMHMMParams(model.startprob_.copy(), model.transmat_.copy(), model.weights_.copy(),
-                                  model.means_.copy(), model.covars_.copy())  # fmt: skip
+            params = GMMHMMParams(
+                model.startprob_.copy(),
+                model.transmat_.copy(),
+                model.weights_.copy(),
+                model.means_.copy(),
+                model.covars_.copy(),
+            )
             try:
                 train = float(model.score(X, lengths))
             except (ValueError, np.linalg.LinAlgError):
@@ -340,8 +358,12 @@ class GMMHMMClassModel:
         return get_engine(self.engine).score(self.params, X)
 
     def to_state(self) -> dict[str, Any]:
-        return {"engine": self.engine, "train_loglik": self.train_loglik if np.isfinite(self.train_loglik) else None,
-                "degenerate": dict(self.degenerate), **self.params.to_state()}
+        return {
+            "engine": self.engine,
+            "train_loglik": self.train_loglik if np.isfinite(self.train_loglik) else None,
+            "degenerate": dict(self.degenerate),
+            **self.params.to_state(),
+        }
 
 
 #: Runs a list of fit problems (in this process, or split over workers), reporting progress to
@@ -383,9 +405,17 @@ class GMMHMMClassifier(PerClassClassifier[GMMHMMClassModel]):
 
     kind: ClassVar[str] = "hmm"
 
-    def __init__(self, n_states: int = 7, n_mix: int = 2, engine: str = DEFAULT_ENGINE, restarts: int = 1,
-                 min_covar: float = 1e-3, n_iter: int = 100, tol: float = 1e-2,
-                 random_state: int | np.random.Generator | None = 0) -> None:
+    def __init__(
+        self,
+        n_states: int = 7,
+        n_mix: int = 2,
+        engine: str = DEFAULT_ENGINE,
+        restarts: int = 1,
+        min_covar: float = 1e-3,
+        n_iter: int = 100,
+        tol: float = 1e-2,
+        random_state: int | np.random.Generator | None = 0,
+    ) -> None:
         self.n_states = n_states
         self.n_mix = n_mix
         self.engine = engine
@@ -404,14 +434,20 @@ class GMMHMMClassifier(PerClassClassifier[GMMHMMClassModel]):
         if len(X) != len(y):
             raise ValueError(f"{len(X)} sequences but {len(y)} labels")
         labels = sorted(set(y))
-        jobs = [([x for x, lab in zip(X, y, strict=True) if lab == label], sd)
-                for label, sd in zip(labels, self.label_seeds(labels), strict=True)]
+        jobs = [
+            ([x for x, lab in zip(X, y, strict=True) if lab == label], sd)
+            for label, sd in zip(labels, self.label_seeds(labels), strict=True)
+        ]
         self.models_ = dict(zip(labels, self.fit_classes(jobs), strict=True))
         self.classes_ = np.array(labels)
         return self
 
-    def fit_classes(self, jobs: Sequence[tuple[Sequence[np.ndarray], int]], runner: Runner | None = None,
-                    advance: Advance | None = None) -> list[GMMHMMClassModel]:
+    def fit_classes(
+        self,
+        jobs: Sequence[tuple[Sequence[np.ndarray], int]],
+        runner: Runner | None = None,
+        advance: Advance | None = None,
+    ) -> list[GMMHMMClassModel]:
         """Fit many label models at once: ``jobs[i]`` is (sequences, seed) of one model.
 
         This is the batched seam of Algorithm 1: every fit of a run (or of every run, restart and
@@ -428,24 +464,42 @@ class GMMHMMClassifier(PerClassClassifier[GMMHMMClassModel]):
             raise ValueError("every fit needs at least one sequence")
         counts: list[Counter[str]] = [Counter() for _ in jobs]
         best: list[FitResult | None] = [None] * len(jobs)
-        attempt_seeds = [[[int(c.generate_state(1)[0]) for c in r.spawn(MAX_RETRIES + 1)]
-                          for r in np.random.SeedSequence(seed).spawn(max(1, self.restarts))]
-                         for _, seed in jobs]
+        attempt_seeds = [
+            [
+                [int(c.generate_state(1)[0]) for c in r.spawn(MAX_RETRIES + 1)]
+                for r in np.random.SeedSequence(seed).spawn(max(1, self.restarts))
+            ]
+            for _, seed in jobs
+        ]
         pending: list[tuple[int, int]] = []
         for i, s in enumerate(seqs):
             if sum(len(x) for x in s) < self.n_states * self.n_mix:
                 # K-means cannot place S·M centres on fewer samples.
                 counts[i]["too_few_samples"] += 1
-                log.warning("%d samples cannot fit %d states × %d Gaussians; using the background model",
-                            sum(len(x) for x in s), self.n_states, self.n_mix)
+                log.warning(
+                    "%d samples cannot fit %d states × %d Gaussians; using the background model",
+                    sum(len(x) for x in s),
+                    self.n_states,
+                    self.n_mix,
+                )
             else:
                 pending += [(i, r) for r in range(max(1, self.restarts))]
         for attempt in range(MAX_RETRIES + 1):
             if not pending:
                 break
             floor = self.min_covar * 10**attempt
-            problems = [FitProblem(tuple(seqs[i]), self.n_states, self.n_mix, attempt_seeds[i][r][attempt], floor,
-                                   self.n_iter, self.tol) for i, r in pending]
+            problems = [
+                FitProblem(
+                    tuple(seqs[i]),
+                    self.n_states,
+                    self.n_mix,
+                    attempt_seeds[i][r][attempt],
+                    floor,
+                    self.n_iter,
+                    self.tol,
+                )
+                for i, r in pending
+            ]
             results = run(problems, advance if attempt == 0 else None)  # progress counts first attempts
             retry = []
             for (i, r), result in zip(pending, results, strict=True):
@@ -469,8 +523,9 @@ class GMMHMMClassifier(PerClassClassifier[GMMHMMClassModel]):
         return models
 
     @staticmethod
-    def _accept(engine: HMMEngine, seqs: list[np.ndarray], result: FitResult | None, floor: float,
-                counts: Counter[str]) -> FitResult | None:
+    def _accept(
+        engine: HMMEngine, seqs: list[np.ndarray], result: FitResult | None, floor: float, counts: Counter[str]
+    ) -> FitResult | None:
         """Floor, repair and validate one fitted model; None if it is unusable (to be retried)."""
         if result is None:
             return None
@@ -511,8 +566,12 @@ class GMMHMMClassifier(PerClassClassifier[GMMHMMClassModel]):
         if engine not in ENGINE_CHOICES:
             raise ModelError(f"unknown engine {engine!r}")
         train = state.get("train_loglik")
-        return GMMHMMClassModel(p, engine, float("nan") if train is None else float(train),
-                                {k: int(v) for k, v in state.get("degenerate", {}).items()})
+        return GMMHMMClassModel(
+            p,
+            engine,
+            float("nan") if train is None else float(train),
+            {k: int(v) for k, v in state.get("degenerate", {}).items()},
+        )
 
     def degenerate_counts(self) -> dict[str, int]:
         """Degenerate events summed over the labels' fits."""

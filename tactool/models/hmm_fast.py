@@ -181,8 +181,9 @@ def _logsumexp(a: np.ndarray, axis: int) -> np.ndarray:
 # -- forward-backward -----------------------------------------------------------------------
 
 
-def forward(logB: np.ndarray, valid: np.ndarray, startprob: np.ndarray, transmat: np.ndarray,
-            keep: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray]:
+def forward(
+    logB: np.ndarray, valid: np.ndarray, startprob: np.ndarray, transmat: np.ndarray, keep: bool = True
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray]:
     """Scaled forward pass.
 
     ``logB`` (B, N, T, S) log emission densities, ``valid`` (B, N, T), ``startprob`` (B, S),
@@ -223,8 +224,9 @@ def forward(logB: np.ndarray, valid: np.ndarray, startprob: np.ndarray, transmat
     return loglik, e, alphas, c
 
 
-def backward_stats(e: np.ndarray, c: np.ndarray, alphas: np.ndarray, valid: np.ndarray,
-                   transmat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def backward_stats(
+    e: np.ndarray, c: np.ndarray, alphas: np.ndarray, valid: np.ndarray, transmat: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Scaled backward pass; returns the state posteriors γ (B, N, T, S) (zero on padding) and
     the expected transition counts Σ_t ξ_t (B, S, S)."""
     B, N, T, S = e.shape
@@ -258,8 +260,15 @@ def _sq_dist(X: np.ndarray, centres: np.ndarray) -> np.ndarray:
     return out
 
 
-def kmeans(X: np.ndarray, w: np.ndarray, k: int, u: np.ndarray, tol: np.ndarray, kernel: str = "numpy",
-           max_iter: int = KMEANS_MAX_ITER) -> tuple[np.ndarray, np.ndarray]:
+def kmeans(
+    X: np.ndarray,
+    w: np.ndarray,
+    k: int,
+    u: np.ndarray,
+    tol: np.ndarray,
+    kernel: str = "numpy",
+    max_iter: int = KMEANS_MAX_ITER,
+) -> tuple[np.ndarray, np.ndarray]:
     """Batched K-means: greedy k-means++ seeding, Lloyd iterations, best seeding by inertia.
 
     ``X`` (B, P, D) points, ``w`` (B, P) 1 for a real point and 0 for padding (each problem needs
@@ -344,8 +353,9 @@ def _local_trials(k: int) -> int:
     return 2 + int(math.log(k)) if k > 1 else 1
 
 
-def initialise(problems: Sequence[FitProblem], X: np.ndarray, valid: np.ndarray, n_init: int,
-               kernel: str = "numpy") -> ModelArrays:
+def initialise(
+    problems: Sequence[FitProblem], X: np.ndarray, valid: np.ndarray, n_init: int, kernel: str = "numpy"
+) -> ModelArrays:
     """hmmlearn's GMMHMM initialisation for every problem; returns (π, A, w, μ, Σ) stacked."""
     B, N, T, D = X.shape
     S, M = problems[0].n_states, problems[0].n_mix
@@ -414,12 +424,27 @@ class _Batch:
     covars: np.ndarray
 
     def take(self, keep: np.ndarray) -> _Batch:
-        return _Batch(*(a[keep] for a in (self.idx, self.Xf, self.XXf, self.valid, self.startprob, self.transmat,
-                                          self.weights, self.means, self.covars)))
+        return _Batch(
+            *(
+                a[keep]
+                for a in (
+                    self.idx,
+                    self.Xf,
+                    self.XXf,
+                    self.valid,
+                    self.startprob,
+                    self.transmat,
+                    self.weights,
+                    self.means,
+                    self.covars,
+                )
+            )
+        )
 
 
-def emissions(Xf: np.ndarray, XXf: np.ndarray, weights: np.ndarray, means: np.ndarray,
-              covars: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def emissions(
+    Xf: np.ndarray, XXf: np.ndarray, weights: np.ndarray, means: np.ndarray, covars: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Per-state log emission densities (B, P, S) and per-component log densities with weights
     (B, P, S, M)."""
     B, S, M, D = means.shape
@@ -488,8 +513,12 @@ def default_kernel() -> str:
     return "numba"
 
 
-def fit_piece(problems: Sequence[FitProblem], n_init: int = KMEANS_N_INIT, kernel: str | None = None,
-              advance: Callable[[int], None] | None = None) -> list[FitArrays]:
+def fit_piece(
+    problems: Sequence[FitProblem],
+    n_init: int = KMEANS_N_INIT,
+    kernel: str | None = None,
+    advance: Callable[[int], None] | None = None,
+) -> list[FitArrays]:
     """Fit every problem (all with the same S, M and D) in one batch; results in order.
 
     ``advance(n)`` is called as n more models are done.
@@ -541,8 +570,14 @@ def fit_piece(problems: Sequence[FitProblem], n_init: int = KMEANS_N_INIT, kerne
             elif it >= n_iter[i]:
                 done[j] = True
         for j in np.flatnonzero(done).tolist():
-            arrays = (batch.startprob[j], batch.transmat[j], batch.weights[j], batch.means[j], batch.covars[j],
-                      floored[j])
+            arrays = (
+                batch.startprob[j],
+                batch.transmat[j],
+                batch.weights[j],
+                batch.means[j],
+                batch.covars[j],
+                floored[j],
+            )
             out[int(batch.idx[j])] = (tuple(a.copy() for a in arrays), bool(converged[j]), it)
         if done.any():
             batch = batch.take(~done)
@@ -558,8 +593,9 @@ def fit_piece(problems: Sequence[FitProblem], n_init: int = KMEANS_N_INIT, kerne
     results = []
     for i in order:
         (sp, tm, wt, mn, cv, fl), conv, iters = out[i]
-        results.append(FitArrays(sp, tm, wt, mn + centre[i], cv, float(train[i]), conv, iters, history[i],
-                                 int(fl.sum())))
+        results.append(
+            FitArrays(sp, tm, wt, mn + centre[i], cv, float(train[i]), conv, iters, history[i], int(fl.sum()))
+        )
     return results
 
 
@@ -584,17 +620,42 @@ def _fit_numba(p: FitProblem, n_init: int) -> FitArrays:
     means = means - centre
     history = np.full(max(p.n_iter, 1), np.nan)
     try:
-        iters, converged, floored = K.fit_one(X, starts, lengths, startprob, transmat, weights, means, covars,
-                                              float(p.min_covar), int(p.n_iter), float(p.tol), history)
+        iters, converged, floored = K.fit_one(
+            X,
+            starts,
+            lengths,
+            startprob,
+            transmat,
+            weights,
+            means,
+            covars,
+            float(p.min_covar),
+            int(p.n_iter),
+            float(p.tol),
+            history,
+        )
     except (ValueError, np.linalg.LinAlgError, ZeroDivisionError) as exc:
         log.info("fit failed (seed %d): %s", p.seed, exc)
         iters, converged, floored = -1, False, 0
     done = iters if iters >= 0 else int(np.sum(np.isfinite(history)))
-    train = (float(K.score_many(X, starts, lengths, startprob, transmat, weights, means, covars).sum())
-             if iters >= 0 else float("-inf"))
+    train = (
+        float(K.score_many(X, starts, lengths, startprob, transmat, weights, means, covars).sum())
+        if iters >= 0
+        else float("-inf")
+    )
     means = means + centre
-    return FitArrays(startprob, transmat, weights, means, covars, train, bool(converged), done if iters >= 0 else -1,
-                     history[:done].tolist(), int(floored))
+    return FitArrays(
+        startprob,
+        transmat,
+        weights,
+        means,
+        covars,
+        train,
+        bool(converged),
+        done if iters >= 0 else -1,
+        history[:done].tolist(),
+        int(floored),
+    )
 
 
 def shape_groups(problems: Sequence[FitProblem], kernel: str | None = None) -> list[list[int]]:
@@ -613,8 +674,9 @@ def shape_groups(problems: Sequence[FitProblem], kernel: str | None = None) -> l
 # -- scoring --------------------------------------------------------------------------------
 
 
-def score_piece(params: Sequence[tuple[np.ndarray, ...]], groups: Sequence[Sequence[np.ndarray]],
-                kernel: str | None = None) -> list[np.ndarray]:
+def score_piece(
+    params: Sequence[tuple[np.ndarray, ...]], groups: Sequence[Sequence[np.ndarray]], kernel: str | None = None
+) -> list[np.ndarray]:
     """Log-likelihoods by the forward algorithm: ``groups[b]`` scored under ``params[b]``.
 
     ``params[b]`` is (π, A, w, μ, Σ) of one model; every model has the same (S, M, D). Returns one

@@ -25,12 +25,12 @@ from __future__ import annotations
 
 import hashlib
 import importlib
-from collections.abc import Mapping
-from types import MappingProxyType
 import json
 import logging
 import math
+from collections.abc import Mapping
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any, cast
 
 import numpy as np
@@ -47,10 +47,12 @@ FORMAT_VERSION = 1
 CHECKSUM_ALGORITHM = "sha256"
 
 #: kind → "module:Class". The histogram classifier is the tap side's (tactool/models/histogram.py).
-REGISTRY: Mapping[str, str] = MappingProxyType({
-    "hmm": "tactool.models.hmm:GMMHMMClassifier",
-    "histogram": "tactool.models.histogram:HistogramClassifier",
-})
+REGISTRY: Mapping[str, str] = MappingProxyType(
+    {
+        "hmm": "tactool.models.hmm:GMMHMMClassifier",
+        "histogram": "tactool.models.histogram:HistogramClassifier",
+    }
+)
 
 
 def classifier_class(kind: str) -> type[PerClassClassifier]:
@@ -78,8 +80,10 @@ def make_classifier(kind: str, **params: Any) -> PerClassClassifier:
     accepted = set(inspect.signature(cls.__init__).parameters) - {"self"}
     unknown = sorted(set(params) - accepted)
     if unknown:  # a typo in a model file must not disappear
-        raise ModelError(f"the {kind} classifier takes no parameter {', '.join(map(repr, unknown))} "
-                         f"(it takes {', '.join(sorted(accepted))})")  # fmt: skip
+        raise ModelError(
+            f"the {kind} classifier takes no parameter {', '.join(map(repr, unknown))} "
+            f"(it takes {', '.join(sorted(accepted))})"
+        )
     return cls(**{k: v for k, v in params.items() if v is not None})
 
 
@@ -136,29 +140,33 @@ def _json_params(params: dict[str, Any]) -> dict[str, Any]:
     return params
 
 
-def to_document(clf: PerClassClassifier, features: dict[str, Any] | None = None,
-                training: dict[str, Any] | None = None) -> dict[str, Any]:  # fmt: skip
+def to_document(
+    clf: PerClassClassifier, features: dict[str, Any] | None = None, training: dict[str, Any] | None = None
+) -> dict[str, Any]:
     """The JSON-serialisable document of a fitted classifier."""
     clf._check_fitted()
-    doc = _finite_json({
-        "format": FORMAT,
-        "format_version": FORMAT_VERSION,
-        "kind": clf.kind,
-        "tactool_version": __version__,
-        "params": _json_params(clf.get_params()),
-        "labels": list(clf.labels_),
-        "models": {label: clf.models_[label].to_state() for label in clf.labels_},
-        "features": features or {},
-        "training": training or {},
-    })  # fmt: skip
+    doc = _finite_json(
+        {
+            "format": FORMAT,
+            "format_version": FORMAT_VERSION,
+            "kind": clf.kind,
+            "tactool_version": __version__,
+            "params": _json_params(clf.get_params()),
+            "labels": list(clf.labels_),
+            "models": {label: clf.models_[label].to_state() for label in clf.labels_},
+            "features": features or {},
+            "training": training or {},
+        }
+    )
     # the checksum of what will be read back: JSON turns tuples into lists, etc.
     doc = cast(dict[str, Any], json.loads(json.dumps(doc, allow_nan=False)))
     doc["checksum"] = {"algorithm": CHECKSUM_ALGORITHM, "value": checksum(doc)}
     return doc
 
 
-def from_document(doc: Any, path: str | Path | None = None, *,
-                  trust_edited: bool = False) -> tuple[PerClassClassifier, dict[str, Any]]:  # fmt: skip
+def from_document(
+    doc: Any, path: str | Path | None = None, *, trust_edited: bool = False
+) -> tuple[PerClassClassifier, dict[str, Any]]:
     """Rebuild and validate a classifier. Returns it and the whole document (for ``features``).
 
     The parameters are validated first (an invalid edit is named as such), then the checksum
@@ -166,7 +174,7 @@ def from_document(doc: Any, path: str | Path | None = None, *,
     """
     try:
         if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-            raise ModelError("not a tactool model file (no \"format\": \"tactool-model\")")
+            raise ModelError('not a tactool model file (no "format": "tactool-model")')
         version = doc.get("format_version")
         if version != FORMAT_VERSION:
             raise ModelError(f"format_version {version!r} is not supported (this tactool reads {FORMAT_VERSION})")
@@ -193,8 +201,14 @@ def from_document(doc: Any, path: str | Path | None = None, *,
         raise ModelError(exc.problem, path) from None
 
 
-def save_model(path: str | Path, clf: PerClassClassifier, *, features: dict[str, Any] | None = None,
-               training: dict[str, Any] | None = None, force: bool = False) -> Path:  # fmt: skip
+def save_model(
+    path: str | Path,
+    clf: PerClassClassifier,
+    *,
+    features: dict[str, Any] | None = None,
+    training: dict[str, Any] | None = None,
+    force: bool = False,
+) -> Path:
     """Write the model atomically as JSON; refuses to overwrite without ``force``."""
     doc = to_document(clf, features, training)
     atomic_write_text(path, json.dumps(doc, indent=1, allow_nan=False) + "\n", force=force)
@@ -216,8 +230,9 @@ def load_model(path: str | Path, *, trust_edited: bool = False) -> tuple[PerClas
         doc = json.loads(text, parse_constant=lambda c: (_ for _ in ()).throw(ValueError(f"{c} is not allowed")))
     except json.JSONDecodeError as exc:
         if exc.pos >= len(text.rstrip()) - 1:  # the text stops inside the document
-            raise ModelError(f"not valid JSON: it stops at line {exc.lineno} in the middle of the document "
-                             "(truncated?)", path) from None  # fmt: skip
+            raise ModelError(
+                f"not valid JSON: it stops at line {exc.lineno} in the middle of the document (truncated?)", path
+            ) from None
         raise ModelError(f"not valid JSON: {exc}", path) from None
     except ValueError as exc:
         raise ModelError(f"not valid JSON: {exc}", path) from None
