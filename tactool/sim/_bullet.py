@@ -8,7 +8,7 @@ import os
 import sys
 from collections.abc import Iterator
 from types import ModuleType
-from typing import Self
+from typing import Self, cast
 
 
 def pybullet() -> ModuleType:
@@ -24,7 +24,7 @@ def pybullet() -> ModuleType:
     finally:
         os.dup2(saved, 2)
         os.close(saved)
-    return module
+    return cast(ModuleType, module)  # pybullet is a C extension without type information
 
 
 class Closing:

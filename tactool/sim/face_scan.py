@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from tactool.errors import InputError
 from tactool.io._files import check_output
@@ -176,7 +177,10 @@ def plan_motion(face: FaceModel, index: int, trajectories: int, rng: np.random.G
 
 def recorded_z(motion: Motion, z: np.ndarray, noise: np.ndarray) -> np.ndarray:
     """The hand z the robot records for true heights ``z`` (N,) m, with per-sample ``noise`` (N,)."""
-    return motion.z_start + motion.z_offset + (1.0 + motion.z_scale) * (z - motion.z_start) + noise
+    out: npt.NDArray[np.float64] = (
+        motion.z_start + motion.z_offset + (1.0 + motion.z_scale) * (z - motion.z_start) + noise
+    )
+    return out
 
 
 

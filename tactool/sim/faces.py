@@ -238,7 +238,8 @@ def _build(name: str, faces: dict[str, Any]) -> FaceModel:
 
 @functools.cache
 def _faces_doc() -> dict[str, Any]:
-    return json.loads((DATA / "faces.json").read_text())["faces"]
+    faces: dict[str, Any] = json.loads((DATA / "faces.json").read_text())["faces"]
+    return faces
 
 
 @functools.cache

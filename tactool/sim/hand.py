@@ -143,7 +143,8 @@ class Hand(OwnsClient):
 
     def base_position(self, palm: np.ndarray | list[float]) -> list[float]:
         """Where PyBullet's base (the palm's centre of mass) goes for the palm frame at ``palm``."""
-        return (np.asarray(palm, float) + PALM_ROTATION @ self.palm_com).tolist()
+        base: list[float] = (np.asarray(palm, float) + PALM_ROTATION @ self.palm_com).tolist()
+        return base
 
     def pads(self, angle: float) -> np.ndarray:
         """Index and middle pad centres (2, 3) relative to the palm frame's origin, m in face

@@ -43,6 +43,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 from scipy.spatial.transform import Rotation
 
 from tactool.errors import InputError, OutputError
@@ -106,14 +107,16 @@ class TapSpec:
 @functools.cache
 def rig() -> dict[str, Any]:
     """The rig's geometry and scenarios, from ``data/wall.json``."""
-    return json.loads((Path(__file__).with_name("data") / "wall.json").read_text())
+    doc: dict[str, Any] = json.loads((Path(__file__).with_name("data") / "wall.json").read_text())
+    return doc
 
 
 def _scenario(name: str) -> dict[str, Any]:
     try:
-        return rig()["scenarios"][name]
+        scenario: dict[str, Any] = rig()["scenarios"][name]
     except KeyError:
         raise InputError(f"unknown tap scenario {name!r} (choose from {', '.join(SCENARIOS)})") from None
+    return scenario
 
 
 def scenario_taps(scenario: str) -> list[TapSpec]:
@@ -254,6 +257,7 @@ class _Scene(OwnsClient):
         The simulation runs in the table carriage's frame: the fingertip (hundreds of probe
         links) stays at the origin and the wall, one box, takes the opposite displacement and
         rotation, which is the same relative pose and far cheaper for PyBullet to update."""
+        quat: list[float] | npt.NDArray[np.float64]
         if tilt is None:
             pos, quat = self.wall_centre - [u, v, z], [0.0, 0, 0, 1]
         else:
@@ -302,7 +306,8 @@ def _kernel(sigma: float) -> np.ndarray:
     times each probe's area."""
     layout, pad = fingertip_layout(), _pad(fingertip_layout().radius)
     d2 = ((layout.positions[:, None, :] - pad.points[None, :, :]) ** 2).sum(-1)
-    return np.exp(-d2 / (2 * sigma**2)) * pad.areas[None, :]
+    weights: npt.NDArray[np.float64] = np.exp(-d2 / (2 * sigma**2)) * pad.areas[None, :]
+    return weights
 
 
 def _fingertip_gains(seed: int, sd: float) -> np.ndarray:

@@ -19,6 +19,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
+import numpy.typing as npt
 
 from tactool.sensor import PRESSURE_FULL_SCALE
 from tactool.sim.faces import FaceModel
@@ -65,9 +66,11 @@ def reading(depth: np.ndarray, site_normals: np.ndarray, face_normals: np.ndarra
     """
     facing = np.clip(-(site_normals * face_normals).sum(axis), 0.0, 1.0)
     c = np.maximum(depth, 0.0) * facing
-    return PRESSURE_FULL_SCALE * (1.0 - np.exp(c * (-1.0 / skin.saturation_depth)))
+    out: npt.NDArray[np.float64] = PRESSURE_FULL_SCALE * (1.0 - np.exp(c * (-1.0 / skin.saturation_depth)))
+    return out
 
 
 def quantise(values: np.ndarray, noise: np.ndarray) -> np.ndarray:
     """Readings as the sensor gives them: add ``noise`` (same shape), round, clip to 0..255."""
-    return np.minimum(np.maximum(np.rint(values + noise), 0.0), float(PRESSURE_FULL_SCALE))
+    out: npt.NDArray[np.float64] = np.minimum(np.maximum(np.rint(values + noise), 0.0), float(PRESSURE_FULL_SCALE))
+    return out
