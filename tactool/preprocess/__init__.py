@@ -163,9 +163,9 @@ def preprocess_batch(paths: Iterable[str | Path], out_dir: str | Path, *, force:
             advance(1)
     if errors and not policy.skip_invalid:
         raise_for(errors, len(files) + len(report.skipped))
-    for exc in errors:
-        log.warning("skipped %s: %s", exc.path, exc.problem)
-        report.skipped.append({"file": str(exc.path), "problem": exc.problem})
+    for error in errors:  # not ``exc``: the except clause above deletes that name
+        log.warning("skipped %s: %s", error.path, error.problem)
+        report.skipped.append({"file": str(error.path), "problem": error.problem})
     if not jobs:
         raise InputError(f"no usable input: all {report.total} files are bad")
     from tactool.io._files import all_or_nothing, check_output

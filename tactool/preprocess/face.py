@@ -33,6 +33,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from tactool.errors import FeatureError
 from tactool.session import FeatureSet, Session
@@ -89,7 +90,8 @@ def finger_joint_indices(joint_names: tuple[str, ...] | list[str]) -> dict[str, 
 
 def linearise(theta: np.ndarray) -> np.ndarray:
     """Eq. (2) of the face paper: x = sin(θ). ``theta`` (T, F) rad → (T, F)."""
-    return np.sin(theta)
+    x: npt.NDArray[np.float64] = np.sin(theta)
+    return x
 
 
 def monotone_along_z(z: np.ndarray) -> np.ndarray:
@@ -123,7 +125,8 @@ def resample_on_z(z: np.ndarray, x: np.ndarray, G: int) -> tuple[np.ndarray, np.
 def slope(z_grid: np.ndarray, x_tilde: np.ndarray) -> np.ndarray:
     """Eq. (3) of the face paper: (x̃^g − x̃^{g−1}) / Δz for g = 1..G. (G+1, F) → (G, F), per metre."""
     dz = z_grid[1] - z_grid[0]  # signed: negative when the hand moves down
-    return np.diff(x_tilde, axis=0) / dz
+    dx_dz: npt.NDArray[np.float64] = np.diff(x_tilde, axis=0) / dz
+    return dx_dz
 
 
 def lowess_smooth(z: np.ndarray, y: np.ndarray, frac: float, robust: bool = False) -> np.ndarray:

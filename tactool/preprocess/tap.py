@@ -42,6 +42,7 @@ import logging
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from tactool.errors import FeatureError
 from tactool.sensor import to_pressure
@@ -216,7 +217,8 @@ def drift_baseline(p: np.ndarray, t_s: np.ndarray, start: int, stop: int, *, bas
         return np.broadcast_to(sides[0][1], p.shape).copy()
     (t0, b0), (t1, b1) = sides
     w = ((t_s - t0) / (t1 - t0))[:, None]  # (M, 1); extrapolates linearly outside [t0, t1]
-    return b0 + (b1 - b0) * w
+    baseline: npt.NDArray[np.float64] = b0 + (b1 - b0) * w
+    return baseline
 
 
 def preprocess_tap(session: Session, **params: Any) -> FeatureSet:
