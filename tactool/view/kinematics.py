@@ -13,8 +13,10 @@ import functools
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast
 
 import numpy as np
+import numpy.typing as npt
 
 
 @dataclass(frozen=True)
@@ -41,7 +43,8 @@ def axis_angle(axis: np.ndarray, q: np.ndarray) -> np.ndarray:
     x, y, z = axis
     k = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
     q = np.asarray(q, dtype=np.float64)[:, None, None]
-    return np.eye(3) + np.sin(q) * k + (1.0 - np.cos(q)) * (k @ k)
+    rotations: npt.NDArray[np.float64] = np.eye(3) + np.sin(q) * k + (1.0 - np.cos(q)) * (k @ k)
+    return rotations
 
 
 def quaternion_matrix(xyzw: np.ndarray) -> np.ndarray:
@@ -58,11 +61,17 @@ def _floats(text: str | None, default: str) -> np.ndarray:
     return np.array([float(v) for v in (text or default).split()])
 
 
+def _required(element: ET.Element | None, name: str) -> str:
+    """Attribute ``name`` of ``element``, which the URDF format requires (a joint's name and type, its parent
+    and child elements' link): present in a valid URDF such as icub-models'."""
+    return cast(str, cast(ET.Element, element).get(name))
+
+
 @functools.cache
 def urdf_joints(path: Path) -> dict[str, Joint]:
     """The URDF's joints by child link."""
     root = ET.parse(path).getroot()
-    joints = {}
+    joints: dict[str, Joint] = {}
     for j in root.findall("joint"):
         origin = j.find("origin")
         axis = j.find("axis")
@@ -70,8 +79,9 @@ def urdf_joints(path: Path) -> dict[str, Joint]:
         t[:3, :3] = rpy_matrix(_floats(None if origin is None else origin.get("rpy"), "0 0 0"))
         t[:3, 3] = _floats(None if origin is None else origin.get("xyz"), "0 0 0")
         a = _floats(None if axis is None else axis.get("xyz"), "1 0 0")
-        child = j.find("child").get("link")
-        joints[child] = Joint(j.get("name"), j.get("type"), j.find("parent").get("link"), child, t, a / np.linalg.norm(a))
+        child = _required(j.find("child"), "link")
+        joints[child] = Joint(_required(j, "name"), _required(j, "type"), _required(j.find("parent"), "link"), child, t,
+                              a / np.linalg.norm(a))
     return joints
 
 
