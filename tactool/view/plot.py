@@ -19,6 +19,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 import rerun as rr
 import rerun.blueprint as rrb
 
@@ -41,7 +42,8 @@ def viridis(u: np.ndarray) -> np.ndarray:
     u = np.clip(np.asarray(u, dtype=np.float64), 0.0, 1.0) * (len(_VIRIDIS) - 1)
     lo = np.minimum(u.astype(int), len(_VIRIDIS) - 2)
     frac = (u - lo)[..., None]
-    return np.round(_VIRIDIS[lo] * (1 - frac) + _VIRIDIS[lo + 1] * frac).astype(np.uint8)
+    rgb: npt.NDArray[np.uint8] = np.round(_VIRIDIS[lo] * (1 - frac) + _VIRIDIS[lo + 1] * frac).astype(np.uint8)
+    return rgb
 
 
 def nice_ticks(lo: float, hi: float, n: int = 5) -> list[float]:
@@ -117,8 +119,9 @@ def frame(rec: rr.RecordingStream, ax: Axes, *, xlabel: str, ylabel: str, xticks
           yticklabels: Sequence[str] | None = None, title: str | None = None) -> None:  # fmt: skip
     """The box, grid lines at the y ticks, tick labels and axis titles of ``ax``."""
     w, h = ax.width, ax.height
-    rec.log(f"{ax.root}/axes/box", rr.LineStrips2D([[[0, 0], [w, 0], [w, h], [0, h], [0, 0]]], colors=[AXIS],
-                                                   radii=0.25, draw_order=30.0), static=True)  # fmt: skip
+    box: list[list[float]] = [[0, 0], [w, 0], [w, h], [0, h], [0, 0]]
+    rec.log(f"{ax.root}/axes/box", rr.LineStrips2D([box], colors=[AXIS], radii=0.25, draw_order=30.0),
+            static=True)  # fmt: skip
     yt = list(nice_ticks(*ax.y)) if yticks is None else list(yticks)
     ystep = (yt[1] - yt[0]) if len(yt) > 1 else 1.0
     grid = [[[0, float(ax.py(v))], [w, float(ax.py(v))]] for v in yt]
@@ -223,8 +226,9 @@ def heatmap(rec: rr.RecordingStream, root: str, values: np.ndarray, rows: Sequen
     texts = list(cell_text) if cell_text is not None else [f"{v:g}" for v in m.ravel()]
     text(rec, f"{root}/counts", [[(j + 0.5) * cw, (i + 0.5) * ch - 2.5] for i in range(n_rows) for j in range(n_cols)],
           texts)  # fmt: skip
-    rec.log(f"{root}/axes/box", rr.LineStrips2D([[[0, 0], [ax.width, 0], [ax.width, ax.height], [0, ax.height], [0, 0]]],
-                                                colors=[AXIS], radii=0.25, draw_order=30.0), static=True)  # fmt: skip
+    box: list[list[float]] = [[0, 0], [ax.width, 0], [ax.width, ax.height], [0, ax.height], [0, 0]]
+    rec.log(f"{root}/axes/box", rr.LineStrips2D([box], colors=[AXIS], radii=0.25, draw_order=30.0),
+            static=True)  # fmt: skip
     text(rec, f"{root}/axes/cols", [[(j + 0.5) * cw, ax.height + 1.5] for j in range(n_cols)], list(cols))
     text(rec, f"{root}/axes/rows", [[-12.0, (i + 0.5) * ch - 2.5] for i in range(n_rows)], list(rows))
     text(rec, f"{root}/axes/xlabel", [[ax.width / 2, ax.height + 11.0]], [xlabel])
