@@ -32,8 +32,10 @@ import hashlib
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, cast
 
 import numpy as np
+import numpy.typing as npt
 import rerun as rr
 
 from tactool.errors import TactoolError
@@ -102,12 +104,14 @@ def fit_affine(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """``a * x + b`` with (a, b) the least-squares fit of ``x`` to ``y``; zero-mean ``x`` if degenerate."""
     good = np.isfinite(x) & np.isfinite(y)
     if good.sum() < 2 or np.ptp(x[good]) == 0:
-        return x - np.nanmean(x)
+        centred: npt.NDArray[np.float64] = x - np.nanmean(x)
+        return centred
     a, b = np.polyfit(x[good], y[good], 1)
-    return a * x + b
+    fitted: npt.NDArray[np.float64] = a * x + b
+    return fitted
 
 
-def offset_of(session_params: dict) -> float | None:
+def offset_of(session_params: dict[str, Any]) -> float | None:
     for key in OFFSET_KEYS:
         value = session_params.get(key)
         if isinstance(value, int | float):
@@ -241,7 +245,7 @@ def true_profiles(fs: FeatureSet, session: Session | None) -> dict[str, np.ndarr
     z_hand = np.asarray(fs.coordinate, dtype=np.float64)
     tips = None if session is None else surfaces.fingertip_positions(session)
     out: dict[str, np.ndarray] = {}
-    if tips is not None:
+    if tips is not None and session is not None:  # tips come from a session
         t, pads = tips  # (N,), (N, F, 3)
         order = np.argsort(session.pose_t)
         hz = np.interp(t, session.pose_t[order], session.position[order, 2])  # hand z at each sample
@@ -323,6 +327,11 @@ def _mm(z_m: np.ndarray) -> np.ndarray:
     return 1000.0 * np.asarray(z_m, dtype=np.float64)
 
 
+def _grid_mm(e: FeatureEntry) -> np.ndarray:
+    """``e``'s feature grid in mm; only for the face entries of :func:`log_feature_figures`, which all have one."""
+    return _mm(cast(np.ndarray, e.z_m))
+
+
 def _z_range(entries: list[FeatureEntry]) -> tuple[float, float]:
     zs = [_mm(e.z_m) for e in entries if e.z_m is not None and len(e.z_m)]
     if not zs:
@@ -347,8 +356,8 @@ def log_feature_figures(rec: rr.RecordingStream, entries: list[FeatureEntry]) ->
                        height=70.0)  # fmt: skip
         plot.frame(rec, ax, xlabel="hand height z, mm", ylabel="slope dx/dz")
         for lab in labels:
-            plot.lines(rec, ax, f"lines/{entity_name(lab)}", [(_mm(e.z_m), e.slope[c]) for e in mine if e.label == lab],
-                       label_color(labels, lab))  # fmt: skip
+            plot.lines(rec, ax, f"lines/{entity_name(lab)}",
+                       [(_grid_mm(e), e.slope[c]) for e in mine if e.label == lab], label_color(labels, lab))  # fmt: skip
         plot.legend(rec, ax, [(lab, label_color(labels, lab)) for lab in labels])
         figures.append(FeatureFigure("Fig. 9 slopes", f"Fig. 9: slope dx~/dz over z, {c} finger, first "
                                      f"{FIG9_TRAJECTORIES} trajectories of each face", ax))  # fmt: skip
@@ -377,13 +386,13 @@ def log_feature_figures(rec: rr.RecordingStream, entries: list[FeatureEntry]) ->
                 plot.frame(rec, ax, xlabel="hand height z, mm", ylabel="slope dx/dz")
                 for e in with_slope:
                     k = fig6.index(e)
-                    plot.lines(rec, ax, f"lines/{k}", [(_mm(e.z_m), e.slope[c])], colors[k])
+                    plot.lines(rec, ax, f"lines/{k}", [(_grid_mm(e), e.slope[c])], colors[k])
                 plot.legend(rec, ax, list(zip(names, colors, strict=True)))
                 figures.append(FeatureFigure(f"Fig. 6 {lab}", f"Fig. 6 {lab}: preprocessed slope dx~/dz, {c} finger", ax))
         for e in first_of_each(mine, FIG5_TRAJECTORIES):
             name = e.path.rsplit("/", 1)[-1]
             for c, (rebuilt, true) in e.profile.items():
-                z = _mm(e.z_m)
+                z = _grid_mm(e)
                 curves = [rebuilt] + ([true] if true is not None else [])
                 ax = plot.Axes(f"/figures/fig5/{entity_name(lab)}/{name}/{c}", (float(z.min()), float(z.max())),
                                plot.robust_range([1000.0 * v for v in curves], 0.0, 100.0), width=62.0, height=62.0)  # fmt: skip
