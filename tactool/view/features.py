@@ -357,7 +357,8 @@ def log_feature_figures(rec: rr.RecordingStream, entries: list[FeatureEntry]) ->
         plot.frame(rec, ax, xlabel="hand height z, mm", ylabel="slope dx/dz")
         for lab in labels:
             plot.lines(rec, ax, f"lines/{entity_name(lab)}",
-                       [(_grid_mm(e), e.slope[c]) for e in mine if e.label == lab], label_color(labels, lab))  # fmt: skip
+                       [(_grid_mm(e), e.slope[c]) for e in mine if e.label == lab],
+                       label_color(labels, lab))  # fmt: skip
         plot.legend(rec, ax, [(lab, label_color(labels, lab)) for lab in labels])
         figures.append(FeatureFigure("Fig. 9 slopes", f"Fig. 9: slope dx~/dz over z, {c} finger, first "
                                      f"{FIG9_TRAJECTORIES} trajectories of each face", ax))  # fmt: skip
