@@ -139,7 +139,7 @@ def start_viewer(port: int = 9876, timeout_s: float = 20.0) -> str:
     return url
 
 
-def _wait_for_viewer(viewer: subprocess.Popen, log_file: IO[bytes], port: int, timeout_s: float) -> None:
+def _wait_for_viewer(viewer: subprocess.Popen[bytes], log_file: IO[bytes], port: int, timeout_s: float) -> None:
     deadline = time.monotonic() + timeout_s
     while not _listening(port):
         _check_alive(viewer, log_file)
@@ -152,7 +152,7 @@ def _wait_for_viewer(viewer: subprocess.Popen, log_file: IO[bytes], port: int, t
     _check_alive(viewer, log_file)
 
 
-def _check_alive(viewer: subprocess.Popen, log_file: IO[bytes]) -> None:
+def _check_alive(viewer: subprocess.Popen[bytes], log_file: IO[bytes]) -> None:
     if viewer.poll() is None:
         return
     log_file.seek(0)
@@ -184,7 +184,7 @@ def _url_host(bind: str) -> str:
 
 
 def start_web_server(bind: str = DEFAULT_BIND, grpc_port: int = 9876, web_port: int = 9090,
-                     timeout_s: float = 30.0) -> tuple[subprocess.Popen, str, str]:  # fmt: skip
+                     timeout_s: float = 30.0) -> tuple[subprocess.Popen[bytes], str, str]:  # fmt: skip
     """Start ``rerun --serve-web`` bound to ``bind``: a gRPC proxy on ``grpc_port`` and the web
     viewer over HTTP on ``web_port``. Returns (the server process, its gRPC URL, the page to open).
 
@@ -218,7 +218,7 @@ def start_web_server(bind: str = DEFAULT_BIND, grpc_port: int = 9876, web_port: 
 
 
 def serve_viewer(paths: Iterable[str | Path], *, bind: str = DEFAULT_BIND, grpc_port: int = 9876, web_port: int = 9090,
-                 advance: Advance | None = None) -> tuple[str, Contents, subprocess.Popen]:  # fmt: skip
+                 advance: Advance | None = None) -> tuple[str, Contents, subprocess.Popen[bytes]]:  # fmt: skip
     """Serve the view of ``paths`` to browsers: the web viewer over HTTP and the data over gRPC,
     both bound to ``bind`` (loopback by default). Returns the page to open, what was logged and
     the server process (the caller stops it; it keeps the data for viewers that connect later)."""
@@ -237,7 +237,7 @@ def serve_viewer(paths: Iterable[str | Path], *, bind: str = DEFAULT_BIND, grpc_
     return page, contents, server
 
 
-def stop_server(server: subprocess.Popen, timeout_s: float = 5.0) -> None:
+def stop_server(server: subprocess.Popen[bytes], timeout_s: float = 5.0) -> None:
     """Stop a server from :func:`start_web_server` and everything it started."""
     for sig in (signal.SIGTERM, signal.SIGKILL):
         with contextlib.suppress(ProcessLookupError):

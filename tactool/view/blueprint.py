@@ -8,6 +8,7 @@ One tab per recording group (a face's trajectories; a tap scenario's taps), then
 from __future__ import annotations
 
 from collections import defaultdict
+from collections.abc import Sized
 from dataclasses import dataclass, field
 
 import rerun.blueprint as rrb
@@ -99,7 +100,7 @@ def recording_tabs(contents: Contents) -> list[rrb.Container]:
     by_tab: dict[str, list[SessionEntry]] = defaultdict(list)
     for entry in contents.sessions:
         by_tab[tab_key(entry)].append(entry)
-    tabs = []
+    tabs: list[rrb.Container] = []
     for key, entries in by_tab.items():
         title = key.strip("/").replace("faces/", "").replace("/", " ")
         joint_fingers = list(dict.fromkeys(f for e in entries for f in e.joint_fingers))
@@ -179,7 +180,7 @@ def feature_tabs(features: list[FeatureEntry], figures: list[FeatureFigure]) -> 
     return [rrb.Tabs(*inner, name="Features")] if inner else []
 
 
-def _legend(entries: list, per_entry: int) -> rrb.PlotLegend:
+def _legend(entries: Sized, per_entry: int) -> rrb.PlotLegend:
     """A legend only where it fits: at most ``MAX_LEGEND`` series."""
     return rrb.PlotLegend(visible=len(entries) * per_entry <= MAX_LEGEND)
 

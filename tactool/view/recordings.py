@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import numpy.typing as npt
 import rerun as rr
 
 from tactool import sensor
@@ -78,7 +79,8 @@ def colormap(values: np.ndarray, full_scale: float) -> np.ndarray:
     u = np.clip(np.asarray(values, dtype=np.float64) / full_scale, 0.0, 1.0) * (len(_VIRIDIS) - 1)
     lo = np.minimum(u.astype(int), len(_VIRIDIS) - 2)
     frac = (u - lo)[..., None]
-    return np.round(_VIRIDIS[lo] * (1 - frac) + _VIRIDIS[lo + 1] * frac).astype(np.uint8)
+    rgb: npt.NDArray[np.uint8] = np.round(_VIRIDIS[lo] * (1 - frac) + _VIRIDIS[lo + 1] * frac).astype(np.uint8)
+    return rgb
 
 
 def time_indexes(t_ns: np.ndarray, t0_ns: int) -> list[rr.TimeColumn]:
@@ -285,13 +287,15 @@ def _tap_window_means(session: Session) -> np.ndarray | None:
     try:
         from tactool.preprocess.tap import preprocess_tap
 
-        return preprocess_tap(session).values.mean(axis=0)
+        means: npt.NDArray[np.float64] = preprocess_tap(session).values.mean(axis=0)
+        return means
     except ImportError:
         pass
     except Exception as exc:  # a tap the preprocessing refuses still gets its raw bars
         log.info("first tap of %s: preprocessing failed (%s); raw pressure shown", session.meta.label, exc)
     p = pressure(session).reshape(len(session.taxel_t), -1)
-    return (p - np.median(p, axis=0)).mean(axis=0)
+    raw_means: npt.NDArray[np.float64] = (p - np.median(p, axis=0)).mean(axis=0)
+    return raw_means
 
 
 def _label_color(label: str) -> list[int]:
