@@ -19,7 +19,7 @@ demo: $(STAMP)
 	PATH="$(CURDIR)/$(BIN):$$PATH" bash scripts/demo.sh
 
 # The whole test suite, slow checks included (this is what CI runs).
-test: $(STAMP)
+test: lint
 	$(BIN)/python -m pytest
 
 # The quick loop: everything but the tests marked slow.

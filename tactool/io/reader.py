@@ -18,7 +18,7 @@ from collections import defaultdict
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, BinaryIO
+from typing import IO, Any, BinaryIO, cast
 
 import numpy as np
 import zstandard
@@ -226,9 +226,9 @@ def scan(path: str | Path) -> ScannedFile:
         chunks = 0
         try:
             reader = StreamReader(
-                _Bounded(stream, size),
+                cast(IO[bytes], _Bounded(stream, size)),  # a read-only file-like object is all it uses
                 emit_chunks=True,
-                validate_crcs=True,  # type: ignore[arg-type]
+                validate_crcs=True,
                 record_size_limit=size,
             )
             for outer in reader.records:

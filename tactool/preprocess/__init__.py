@@ -89,9 +89,13 @@ def load_one(path: str | Path, *, allow_partial: bool = False, **params: Any) ->
     return features
 
 
-def load_features_batch(paths: Iterable[str | Path], advance: Callable[[int], None] | None = None,
-                        policy: BatchPolicy | None = None, validate: Callable[[FeatureSet], Any] | None = None,
-                        **params: Any) -> tuple[list[FeatureSet], BatchReport]:  # fmt: skip
+def load_features_batch(
+    paths: Iterable[str | Path],
+    advance: Callable[[int], None] | None = None,
+    policy: BatchPolicy | None = None,
+    validate: Callable[[FeatureSet], Any] | None = None,
+    **params: Any,
+) -> tuple[list[FeatureSet], BatchReport]:
     """:func:`load_features` with a :class:`~tactool.io.batch.BatchPolicy`, and its report.
 
     Every bad file is reported, not only the first (:func:`tactool.io.batch.load_batch`).
@@ -111,8 +115,9 @@ def load_features_batch(paths: Iterable[str | Path], advance: Callable[[int], No
     return load_batch(expand_paths(paths), load, policy, advance)
 
 
-def load_features(paths: Iterable[str | Path], advance: Callable[[int], None] | None = None,
-                  **params: Any) -> list[FeatureSet]:  # fmt: skip
+def load_features(
+    paths: Iterable[str | Path], advance: Callable[[int], None] | None = None, **params: Any
+) -> list[FeatureSet]:
     """Features of every file under ``paths`` (files, or folders searched for ``*.mcap``).
 
     Raw recordings are preprocessed with ``params`` (None or absent: the defaults); feature
@@ -122,9 +127,15 @@ def load_features(paths: Iterable[str | Path], advance: Callable[[int], None] | 
     return load_features_batch(paths, advance, None, **params)[0]
 
 
-def preprocess_batch(paths: Iterable[str | Path], out_dir: str | Path, *, force: bool = False,
-                     advance: Callable[[int], None] | None = None, policy: BatchPolicy | None = None,
-                     **params: Any) -> tuple[list[Path], BatchReport]:  # fmt: skip
+def preprocess_batch(
+    paths: Iterable[str | Path],
+    out_dir: str | Path,
+    *,
+    force: bool = False,
+    advance: Callable[[int], None] | None = None,
+    policy: BatchPolicy | None = None,
+    **params: Any,
+) -> tuple[list[Path], BatchReport]:
     """``tactool preprocess``: one feature MCAP per raw recording, written under ``out_dir``.
 
     Output names mirror the inputs: ``<out_dir>/<label>/<stem>.mcap``. The provenance records the
@@ -139,8 +150,9 @@ def preprocess_batch(paths: Iterable[str | Path], out_dir: str | Path, *, force:
 
     policy = policy or BatchPolicy()
     out_dir = Path(out_dir)
-    sessions, report = load_batch(expand_paths(paths), lambda p: read_session(p, allow_partial=policy.allow_partial),
-                                  policy)  # fmt: skip
+    sessions, report = load_batch(
+        expand_paths(paths), lambda p: read_session(p, allow_partial=policy.allow_partial), policy
+    )
     files = list(report.files)
     targets: dict[Path, Path] = {}
     jobs: list[tuple[Path, FeatureSet]] = []
@@ -179,7 +191,13 @@ def preprocess_batch(paths: Iterable[str | Path], out_dir: str | Path, *, force:
     return written, report
 
 
-def preprocess_files(paths: Iterable[str | Path], out_dir: str | Path, *, force: bool = False,
-                     advance: Callable[[int], None] | None = None, **params: Any) -> list[Path]:  # fmt: skip
+def preprocess_files(
+    paths: Iterable[str | Path],
+    out_dir: str | Path,
+    *,
+    force: bool = False,
+    advance: Callable[[int], None] | None = None,
+    **params: Any,
+) -> list[Path]:
     """:func:`preprocess_batch` with the default policy: the written files."""
     return preprocess_batch(paths, out_dir, force=force, advance=advance, **params)[0]

@@ -18,11 +18,11 @@ d x̃_f^g / dz on a regular grid of the hand's vertical coordinate z:
    paper's "local regression using weighted linear least squares and a 1st degree polynomial
    model"); ``lowess_robust=True`` (``preprocess --lowess-robust``) adds statsmodels' three
    robustifying iterations (``it=3``), which down-weight outlying points and so change the
-   smoothed slopes where the face has sharp features. Default 0.05: each local fit uses 5% of the G points (7 of 140, about 1 cm of a
-   20 cm face). Eq. (3) divides sensor noise by Δz, so some smoothing is needed, but the
-   facial features the HMM must see (the nose bump, the eye sockets: 2–4 cm) span 10–30 grid
-   points and must survive; 0.05 keeps them while removing sample-to-sample noise. The paper
-   does not give its value.
+   smoothed slopes where the face has sharp features. Default 0.05: each local fit uses 5% of
+   the G points (7 of 140, about 1 cm of a 20 cm face). Eq. (3) divides sensor noise by Δz,
+   so some smoothing is needed, but the facial features the HMM must see (the nose bump, the
+   eye sockets: 2–4 cm) span 10–30 grid points and must survive; 0.05 keeps them while
+   removing sample-to-sample noise. The paper does not give its value.
 
 All functions are pure numpy: arrays in, arrays out.
 """
@@ -136,12 +136,14 @@ def lowess_smooth(z: np.ndarray, y: np.ndarray, frac: float, robust: bool = Fals
 
     it = 3 if robust else 0
     # delta=0: the grid is small, so every point gets its own local fit.
-    return np.column_stack([lowess(y[:, f], z, frac=frac, it=it, delta=0.0, return_sorted=False)
-                            for f in range(y.shape[1])])  # fmt: skip
+    return np.column_stack(
+        [lowess(y[:, f], z, frac=frac, it=it, delta=0.0, return_sorted=False) for f in range(y.shape[1])]
+    )
 
 
-def face_features_from_arrays(joint_t: np.ndarray, theta: np.ndarray, pose_t: np.ndarray, pose_z: np.ndarray,
-                              params: FaceParams) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+def face_features_from_arrays(
+    joint_t: np.ndarray, theta: np.ndarray, pose_t: np.ndarray, pose_z: np.ndarray, params: FaceParams
+) -> tuple[np.ndarray, np.ndarray]:
     """The whole Sec. III-A chain on arrays.
 
     ``joint_t`` (T,) ns, ``theta`` (T, F) rad, ``pose_t`` (K,) ns, ``pose_z`` (K,) metres.
@@ -152,7 +154,12 @@ def face_features_from_arrays(joint_t: np.ndarray, theta: np.ndarray, pose_t: np
         raise FeatureError(f"too short: {len(joint_t)} joint samples, need at least {MIN_SAMPLES}")
     if len(pose_t) < 2:
         raise FeatureError(f"too short: {len(pose_t)} /hand/pose samples, need at least 2")
-    for name, a in (("joint angles", theta), ("hand z", pose_z), ("joint timestamps", joint_t), ("pose timestamps", pose_t)):
+    for name, a in (
+        ("joint angles", theta),
+        ("hand z", pose_z),
+        ("joint timestamps", joint_t),
+        ("pose timestamps", pose_t),
+    ):
         if not np.all(np.isfinite(a)):
             bad = int(np.count_nonzero(~np.isfinite(a)))
             raise FeatureError(f"{bad} NaN or inf values in the {name}")
@@ -162,8 +169,10 @@ def face_features_from_arrays(joint_t: np.ndarray, theta: np.ndarray, pose_t: np
     z = np.interp((joint_t - t0).astype(np.float64), (pose_t[order] - t0).astype(np.float64), pose_z[order])
     travel = float(np.ptp(z))
     if travel < MIN_Z_TRAVEL_M:
-        raise FeatureError(f"hand z moved only {travel * 1000:.2f} mm (from {z[0]:.4f} to {z[-1]:.4f} m); "
-                           f"need at least {MIN_Z_TRAVEL_M * 1000:.0f} mm to resample onto {params.grid} points")  # fmt: skip
+        raise FeatureError(
+            f"hand z moved only {travel * 1000:.2f} mm (from {z[0]:.4f} to {z[-1]:.4f} m); "
+            f"need at least {MIN_Z_TRAVEL_M * 1000:.0f} mm to resample onto {params.grid} points"
+        )
     if len(monotone_along_z(z)) < MIN_SAMPLES // 2:  # checked before resampling relies on it
         raise FeatureError("too short: the hand advances along z in too few samples to resample")
     x = linearise(theta)  # Eq. (2)
@@ -175,17 +184,24 @@ def face_features_from_arrays(joint_t: np.ndarray, theta: np.ndarray, pose_t: np
     return z_grid[1:], values
 
 
-def preprocess_face(session: Session, *, grid: int = DEFAULT_GRID, frac: float = DEFAULT_FRAC,
-                    lowess_robust: bool = False) -> FeatureSet:
+def preprocess_face(
+    session: Session, *, grid: int = DEFAULT_GRID, frac: float = DEFAULT_FRAC, lowess_robust: bool = False
+) -> FeatureSet:
     """A face-scan :class:`Session` → :class:`FeatureSet` of slopes (G, 2), channels (index, middle).
 
     Raises FeatureError for missing topics, too few samples, non-finite values, or a hand that
     does not move along z. The caller adds the file name to the error.
     """
     params = FaceParams(grid=grid, frac=frac, lowess_robust=bool(lowess_robust))
-    missing = [topic for topic, n in (("/hand/joint_states", len(session.joint_t)), ("/hand/pose", len(session.pose_t))) if n == 0]
+    missing = [
+        topic
+        for topic, n in (("/hand/joint_states", len(session.joint_t)), ("/hand/pose", len(session.pose_t)))
+        if n == 0
+    ]
     if missing:
-        raise FeatureError(f"missing topic{'s' if len(missing) > 1 else ''} {', '.join(missing)} (a face scan needs both)")
+        raise FeatureError(
+            f"missing topic{'s' if len(missing) > 1 else ''} {', '.join(missing)} (a face scan needs both)"
+        )
     cols = finger_joint_indices(session.joint_names)
     theta = session.joint_position[:, [cols["index"], cols["middle"]]]  # (T, 2) rad
     z, values = face_features_from_arrays(session.joint_t, theta, session.pose_t, session.position[:, 2], params)

@@ -102,8 +102,9 @@ def _mad_sigma(x: np.ndarray) -> float:
     return float(1.4826 * np.median(np.abs(x - np.median(x))))
 
 
-def find_contact(p: np.ndarray, *, edge_samples: int, noise_k: float, min_fraction: float, bridge: int,
-                 path: str | None = None) -> tuple[int, int]:
+def find_contact(
+    p: np.ndarray, *, edge_samples: int, noise_k: float, min_fraction: float, bridge: int, path: str | None = None
+) -> tuple[int, int]:
     """The tap's contact run in pressure ``p`` (M, D): half-open sample range ``(start, stop)``.
 
     Raises FeatureError when nothing rises above the no-contact noise.
@@ -119,8 +120,11 @@ def find_contact(p: np.ndarray, *, edge_samples: int, noise_k: float, min_fracti
     peak = float(s.max())
     threshold = max(floor + noise_k * max(_mad_sigma(quiet), 1e-9), floor + min_fraction * (peak - floor))
     if peak <= floor + noise_k * max(_mad_sigma(quiet), 1e-9) or peak <= 0.0:
-        raise FeatureError(f"no contact found: the taxels never rise above their no-contact noise "
-                           f"(peak activity {peak:.3g}, threshold {threshold:.3g})", path)
+        raise FeatureError(
+            f"no contact found: the taxels never rise above their no-contact noise "
+            f"(peak activity {peak:.3g}, threshold {threshold:.3g})",
+            path,
+        )
     runs = _bridge(_runs(s > threshold), bridge)
     if len(runs) > 1:
         log.debug("%s: %d contact runs, keeping the longest", path, len(runs))
@@ -135,9 +139,21 @@ class OnlineTap:
     once the onset has been seen, None before. Nothing it returns depends on a later sample.
     """
 
-    def __init__(self, *, baseline_samples: int, guard: int, edge_samples: int, noise_k: float, min_rise: float,
-                 compensate: bool = True) -> None:  # fmt: skip
-        self.baseline_samples, self.guard, self.edge_samples = int(baseline_samples), int(guard), max(1, int(edge_samples))
+    def __init__(
+        self,
+        *,
+        baseline_samples: int,
+        guard: int,
+        edge_samples: int,
+        noise_k: float,
+        min_rise: float,
+        compensate: bool = True,
+    ) -> None:
+        self.baseline_samples, self.guard, self.edge_samples = (
+            int(baseline_samples),
+            int(guard),
+            max(1, int(edge_samples)),
+        )
         self.noise_k, self.min_rise, self.compensate = float(noise_k), float(min_rise), bool(compensate)
         self.seen: list[np.ndarray] = []
         self.baseline: np.ndarray | None = None  # frozen at the onset
@@ -176,21 +192,37 @@ class OnlineTap:
         return out
 
 
-def causal_pressure(p: np.ndarray, *, baseline_samples: int, guard: int, edge_samples: int, noise_k: float,
-                    min_rise: float, compensate: bool = True, path: str | None = None) -> tuple[np.ndarray, int]:  # fmt: skip
+def causal_pressure(
+    p: np.ndarray,
+    *,
+    baseline_samples: int,
+    guard: int,
+    edge_samples: int,
+    noise_k: float,
+    min_rise: float,
+    compensate: bool = True,
+    path: str | None = None,
+) -> tuple[np.ndarray, int]:
     """Pressure ``p`` (M, D) compensated causally, and the onset sample: :class:`OnlineTap` run
     over the recording. Before the onset each sample is compensated with the running baseline.
 
     Raises FeatureError when no onset is found.
     """
-    tap = OnlineTap(baseline_samples=baseline_samples, guard=guard, edge_samples=edge_samples, noise_k=noise_k,
-                    min_rise=min_rise, compensate=compensate)  # fmt: skip
+    tap = OnlineTap(
+        baseline_samples=baseline_samples,
+        guard=guard,
+        edge_samples=edge_samples,
+        noise_k=noise_k,
+        min_rise=min_rise,
+        compensate=compensate,
+    )
     for row in p:
         if tap.push(row) is not None:
             break
     if tap.onset is None:
-        raise FeatureError("no contact found: the taxels never rise above the no-contact noise of the samples "
-                           "before them", path)  # fmt: skip
+        raise FeatureError(
+            "no contact found: the taxels never rise above the no-contact noise of the samples before them", path
+        )
     assert tap.baseline is not None
     out = p - (tap.baseline if compensate else 0.0)
     if compensate:
@@ -198,8 +230,9 @@ def causal_pressure(p: np.ndarray, *, baseline_samples: int, guard: int, edge_sa
     return out, int(tap.onset)
 
 
-def drift_baseline(p: np.ndarray, t_s: np.ndarray, start: int, stop: int, *, baseline_samples: int, guard: int,
-                   path: str | None = None) -> np.ndarray:
+def drift_baseline(
+    p: np.ndarray, t_s: np.ndarray, start: int, stop: int, *, baseline_samples: int, guard: int, path: str | None = None
+) -> np.ndarray:
     """Each taxel's no-contact level at every sample, shape (M, D), from pressure ``p`` (M, D).
 
     Linear in time ``t_s`` (M,) seconds between the mean of the no-contact samples just before
@@ -259,17 +292,30 @@ def preprocess_tap(session: Session, **params: Any) -> FeatureSet:
     if mode not in BASELINES:
         raise FeatureError(f"unknown drift baseline {mode!r} (choose from {', '.join(BASELINES)})", path)
     if mode == "before":
-        pressure, start = causal_pressure(p, baseline_samples=int(opts["baseline_samples"]), guard=int(opts["guard"]),
-                                          edge_samples=int(opts["edge_samples"]), noise_k=float(opts["noise_k"]),
-                                          min_rise=float(opts["min_rise"]), compensate=bool(opts["compensate_drift"]),
-                                          path=path)  # fmt: skip
+        pressure, start = causal_pressure(
+            p,
+            baseline_samples=int(opts["baseline_samples"]),
+            guard=int(opts["guard"]),
+            edge_samples=int(opts["edge_samples"]),
+            noise_k=float(opts["noise_k"]),
+            min_rise=float(opts["min_rise"]),
+            compensate=bool(opts["compensate_drift"]),
+            path=path,
+        )
         stop = None
         first = min(start, m - window)  # only the recording's length, never a later sample's value
     else:
-        start, stop = find_contact(p, edge_samples=int(opts["edge_samples"]), noise_k=float(opts["noise_k"]),
-                                   min_fraction=float(opts["min_fraction"]), bridge=int(opts["bridge"]), path=path)
-        baseline = drift_baseline(p, t_s, start, stop, baseline_samples=int(opts["baseline_samples"]),
-                                  guard=int(opts["guard"]), path=path)
+        start, stop = find_contact(
+            p,
+            edge_samples=int(opts["edge_samples"]),
+            noise_k=float(opts["noise_k"]),
+            min_fraction=float(opts["min_fraction"]),
+            bridge=int(opts["bridge"]),
+            path=path,
+        )
+        baseline = drift_baseline(
+            p, t_s, start, stop, baseline_samples=int(opts["baseline_samples"]), guard=int(opts["guard"]), path=path
+        )
         if not opts["compensate_drift"]:
             baseline = np.zeros_like(p)  # the pressure against 244, whatever the drift
         pressure = p - baseline  # (M, D)

@@ -28,8 +28,8 @@ import numpy.typing as npt
 
 from tactool.errors import InputError
 from tactool.io._files import check_output
-from tactool.session import SIM_EPOCH_NS, Experiment, Session, SessionMeta, Source, TaxelEncoding
 from tactool.sensor import fingertip_layout
+from tactool.session import SIM_EPOCH_NS, Experiment, Session, SessionMeta, Source, TaxelEncoding
 from tactool.sim import hand as hand_model
 from tactool.sim._bullet import Closing, pybullet
 from tactool.sim.faces import FACE_NAMES, FaceModel, load_face
@@ -147,8 +147,9 @@ def trajectory_rng(face: str, index: int, seed: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence(entropy=seed, spawn_key=(zlib.crc32(face.encode()), index)))
 
 
-def plan_motion(face: FaceModel, index: int, trajectories: int, rng: np.random.Generator,
-                nominal_pads: np.ndarray) -> Motion:  # fmt: skip
+def plan_motion(
+    face: FaceModel, index: int, trajectories: int, rng: np.random.Generator, nominal_pads: np.ndarray
+) -> Motion:
     """Where and how fast the hand goes for trajectory ``index`` of ``trajectories``;
     ``nominal_pads`` (2, 3) m: the pad centres relative to the palm frame at the nominal angle
     (:attr:`FaceSimulator.nominal_pads`)."""
@@ -181,8 +182,6 @@ def recorded_z(motion: Motion, z: np.ndarray, noise: np.ndarray) -> np.ndarray:
         motion.z_start + motion.z_offset + (1.0 + motion.z_scale) * (z - motion.z_start) + noise
     )
     return out
-
-
 
 
 @dataclass
@@ -234,13 +233,27 @@ class FaceSimulator(Closing):
         """Disconnect the PyBullet world; the simulator cannot be used afterwards."""
         self.hand.close()
 
-    def scan(self, face: str, index: int, seed: int = 0, trajectories: int = 10,
-             controller: Controller | None = None, skin: SkinModel | None = None) -> Session:  # fmt: skip
+    def scan(
+        self,
+        face: str,
+        index: int,
+        seed: int = 0,
+        trajectories: int = 10,
+        controller: Controller | None = None,
+        skin: SkinModel | None = None,
+    ) -> Session:
         """Simulate trajectory ``index`` of ``trajectories`` on ``face``; see :meth:`run`."""
         return self.run(face, index, seed, trajectories, controller, skin).session
 
-    def run(self, face: str, index: int, seed: int = 0, trajectories: int = 10,
-            controller: Controller | None = None, skin: SkinModel | None = None) -> ScanResult:  # fmt: skip
+    def run(
+        self,
+        face: str,
+        index: int,
+        seed: int = 0,
+        trajectories: int = 10,
+        controller: Controller | None = None,
+        skin: SkinModel | None = None,
+    ) -> ScanResult:
         """Simulate one scan (PyBullet DIRECT mode); deterministic in (face, index, seed).
 
         Returns the session (50 Hz: joint angles (N, 4) rad, taxels (N, 2, 12) 0..255, hand
@@ -249,8 +262,15 @@ class FaceSimulator(Closing):
         _check_scan(face, trajectories, index)
         return _run_scan(self, face, index, seed, trajectories, controller or Controller(), skin or SkinModel())
 
-    def record(self, face: str, out_dir: Path, trajectories: int = 10, seed: int = 0, force: bool = False,
-               advance: Advance | None = None) -> list[Path]:  # fmt: skip
+    def record(
+        self,
+        face: str,
+        out_dir: Path,
+        trajectories: int = 10,
+        seed: int = 0,
+        force: bool = False,
+        advance: Advance | None = None,
+    ) -> list[Path]:
         """Simulate and write ``trajectories`` scans of ``face``; see :func:`record_faces`."""
         from tactool.io import write_session
 
@@ -279,8 +299,11 @@ class FaceSimulator(Closing):
         for palm, angles in zip(session.position[::every], session.joint_position[::every], strict=True):
             hand.reset(palm, dict(zip(session.joint_names, angles.tolist(), strict=True)))
             points = [palm + hand_model.PALM_ROTATION @ np.array(q) for q in _PALM_POINTS]
-            for name, state in zip(names, p.getLinkStates(hand.body, links, computeForwardKinematics=1,
-                                                          physicsClientId=hand.client), strict=True):  # fmt: skip
+            for name, state in zip(
+                names,
+                p.getLinkStates(hand.body, links, computeForwardKinematics=1, physicsClientId=hand.client),
+                strict=True,
+            ):
                 rot = np.array(p.getMatrixFromQuaternion(state[5])).reshape(3, 3)
                 points += [np.array(state[4]) + rot @ np.array(q) for q in _HELD_LINK_POINTS[name]]
             pts = np.array(points)
@@ -314,8 +337,9 @@ def run_scan(
         return sim.run(face, index, seed, trajectories, controller, skin)
 
 
-def _run_scan(sim: FaceSimulator, face: str, index: int, seed: int, trajectories: int, ctrl: Controller,
-              skin: SkinModel) -> ScanResult:  # fmt: skip
+def _run_scan(
+    sim: FaceSimulator, face: str, index: int, seed: int, trajectories: int, ctrl: Controller, skin: SkinModel
+) -> ScanResult:
     p = pybullet()
     model = load_face(face)
     rng = trajectory_rng(face, index, seed)
@@ -337,10 +361,13 @@ def _run_scan(sim: FaceSimulator, face: str, index: int, seed: int, trajectories
     hand_vz = np.gradient(hand_z, DT)
 
     hand = sim.hand
-    hand.reset(np.array([hand_x, hand_y, hand_z[0]]), {
-        **{j: INITIAL_ANGLE for j in hand_model.PROXIMAL.values()},
-        **{j: INITIAL_ANGLE * hand_model.DISTAL_COUPLING for j in hand_model.DISTAL.values()},
-    })  # fmt: skip
+    hand.reset(
+        np.array([hand_x, hand_y, hand_z[0]]),
+        {
+            **{j: INITIAL_ANGLE for j in hand_model.PROXIMAL.values()},
+            **{j: INITIAL_ANGLE * hand_model.DISTAL_COUPLING for j in hand_model.DISTAL.values()},
+        },
+    )
     client, body = hand.client, hand.body
     com = hand_model.PALM_ROTATION @ hand.palm_com  # base (centre of mass) minus palm frame, m
     p.setTimeStep(DT, physicsClientId=client)
@@ -369,10 +396,15 @@ def _run_scan(sim: FaceSimulator, face: str, index: int, seed: int, trajectories
     sample = 0
     for k in range(n_steps):
         base = (hand_x, hand_y, float(hand_z[k]))
-        p.resetBasePositionAndOrientation(body, (hand_x + com[0], hand_y + com[1], base[2] + com[2]),
-                                          hand_model.HAND_ORIENTATION, physicsClientId=client)  # fmt: skip
+        p.resetBasePositionAndOrientation(
+            body,
+            (hand_x + com[0], hand_y + com[1], base[2] + com[2]),
+            hand_model.HAND_ORIENTATION,
+            physicsClientId=client,
+        )
         (c0, _, _, _, o0, q0, v0, w0), (c1, _, _, _, o1, q1, v1, w1) = p.getLinkStates(
-            body, tips, computeLinkVelocity=1, computeForwardKinematics=1, physicsClientId=client)
+            body, tips, computeLinkVelocity=1, computeForwardKinematics=1, physicsClientId=client
+        )
         rot = np.array(p.getMatrixFromQuaternion(q0) + p.getMatrixFromQuaternion(q1)).reshape(2, 3, 3)
         origin = np.array((o0, o1))  # (2, 3)
         sites = rot @ sites_local_t + origin[:, :, None]  # (2, 3, P): columns are the sites
@@ -400,8 +432,9 @@ def _run_scan(sim: FaceSimulator, face: str, index: int, seed: int, trajectories
             force = push - skin.friction * total[:, None] * slip
             for f in (0, 1):
                 if total[f] > 0.0:
-                    p.applyExternalForce(body, tips[f], force[f].tolist(), at[f].tolist(), p.WORLD_FRAME,
-                                         physicsClientId=client)  # fmt: skip
+                    p.applyExternalForce(
+                        body, tips[f], force[f].tolist(), at[f].tolist(), p.WORLD_FRAME, physicsClientId=client
+                    )
         depth_prev = depth
 
         (qa, qda, _, _), (qb, qdb, _, _) = p.getJointStates(body, prox, physicsClientId=client)
@@ -448,8 +481,9 @@ def _run_scan(sim: FaceSimulator, face: str, index: int, seed: int, trajectories
         **ctrl.as_params(),
         **skin.as_params(),
     }
-    meta = SessionMeta(label=face, experiment=Experiment.FACE_SCAN, index=index, source=Source.SIM,
-                       seed=seed, params=params)  # fmt: skip
+    meta = SessionMeta(
+        label=face, experiment=Experiment.FACE_SCAN, index=index, source=Source.SIM, seed=seed, params=params
+    )
     session = Session(
         meta=meta,
         joint_names=hand_model.JOINT_NAMES,

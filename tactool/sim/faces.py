@@ -10,8 +10,8 @@ nose, mouth, chin). See docs/faces.md for the dimensions.
 Example::
 
     face = load_face("Doll1")
-    y = face.depth(0.0, np.linspace(0, face.height, 140))     # midline profile, (140,)
-    vertices, triangles = face.mesh(60, 80)                   # (V, 3) xyz, (T, 3) int
+    y = face.depth(0.0, np.linspace(0, face.height, 140))  # midline profile, (140,)
+    vertices, triangles = face.mesh(60, 80)  # (V, 3) xyz, (T, 3) int
 """
 
 from __future__ import annotations
@@ -30,6 +30,7 @@ DATA = Path(__file__).with_name("data")
 
 #: The faces of the paper, in its order.
 FACE_NAMES: tuple[str, ...] = ("Doll1", "Doll2", "Robota", "HOAP")
+
 
 @dataclass(frozen=True)
 class Feature:

@@ -70,11 +70,13 @@ COUPLING_MAX_TORQUE = 1.0
 PAD_PITCH = np.radians(30.0)
 PAD_ORIGIN_IN_LINK = np.array([0.030, 0.0, 0.0048])
 #: Rotation from the pad frame to the link frame: columns are the pad's x, y, z in the link.
-PAD_ROTATION_IN_LINK = np.array([
-    [np.cos(PAD_PITCH), 0.0, np.sin(PAD_PITCH)],
-    [0.0, 1.0, 0.0],
-    [-np.sin(PAD_PITCH), 0.0, np.cos(PAD_PITCH)],
-])  # fmt: skip
+PAD_ROTATION_IN_LINK = np.array(
+    [
+        [np.cos(PAD_PITCH), 0.0, np.sin(PAD_PITCH)],
+        [0.0, 1.0, 0.0],
+        [-np.sin(PAD_PITCH), 0.0, np.cos(PAD_PITCH)],
+    ]
+)
 
 
 def pad_sites(positions: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -174,11 +176,18 @@ class Hand(OwnsClient):
 def _set_motors(hand: Hand) -> None:
     p = pybullet()
     ids = list(hand.joints.values())
-    p.setJointMotorControlArray(hand.body, ids, p.VELOCITY_CONTROL, forces=[0.0] * len(ids),
-                                physicsClientId=hand.client)  # fmt: skip
+    p.setJointMotorControlArray(
+        hand.body, ids, p.VELOCITY_CONTROL, forces=[0.0] * len(ids), physicsClientId=hand.client
+    )
     held = [hand.joints[n] for n in HELD]
-    p.setJointMotorControlArray(hand.body, held, p.POSITION_CONTROL, targetPositions=list(HELD.values()),
-                                forces=[5.0] * len(held), physicsClientId=hand.client)  # fmt: skip
+    p.setJointMotorControlArray(
+        hand.body,
+        held,
+        p.POSITION_CONTROL,
+        targetPositions=list(HELD.values()),
+        forces=[5.0] * len(held),
+        physicsClientId=hand.client,
+    )
 
 
 def open_hand() -> Hand:
@@ -195,10 +204,20 @@ def open_hand() -> Hand:
         hand = load_hand(client, np.zeros(3))
         for finger in FINGERS:
             # The linkage as a gear constraint, solved with the joint limits: distal = coupling * proximal.
-            gear = p.createConstraint(hand.body, hand.joints[PROXIMAL[finger]], hand.body, hand.joints[DISTAL[finger]],
-                                      p.JOINT_GEAR, [0, 1, 0], [0, 0, 0], [0, 0, 0], physicsClientId=client)  # fmt: skip
-            p.changeConstraint(gear, gearRatio=-1.0 / DISTAL_COUPLING, maxForce=COUPLING_MAX_TORQUE, erp=0.2,
-                               physicsClientId=client)  # fmt: skip
+            gear = p.createConstraint(
+                hand.body,
+                hand.joints[PROXIMAL[finger]],
+                hand.body,
+                hand.joints[DISTAL[finger]],
+                p.JOINT_GEAR,
+                [0, 1, 0],
+                [0, 0, 0],
+                [0, 0, 0],
+                physicsClientId=client,
+            )
+            p.changeConstraint(
+                gear, gearRatio=-1.0 / DISTAL_COUPLING, maxForce=COUPLING_MAX_TORQUE, erp=0.2, physicsClientId=client
+            )
         hand.state = p.saveState(physicsClientId=client)
     except BaseException:  # nothing to hand back: the world is not left behind either
         p.disconnect(client)
@@ -216,8 +235,7 @@ def load_hand(client: int, position: np.ndarray) -> Hand:
     """
     p = pybullet()
 
-    body = p.loadURDF(str(hand_urdf()), baseOrientation=HAND_ORIENTATION,
-                      useFixedBase=True, physicsClientId=client)  # fmt: skip
+    body = p.loadURDF(str(hand_urdf()), baseOrientation=HAND_ORIENTATION, useFixedBase=True, physicsClientId=client)
     joints: dict[str, int] = {}
     links: dict[str, int] = {}
     for i in range(p.getNumJoints(body, physicsClientId=client)):
@@ -226,8 +244,15 @@ def load_hand(client: int, position: np.ndarray) -> Hand:
         links[info[12].decode()] = i
     for name, i in links.items():
         kind = "medial" if "medial" in name else "fingertip" if "fingertip" in name else "other"
-        p.changeDynamics(body, i, localInertiaDiagonal=LINK_INERTIA[kind], jointDamping=0.0,
-                         linearDamping=0.0, angularDamping=0.0, physicsClientId=client)  # fmt: skip
+        p.changeDynamics(
+            body,
+            i,
+            localInertiaDiagonal=LINK_INERTIA[kind],
+            jointDamping=0.0,
+            linearDamping=0.0,
+            angularDamping=0.0,
+            physicsClientId=client,
+        )
     for name, q in HELD.items():
         p.resetJointState(body, joints[name], q, physicsClientId=client)
     hand = Hand(client, body, joints, links, palm_com=np.array(p.getDynamicsInfo(body, -1, physicsClientId=client)[3]))

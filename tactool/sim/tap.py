@@ -223,11 +223,13 @@ class _Scene(OwnsClient):
         self.rotation = _finger_rotation(doc)
         length = rig()["pad"]["tip_x_m"] - rig()["pad"]["base_x_m"]
         capsule = pb.createCollisionShape(
-            pb.GEOM_CAPSULE, radius=layout.radius, height=length,
+            pb.GEOM_CAPSULE,
+            radius=layout.radius,
+            height=length,
             collisionFramePosition=[(rig()["pad"]["tip_x_m"] + rig()["pad"]["base_x_m"]) / 2, 0, -layout.radius],
             collisionFrameOrientation=pb.getQuaternionFromEuler([0, math.pi / 2, 0]),
             physicsClientId=c,
-        )  # fmt: skip
+        )
         sphere = pb.createCollisionShape(pb.GEOM_SPHERE, radius=PROBE_RADIUS_M, physicsClientId=c)
         centres = pad.points - PROBE_RADIUS_M * pad.normals  # each probe touches the pad's surface
         self.n_probes = len(centres)
@@ -240,13 +242,23 @@ class _Scene(OwnsClient):
             part = centres[first : first + PROBES_PER_BODY].tolist()
             n = len(part)
             body = pb.createMultiBody(
-                0, -1, -1, [0, 0, 0], quat,
-                linkMasses=[0.0] * n, linkCollisionShapeIndices=[sphere] * n, linkVisualShapeIndices=[-1] * n,
-                linkPositions=part, linkOrientations=[[0, 0, 0, 1]] * n,
-                linkInertialFramePositions=[[0, 0, 0]] * n, linkInertialFrameOrientations=[[0, 0, 0, 1]] * n,
-                linkParentIndices=[0] * n, linkJointTypes=[pb.JOINT_FIXED] * n, linkJointAxis=[[0, 0, 1]] * n,
+                0,
+                -1,
+                -1,
+                [0, 0, 0],
+                quat,
+                linkMasses=[0.0] * n,
+                linkCollisionShapeIndices=[sphere] * n,
+                linkVisualShapeIndices=[-1] * n,
+                linkPositions=part,
+                linkOrientations=[[0, 0, 0, 1]] * n,
+                linkInertialFramePositions=[[0, 0, 0]] * n,
+                linkInertialFrameOrientations=[[0, 0, 0, 1]] * n,
+                linkParentIndices=[0] * n,
+                linkJointTypes=[pb.JOINT_FIXED] * n,
+                linkJointAxis=[[0, 0, 1]] * n,
                 physicsClientId=c,
-            )  # fmt: skip
+            )
             self.probe_bodies.append((body, first))
 
     def place(self, u: float, v: float, z: float, tilt: Rotation | None = None) -> None:
@@ -263,7 +275,9 @@ class _Scene(OwnsClient):
         else:
             back = tilt.inv()
             pos, quat = back.apply(self.wall_centre - [u, v, z]), back.as_quat()
-        self.p.resetBasePositionAndOrientation(self.wall, np.asarray(pos).tolist(), list(quat), physicsClientId=self.client)
+        self.p.resetBasePositionAndOrientation(
+            self.wall, np.asarray(pos).tolist(), list(quat), physicsClientId=self.client
+        )
 
     def penetrations(self, u: float, v: float, z: float, tilt: Rotation | None = None) -> np.ndarray:
         """Each load probe's penetration into the wall, metres, shape (J,); 0 where apart."""
@@ -320,8 +334,9 @@ class _Profile:
     """Pad load and taxel loads as functions of the table's depth below touch, from PyBullet
     penetrations on a grid of depths (the motion is vertical, so depth is one coordinate)."""
 
-    def __init__(self, scene: _Scene, u: float, v: float, model: TapModel, levels: int = 16,
-                 tilt: Rotation | None = None) -> None:  # fmt: skip
+    def __init__(
+        self, scene: _Scene, u: float, v: float, model: TapModel, levels: int = 16, tilt: Rotation | None = None
+    ) -> None:
         self.z_touch = scene.touch_height(u, v, tilt=tilt)
         self.depths = np.linspace(0.0, model.max_depth_m, levels)  # (L,)
         pen = np.stack([scene.penetrations(u, v, self.z_touch - s, tilt) for s in self.depths])  # (L, J)
@@ -445,8 +460,14 @@ class TapSimulator(Closing):
         """Simulate tap ``index`` (from 0, in the order taken) of ``scenario``; see :func:`simulate_tap`."""
         return _simulate_tap(self, scenario, index, seed)
 
-    def record(self, scenario: str, out_dir: str | Path, seed: int = 0, force: bool = False,
-               advance: Callable[[int], None] | None = None) -> list[Path]:  # fmt: skip
+    def record(
+        self,
+        scenario: str,
+        out_dir: str | Path,
+        seed: int = 0,
+        force: bool = False,
+        advance: Callable[[int], None] | None = None,
+    ) -> list[Path]:
         """Simulate every tap of ``scenario`` into ``out_dir/tap_NN.mcap``; see :func:`record_taps`."""
         out_dir = Path(out_dir)
         taps = scenario_taps(scenario)
@@ -456,8 +477,12 @@ class TapSimulator(Closing):
         if not force:
             existing = [p for p in paths if p.exists()]
             if existing:
-                raise OutputError(f"exists already, as do {len(existing) - 1} more taps (use --force to overwrite)"
-                                  if len(existing) > 1 else "exists already (use --force to overwrite)", existing[0])  # fmt: skip
+                raise OutputError(
+                    f"exists already, as do {len(existing) - 1} more taps (use --force to overwrite)"
+                    if len(existing) > 1
+                    else "exists already (use --force to overwrite)",
+                    existing[0],
+                )
         for spec, path in zip(taps, paths, strict=True):
             session = self.tap(scenario, spec.index, seed)
             write_session(path, session, force=force)
@@ -525,7 +550,12 @@ def _simulate_tap(sim: TapSimulator, scenario: str, index: int, seed: int) -> Se
     prof = _Profile(sim.scene(scenario), u, v, model, tilt=tilt)
     hold = min(max(prof.depth_for(force) + depth_error, 0.2 * model.reference_depth_m), model.max_depth_m)
 
-    n_pre, n_con, n_post, n_ramp = model.approach_samples, model.contact_samples, model.release_samples, model.ramp_samples
+    n_pre, n_con, n_post, n_ramp = (
+        model.approach_samples,
+        model.contact_samples,
+        model.release_samples,
+        model.ramp_samples,
+    )
     n = tap_samples(model)
     # The scenario's taps follow each other: tap k's samples are k·N .. k·N + N - 1 of its time.
     t = (index * n + np.arange(n)) / model.rate_hz  # (N,) s since the scenario's first sample
@@ -577,8 +607,9 @@ def _simulate_tap(sim: TapSimulator, scenario: str, index: int, seed: int) -> Se
         "press_scale": doc["press_scale"],
         **{f"model.{k}": v for k, v in asdict(model).items()},
     }
-    meta = SessionMeta(label=spec.region, experiment=Experiment.TAP, index=index, source=Source.SIM,
-                       seed=seed, params=params)  # fmt: skip
+    meta = SessionMeta(
+        label=spec.region, experiment=Experiment.TAP, index=index, source=Source.SIM, seed=seed, params=params
+    )
     return Session(
         meta=meta,
         finger_names=FINGER_NAMES,

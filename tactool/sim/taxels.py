@@ -54,8 +54,9 @@ def penetration_t(face: FaceModel, sites: np.ndarray) -> tuple[np.ndarray, np.nd
     return depth.reshape(f, n), normals
 
 
-def reading(depth: np.ndarray, site_normals: np.ndarray, face_normals: np.ndarray, skin: SkinModel,
-            axis: int = -1) -> np.ndarray:
+def reading(
+    depth: np.ndarray, site_normals: np.ndarray, face_normals: np.ndarray, skin: SkinModel, axis: int = -1
+) -> np.ndarray:
     """Noise-free taxel readings 0..255 (float): ``255 (1 - exp(-c / d0))``, ``c = d max(0, -n . N)``.
 
     ``depth`` (...) m inside the face; ``site_normals`` n and ``face_normals`` N hold their 3

@@ -2,11 +2,11 @@
 
 The flow, as :func:`build_recording` reads::
 
-    inputs   = load_inputs(paths)              # recordings, feature files, result JSON
-    sessions = log_recordings(rec, ...)        # bulk send_columns; static things once
-    features = log_features(rec, ...)          # face paper Figs. 5, 6, 9; tap features
-    results  = log_results(rec, ...)           # Figs. 7, 8; tap paper Fig. 5
-    rec.send_blueprint(build_blueprint(...))   # the layout, from what was logged
+    inputs = load_inputs(paths)  # recordings, feature files, result JSON
+    sessions = log_recordings(rec, ...)  # bulk send_columns; static things once
+    features = log_features(rec, ...)  # face paper Figs. 5, 6, 9; tap features
+    results = log_results(rec, ...)  # Figs. 7, 8; tap paper Fig. 5
+    rec.send_blueprint(build_blueprint(...))  # the layout, from what was logged
 
 :func:`save_rrd`, :func:`spawn_viewer` and :func:`serve_viewer` choose where the data goes:
 a ``.rrd`` file (no viewer, for CI and sharing), a native viewer, or a browser viewer. The SDK
@@ -52,8 +52,19 @@ Advance = Callable[[int], None]
 #: How long a freshly started viewer must stay up after it listens, seconds.
 VIEWER_GRACE_S = 1.0
 
-__all__ = ["Contents", "build_blueprint", "build_recording", "count_inputs", "load_inputs", "new_recording", "save_rrd",
-           "serve_viewer", "spawn_viewer", "start_web_server", "stop_server"]  # fmt: skip
+__all__ = [
+    "Contents",
+    "build_blueprint",
+    "build_recording",
+    "count_inputs",
+    "load_inputs",
+    "new_recording",
+    "save_rrd",
+    "serve_viewer",
+    "spawn_viewer",
+    "start_web_server",
+    "stop_server",
+]
 
 
 def new_recording(paths: Iterable[str | Path]) -> rr.RecordingStream:
@@ -76,7 +87,9 @@ def build_recording(paths: Iterable[str | Path] | Inputs, recording: rr.Recordin
     return contents
 
 
-def save_rrd(paths: Iterable[str | Path], out: str | Path, *, force: bool = False, advance: Advance | None = None) -> Contents:
+def save_rrd(
+    paths: Iterable[str | Path], out: str | Path, *, force: bool = False, advance: Advance | None = None
+) -> Contents:
     """Write the view of ``paths`` to the ``.rrd`` file ``out``, atomically, without a viewer.
     Open it with ``rerun OUT.rrd``."""
     paths = list(paths)
@@ -101,8 +114,13 @@ def save_rrd(paths: Iterable[str | Path], out: str | Path, *, force: bool = Fals
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         raise
-    log.info("%s: %d sessions, %d feature sequences, %d result documents", out, len(contents.sessions),
-             len(contents.features), len(contents.results))  # fmt: skip
+    log.info(
+        "%s: %d sessions, %d feature sequences, %d result documents",
+        out,
+        len(contents.sessions),
+        len(contents.features),
+        len(contents.results),
+    )
     return contents
 
 
@@ -131,9 +149,16 @@ def start_viewer(port: int = 9876, timeout_s: float = 20.0) -> str:
     if _listening(port):
         return url
     env = {**os.environ, "CI": "1", "RERUN_APP_ONLY": "true"}
-    log_file = tempfile.TemporaryFile()  # not a pipe: a pipe nobody reads would block the viewer
-    viewer = subprocess.Popen([rerun_executable(), "--port", str(port)], env=env, stdin=subprocess.DEVNULL,
-                              stdout=subprocess.DEVNULL, stderr=log_file, start_new_session=True)  # fmt: skip
+    # not a pipe: a pipe nobody reads would block the viewer; it lives as long as the viewer does
+    log_file = tempfile.TemporaryFile()  # noqa: SIM115
+    viewer = subprocess.Popen(
+        [rerun_executable(), "--port", str(port)],
+        env=env,
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL,
+        stderr=log_file,
+        start_new_session=True,
+    )
     with log_file:
         _wait_for_viewer(viewer, log_file, port, timeout_s)
     return url
@@ -183,8 +208,9 @@ def _url_host(bind: str) -> str:
     return f"[{host}]" if ":" in host else host
 
 
-def start_web_server(bind: str = DEFAULT_BIND, grpc_port: int = 9876, web_port: int = 9090,
-                     timeout_s: float = 30.0) -> tuple[subprocess.Popen[bytes], str, str]:  # fmt: skip
+def start_web_server(
+    bind: str = DEFAULT_BIND, grpc_port: int = 9876, web_port: int = 9090, timeout_s: float = 30.0
+) -> tuple[subprocess.Popen[bytes], str, str]:
     """Start ``rerun --serve-web`` bound to ``bind``: a gRPC proxy on ``grpc_port`` and the web
     viewer over HTTP on ``web_port``. Returns (the server process, its gRPC URL, the page to open).
 
@@ -195,12 +221,21 @@ def start_web_server(bind: str = DEFAULT_BIND, grpc_port: int = 9876, web_port: 
         if _listening(port, host.strip("[]")):
             raise TactoolError(f"port {port} is already in use on {bind}; choose another with --grpc-port/--web-port")
     env = {**os.environ, "CI": "1"}
-    cmd = [rerun_executable(), "--serve-web", "--bind", bind, "--port", str(grpc_port), "--web-viewer-port",
-           str(web_port)]  # fmt: skip
-    log_file = tempfile.TemporaryFile()
+    cmd = [
+        rerun_executable(),
+        "--serve-web",
+        "--bind",
+        bind,
+        "--port",
+        str(grpc_port),
+        "--web-viewer-port",
+        str(web_port),
+    ]
+    log_file = tempfile.TemporaryFile()  # noqa: SIM115 - lives as long as the server does
     # its own process group: `rerun` is a Python launcher around the real binary, and both must stop
-    server = subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=log_file,
-                              start_new_session=True)  # fmt: skip
+    server = subprocess.Popen(
+        cmd, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=log_file, start_new_session=True
+    )
     try:
         with log_file:
             deadline = time.monotonic() + timeout_s
@@ -217,8 +252,14 @@ def start_web_server(bind: str = DEFAULT_BIND, grpc_port: int = 9876, web_port: 
     return server, grpc_url, page
 
 
-def serve_viewer(paths: Iterable[str | Path], *, bind: str = DEFAULT_BIND, grpc_port: int = 9876, web_port: int = 9090,
-                 advance: Advance | None = None) -> tuple[str, Contents, subprocess.Popen[bytes]]:  # fmt: skip
+def serve_viewer(
+    paths: Iterable[str | Path],
+    *,
+    bind: str = DEFAULT_BIND,
+    grpc_port: int = 9876,
+    web_port: int = 9090,
+    advance: Advance | None = None,
+) -> tuple[str, Contents, subprocess.Popen[bytes]]:
     """Serve the view of ``paths`` to browsers: the web viewer over HTTP and the data over gRPC,
     both bound to ``bind`` (loopback by default). Returns the page to open, what was logged and
     the server process (the caller stops it; it keeps the data for viewers that connect later)."""

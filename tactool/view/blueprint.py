@@ -55,7 +55,11 @@ def tab_names(contents: Contents) -> list[tuple[str, ...]]:
 
 
 def _tabs(contents: Contents) -> list[rrb.Container | rrb.View]:
-    return [*recording_tabs(contents), *feature_tabs(contents.features, contents.feature_figures), *result_tabs(contents.results)]
+    return [
+        *recording_tabs(contents),
+        *feature_tabs(contents.features, contents.feature_figures),
+        *result_tabs(contents.results),
+    ]
 
 
 def _activate(tabs: list[rrb.Container | rrb.View], path: tuple[str, ...]) -> int | None:
@@ -109,45 +113,77 @@ def recording_tabs(contents: Contents) -> list[rrb.Container]:
         n = len(entries)
         joints_per = max((e.joints_per_finger for e in entries), default=1)
         every = f"{n} {'trajectories' if entries[0].experiment is Experiment.FACE_SCAN else 'taps'}"
-        row1 = [rrb.TimeSeriesView(name=f"{title}: {f} {what}, {every}",
-                                   contents=[f"{e.path}/joints/{f}" for e in entries if f in e.joint_fingers],
-                                   plot_legend=_legend(entries, joints_per))
-                for f in joint_fingers]  # fmt: skip
-        row2 = [rrb.TimeSeriesView(name=f"{title}: {f} taxel pressure, 12 taxels x {every}",
-                                   contents=[f"{e.path}/taxels/{f}" for e in entries if f in e.fingers],
-                                   plot_legend=_legend(entries, 12))
-                for f in fingers]  # fmt: skip
+        row1 = [
+            rrb.TimeSeriesView(
+                name=f"{title}: {f} {what}, {every}",
+                contents=[f"{e.path}/joints/{f}" for e in entries if f in e.joint_fingers],
+                plot_legend=_legend(entries, joints_per),
+            )
+            for f in joint_fingers
+        ]
+        row2 = [
+            rrb.TimeSeriesView(
+                name=f"{title}: {f} taxel pressure, 12 taxels x {every}",
+                contents=[f"{e.path}/taxels/{f}" for e in entries if f in e.fingers],
+                plot_legend=_legend(entries, 12),
+            )
+            for f in fingers
+        ]
         if fingers:
-            row2.append(rrb.TimeSeriesView(name=f"{title}: mean pressure s_f (Eq. 1)",
-                                           contents=[f"{e.path}/pressure/**" for e in entries],
-                                           plot_legend=_legend(entries, len(fingers))))  # fmt: skip
+            row2.append(
+                rrb.TimeSeriesView(
+                    name=f"{title}: mean pressure s_f (Eq. 1)",
+                    contents=[f"{e.path}/pressure/**" for e in entries],
+                    plot_legend=_legend(entries, len(fingers)),
+                )
+            )
         row3: list[rrb.View] = []
         if any(e.has_pose for e in entries):
-            row3.append(rrb.TimeSeriesView(name=f"{title}: hand z (m)",
-                                           contents=[f"{e.path}/hand_z" for e in entries if e.has_pose],
-                                           plot_legend=_legend(entries, 1)))  # fmt: skip
+            row3.append(
+                rrb.TimeSeriesView(
+                    name=f"{title}: hand z (m)",
+                    contents=[f"{e.path}/hand_z" for e in entries if e.has_pose],
+                    plot_legend=_legend(entries, 1),
+                )
+            )
         if fingers:
             slots = max(e.slot for e in entries) + 1
             corner = pad_centre(min(slots, LAYOUT_COLUMNS) - 1, len(fingers) - 1, len(fingers))
             far = pad_centre(slots - 1, len(fingers) - 1, len(fingers))
             w, h = PAD_SPACING_MM
-            bounds = rrb.VisualBounds2D(x_range=[-w / 2 - 48.0, float(corner[0]) + w / 2 + 4.0],
-                                        y_range=[-h / 2 - 4.0, float(far[1]) + h / 2 + 12.0])  # fmt: skip
-            row3.append(rrb.Spatial2DView(name=f"{title}: taxels now (colour = pressure; columns: {every})",
-                                          contents=[f"{e.path}/layout/**" for e in entries] + [f"{key}/layout_labels"],
-                                          background=[255, 255, 255], visual_bounds=bounds))  # fmt: skip
+            bounds = rrb.VisualBounds2D(
+                x_range=[-w / 2 - 48.0, float(corner[0]) + w / 2 + 4.0],
+                y_range=[-h / 2 - 4.0, float(far[1]) + h / 2 + 12.0],
+            )
+            row3.append(
+                rrb.Spatial2DView(
+                    name=f"{title}: taxels now (colour = pressure; columns: {every})",
+                    contents=[f"{e.path}/layout/**" for e in entries] + [f"{key}/layout_labels"],
+                    background=[255, 255, 255],
+                    visual_bounds=bounds,
+                )
+            )
         scene = [f"{e.path}/scene/**" for e in entries if e.has_pose]
         if key in contents.surfaces:
             scene.insert(0, f"{key}/scene/**")
         if scene and entries[0].experiment is Experiment.FACE_SCAN:  # a tap's fingertip moves a few mm: no 3D
-            row3.append(rrb.Spatial3DView(name=f"{title}: scene (face; hand path; red: index, blue: middle fingertip)",
-                                          contents=scene))  # fmt: skip
+            row3.append(
+                rrb.Spatial3DView(
+                    name=f"{title}: scene (face; hand path; red: index, blue: middle fingertip)", contents=scene
+                )
+            )
         if key in contents.first_taps:
-            row3.append(rrb.Spatial2DView(
-                name=f"{title}: tap paper Fig. 4, mean taxel pressure, first tap of each class",
-                contents=[f"{key}/first_tap_plot/**"], background=[255, 255, 255],
-                visual_bounds=rrb.VisualBounds2D(x_range=[-plot.MARGIN[0], 110.0 + plot.MARGIN[2]],
-                                                 y_range=[-plot.MARGIN[1], 80.0 + plot.MARGIN[3]])))  # fmt: skip
+            row3.append(
+                rrb.Spatial2DView(
+                    name=f"{title}: tap paper Fig. 4, mean taxel pressure, first tap of each class",
+                    contents=[f"{key}/first_tap_plot/**"],
+                    background=[255, 255, 255],
+                    visual_bounds=rrb.VisualBounds2D(
+                        x_range=[-plot.MARGIN[0], 110.0 + plot.MARGIN[2]],
+                        y_range=[-plot.MARGIN[1], 80.0 + plot.MARGIN[3]],
+                    ),
+                )
+            )
         rows = [rrb.Horizontal(*row) for row in (row1, row2, row3) if row]
         tabs.append(rrb.Vertical(*rows, name=title))
     return tabs
@@ -173,10 +209,19 @@ def feature_tabs(features: list[FeatureEntry], figures: list[FeatureFigure]) -> 
         by_group: dict[str, list[FeatureEntry]] = defaultdict(list)
         for e in taps:
             by_group[group_of(e)].append(e)
-        inner.append(rrb.Vertical(*[
-            rrb.TimeSeriesView(name=f"{group.strip('/')}: drift-compensated pressure per taxel, every tap (tap window)",
-                               contents=[f"{e.path}/pressure" for e in entries], plot_legend=_legend(entries, 12))
-            for group, entries in by_group.items()], name="Tap features"))  # fmt: skip
+        inner.append(
+            rrb.Vertical(
+                *[
+                    rrb.TimeSeriesView(
+                        name=f"{group.strip('/')}: drift-compensated pressure per taxel, every tap (tap window)",
+                        contents=[f"{e.path}/pressure" for e in entries],
+                        plot_legend=_legend(entries, 12),
+                    )
+                    for group, entries in by_group.items()
+                ],
+                name="Tap features",
+            )
+        )
     return [rrb.Tabs(*inner, name="Features")] if inner else []
 
 

@@ -51,8 +51,18 @@ log = logging.getLogger(__name__)
 OFFSET_KEYS = ("horizontal_offset_m", "offset_m", "x_offset_m", "horizontal_offset_m", "offset", "x_m")
 
 #: Colours of the faces (Fig. 9 colours the curves by face); other labels cycle through the rest.
-PALETTE = [[31, 119, 180], [255, 127, 14], [44, 160, 44], [214, 39, 40], [148, 103, 189],
-           [140, 86, 75], [227, 119, 194], [127, 127, 127], [188, 189, 34], [23, 190, 207]]  # fmt: skip
+PALETTE = [
+    [31, 119, 180],
+    [255, 127, 14],
+    [44, 160, 44],
+    [214, 39, 40],
+    [148, 103, 189],
+    [140, 86, 75],
+    [227, 119, 194],
+    [127, 127, 127],
+    [188, 189, 34],
+    [23, 190, 207],
+]
 
 
 @dataclass
@@ -69,8 +79,12 @@ class FeatureEntry:
     # what the static figures (:func:`log_feature_figures`) draw
     z_m: np.ndarray | None = field(default=None, repr=False)  # (G,) the feature grid's hand z
     slope: dict[str, np.ndarray] = field(default_factory=dict, repr=False)  # channel -> (G,)
-    profile: dict[str, tuple[np.ndarray, np.ndarray | None]] = field(default_factory=dict, repr=False)  # rebuilt, true (m)
-    raw: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict, repr=False)  # finger -> z (N,), theta (N, k)
+    profile: dict[str, tuple[np.ndarray, np.ndarray | None]] = field(
+        default_factory=dict, repr=False
+    )  # rebuilt, true (m)
+    raw: dict[str, tuple[np.ndarray, np.ndarray]] = field(
+        default_factory=dict, repr=False
+    )  # finger -> z (N,), theta (N, k)
 
 
 @dataclass
@@ -119,8 +133,9 @@ def offset_of(session_params: dict[str, Any]) -> float | None:
     return None
 
 
-def gather(features: list[tuple[Path, FeatureSet]], sessions: list[tuple[Path, Session]]
-           ) -> list[tuple[Path, FeatureSet, Session | None]]:  # fmt: skip
+def gather(
+    features: list[tuple[Path, FeatureSet]], sessions: list[tuple[Path, Session]]
+) -> list[tuple[Path, FeatureSet, Session | None]]:
     """Each feature sequence with its raw session when that is among the inputs; face
     recordings without a feature file are preprocessed here (guarded: without the face
     pipeline, there are no face features to show)."""
@@ -189,8 +204,9 @@ def log_features(rec: rr.RecordingStream, items: list[tuple[Path, FeatureSet, Se
     return entries
 
 
-def _log_face(rec: rr.RecordingStream, entry: FeatureEntry, fs: FeatureSet, session: Session | None,
-              color: list[int]) -> None:  # fmt: skip
+def _log_face(
+    rec: rr.RecordingStream, entry: FeatureEntry, fs: FeatureSet, session: Session | None, color: list[int]
+) -> None:
     name = entry.path.rsplit("/", 1)[-1]
     z = fs.coordinate  # (G,) metres
     index = [z_index(z), *time_of_z(z, session)]
@@ -209,16 +225,26 @@ def _log_face(rec: rr.RecordingStream, entry: FeatureEntry, fs: FeatureSet, sess
         if true is not None and np.isfinite(true).sum() > 1:
             entry.has_true_profile = True
             rebuilt = fit_affine(rebuilt, true)
-            rec.log(f"{entry.path}/profile/{channel}/true", rr.SeriesLines(names=[f"{name} true"], colors=[[40, 40, 40]]),
-                    static=True)  # fmt: skip
-            rec.send_columns(f"{entry.path}/profile/{channel}/true", indexes=index, columns=rr.Scalars.columns(scalars=true))
+            rec.log(
+                f"{entry.path}/profile/{channel}/true",
+                rr.SeriesLines(names=[f"{name} true"], colors=[[40, 40, 40]]),
+                static=True,
+            )
+            rec.send_columns(
+                f"{entry.path}/profile/{channel}/true", indexes=index, columns=rr.Scalars.columns(scalars=true)
+            )
             entry.profile[channel] = (rebuilt, np.asarray(true, dtype=np.float64))
         else:
             rebuilt = rebuilt - rebuilt.mean()
             entry.profile[channel] = (rebuilt, None)
-        rec.log(f"{entry.path}/profile/{channel}/rebuilt", rr.SeriesLines(names=[f"{name} rebuilt"], colors=[color]),
-                static=True)  # fmt: skip
-        rec.send_columns(f"{entry.path}/profile/{channel}/rebuilt", indexes=index, columns=rr.Scalars.columns(scalars=rebuilt))
+        rec.log(
+            f"{entry.path}/profile/{channel}/rebuilt",
+            rr.SeriesLines(names=[f"{name} rebuilt"], colors=[color]),
+            static=True,
+        )
+        rec.send_columns(
+            f"{entry.path}/profile/{channel}/rebuilt", indexes=index, columns=rr.Scalars.columns(scalars=rebuilt)
+        )
     if session is not None and len(session.joint_t) and len(session.pose_t) > 1:
         _log_raw(rec, entry, session, color)
 
@@ -299,14 +325,15 @@ def _log_tap(rec: rr.RecordingStream, entry: FeatureEntry, fs: FeatureSet) -> No
     path = f"{entry.path}/pressure"
     rec.log(path, rr.SeriesLines(names=[f"{name} {c}" for c in fs.channel_names]), static=True)
     t = np.asarray(fs.coordinate, dtype=np.float64)
-    rec.send_columns(path, indexes=[rr.TimeColumn("time", duration=t - t[0])], columns=rr.Scalars.columns(scalars=fs.values))
+    rec.send_columns(
+        path, indexes=[rr.TimeColumn("time", duration=t - t[0])], columns=rr.Scalars.columns(scalars=fs.values)
+    )
     entry.channels = list(fs.channel_names)
 
 
 def group_of(entry: FeatureEntry) -> str:
     """``/features/faces/Doll1/traj_03`` -> ``/faces/Doll1``."""
     return entry.path.removeprefix("/features").rsplit("/", 1)[0]
-
 
 
 #: How many trajectories per face the feature figures show (as in the papers' figures).
@@ -352,16 +379,26 @@ def log_feature_figures(rec: rr.RecordingStream, entries: list[FeatureEntry]) ->
     zr = _z_range(fig9)
     for c in channels:
         mine = [e for e in fig9 if c in e.slope]
-        ax = plot.Axes(f"/figures/fig9/{c}", zr, plot.robust_range([e.slope[c] for e in mine], 0.5, 99.5), width=340.0,
-                       height=70.0)  # fmt: skip
+        ax = plot.Axes(
+            f"/figures/fig9/{c}", zr, plot.robust_range([e.slope[c] for e in mine], 0.5, 99.5), width=340.0, height=70.0
+        )
         plot.frame(rec, ax, xlabel="hand height z, mm", ylabel="slope dx/dz")
         for lab in labels:
-            plot.lines(rec, ax, f"lines/{entity_name(lab)}",
-                       [(_grid_mm(e), e.slope[c]) for e in mine if e.label == lab],
-                       label_color(labels, lab))  # fmt: skip
+            plot.lines(
+                rec,
+                ax,
+                f"lines/{entity_name(lab)}",
+                [(_grid_mm(e), e.slope[c]) for e in mine if e.label == lab],
+                label_color(labels, lab),
+            )
         plot.legend(rec, ax, [(lab, label_color(labels, lab)) for lab in labels])
-        figures.append(FeatureFigure("Fig. 9 slopes", f"Fig. 9: slope dx~/dz over z, {c} finger, first "
-                                     f"{FIG9_TRAJECTORIES} trajectories of each face", ax))  # fmt: skip
+        figures.append(
+            FeatureFigure(
+                "Fig. 9 slopes",
+                f"Fig. 9: slope dx~/dz over z, {c} finger, first {FIG9_TRAJECTORIES} trajectories of each face",
+                ax,
+            )
+        )
     for lab in labels:
         mine = [e for e in faces if e.label == lab]
         fig6 = first_of_each(mine, FIG6_TRAJECTORIES)
@@ -372,8 +409,13 @@ def log_feature_figures(rec: rr.RecordingStream, entries: list[FeatureEntry]) ->
         for c in channels:
             raw = [(e, e.raw[c]) for e in fig6 if c in e.raw]
             if raw:
-                ax = plot.Axes(f"{root}/{c}/raw", zr, plot.robust_range([r[1] for _, r in raw], 0.5, 99.5), width=160.0,
-                               height=70.0)  # fmt: skip
+                ax = plot.Axes(
+                    f"{root}/{c}/raw",
+                    zr,
+                    plot.robust_range([r[1] for _, r in raw], 0.5, 99.5),
+                    width=160.0,
+                    height=70.0,
+                )
                 plot.frame(rec, ax, xlabel="hand height z, mm", ylabel="theta, rad")
                 for e, (z, theta) in raw:
                     k = fig6.index(e)
@@ -382,21 +424,33 @@ def log_feature_figures(rec: rr.RecordingStream, entries: list[FeatureEntry]) ->
                 figures.append(FeatureFigure(f"Fig. 6 {lab}", f"Fig. 6 {lab}: raw joint angle theta, {c} finger", ax))
             with_slope = [e for e in fig6 if c in e.slope]
             if with_slope:
-                ax = plot.Axes(f"{root}/{c}/slope", zr, plot.robust_range([e.slope[c] for e in with_slope]), width=160.0,
-                               height=70.0)  # fmt: skip
+                ax = plot.Axes(
+                    f"{root}/{c}/slope",
+                    zr,
+                    plot.robust_range([e.slope[c] for e in with_slope]),
+                    width=160.0,
+                    height=70.0,
+                )
                 plot.frame(rec, ax, xlabel="hand height z, mm", ylabel="slope dx/dz")
                 for e in with_slope:
                     k = fig6.index(e)
                     plot.lines(rec, ax, f"lines/{k}", [(_grid_mm(e), e.slope[c])], colors[k])
                 plot.legend(rec, ax, list(zip(names, colors, strict=True)))
-                figures.append(FeatureFigure(f"Fig. 6 {lab}", f"Fig. 6 {lab}: preprocessed slope dx~/dz, {c} finger", ax))
+                figures.append(
+                    FeatureFigure(f"Fig. 6 {lab}", f"Fig. 6 {lab}: preprocessed slope dx~/dz, {c} finger", ax)
+                )
         for e in first_of_each(mine, FIG5_TRAJECTORIES):
             name = e.path.rsplit("/", 1)[-1]
             for c, (rebuilt, true) in e.profile.items():
                 z = _grid_mm(e)
                 curves = [rebuilt] + ([true] if true is not None else [])
-                ax = plot.Axes(f"/figures/fig5/{entity_name(lab)}/{name}/{c}", (float(z.min()), float(z.max())),
-                               plot.robust_range([1000.0 * v for v in curves], 0.0, 100.0), width=62.0, height=62.0)  # fmt: skip
+                ax = plot.Axes(
+                    f"/figures/fig5/{entity_name(lab)}/{name}/{c}",
+                    (float(z.min()), float(z.max())),
+                    plot.robust_range([1000.0 * v for v in curves], 0.0, 100.0),
+                    width=62.0,
+                    height=62.0,
+                )
                 unit = "depth, mm" if true is not None else "rebuilt, mm x~ (zero mean)"
                 plot.frame(rec, ax, xlabel="hand height z, mm", ylabel=unit)
                 plot.lines(rec, ax, "lines/rebuilt", [(z, 1000.0 * rebuilt)], label_color(labels, lab), radius=0.5)
@@ -405,6 +459,12 @@ def log_feature_figures(rec: rr.RecordingStream, entries: list[FeatureEntry]) ->
                     plot.lines(rec, ax, "lines/true", [(z, 1000.0 * true)], [40, 40, 40], radius=0.35)
                     items.append(("true", [40, 40, 40]))
                 plot.legend(rec, ax, items)
-                figures.append(FeatureFigure(f"Fig. 5 {lab}", f"Fig. 5 {lab} {name}, {c}: profile rebuilt from the slope"
-                                             + (" vs true" if true is not None else ""), ax))  # fmt: skip
+                figures.append(
+                    FeatureFigure(
+                        f"Fig. 5 {lab}",
+                        f"Fig. 5 {lab} {name}, {c}: profile rebuilt from the slope"
+                        + (" vs true" if true is not None else ""),
+                        ax,
+                    )
+                )
     return figures

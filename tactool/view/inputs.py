@@ -158,6 +158,10 @@ def load_inputs(paths: Iterable[str | Path], advance: Callable[[int], None] | No
             inputs.sessions.append((path, item))
     if not len(inputs):
         raise InputError("nothing to view: no recordings, feature files or result documents")
-    log.info("view: %d recordings, %d feature files, %d result documents",
-             len(inputs.sessions), len(inputs.features), len(inputs.results))  # fmt: skip
+    log.info(
+        "view: %d recordings, %d feature files, %d result documents",
+        len(inputs.sessions),
+        len(inputs.features),
+        len(inputs.results),
+    )
     return inputs

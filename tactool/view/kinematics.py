@@ -33,9 +33,13 @@ def rpy_matrix(rpy: np.ndarray) -> np.ndarray:
     """URDF roll-pitch-yaw (rad) to a rotation matrix: Rz(yaw) Ry(pitch) Rx(roll). (3,) -> (3, 3)."""
     r, p, y = rpy
     cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                     [-sp, cp * sr, cp * cr]])  # fmt: skip
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
 
 
 def axis_angle(axis: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -52,9 +56,14 @@ def quaternion_matrix(xyzw: np.ndarray) -> np.ndarray:
     q = np.asarray(xyzw, dtype=np.float64)
     q = q / np.linalg.norm(q, axis=1, keepdims=True)
     x, y, z, w = q.T
-    return np.stack([np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
-                     np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
-                     np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1)], 1)  # fmt: skip
+    return np.stack(
+        [
+            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+            np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+            np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+        ],
+        1,
+    )
 
 
 def _floats(text: str | None, default: str) -> np.ndarray:
@@ -80,8 +89,14 @@ def urdf_joints(path: Path) -> dict[str, Joint]:
         t[:3, 3] = _floats(None if origin is None else origin.get("xyz"), "0 0 0")
         a = _floats(None if axis is None else axis.get("xyz"), "1 0 0")
         child = _required(j.find("child"), "link")
-        joints[child] = Joint(_required(j, "name"), _required(j, "type"), _required(j.find("parent"), "link"), child, t,
-                              a / np.linalg.norm(a))
+        joints[child] = Joint(
+            _required(j, "name"),
+            _required(j, "type"),
+            _required(j.find("parent"), "link"),
+            child,
+            t,
+            a / np.linalg.norm(a),
+        )
     return joints
 
 
@@ -94,8 +109,14 @@ def chain(joints: dict[str, Joint], link: str) -> list[Joint]:
     return out[::-1]
 
 
-def link_poses(urdf: Path, links: list[str], base_position: np.ndarray, base_orientation: np.ndarray,
-               joint_names: tuple[str, ...], q: np.ndarray) -> np.ndarray:  # fmt: skip
+def link_poses(
+    urdf: Path,
+    links: list[str],
+    base_position: np.ndarray,
+    base_orientation: np.ndarray,
+    joint_names: tuple[str, ...],
+    q: np.ndarray,
+) -> np.ndarray:
     """World poses (N, L, 4, 4) of ``links`` for root-link poses (N, 3) metres and (N, 4) quaternions
     (x, y, z, w), and joint angles ``q`` (N, J) rad in the order of ``joint_names``."""
     joints = urdf_joints(urdf)

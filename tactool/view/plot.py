@@ -67,8 +67,9 @@ def fmt(v: float, step: float) -> str:
     return f"{v:.{decimals}f}"
 
 
-def robust_range(values: Sequence[np.ndarray] | np.ndarray, lo_pct: float = 1.0, hi_pct: float = 99.0,
-                 pad: float = 0.08) -> tuple[float, float]:  # fmt: skip
+def robust_range(
+    values: Sequence[np.ndarray] | np.ndarray, lo_pct: float = 1.0, hi_pct: float = 99.0, pad: float = 0.08
+) -> tuple[float, float]:
     """A y range that fits the bulk of the data: percentiles ``lo_pct``..``hi_pct`` of all finite
     values, widened by ``pad`` of the span. Outliers beyond it are clipped when drawn."""
     flat = np.concatenate([np.ravel(np.asarray(v, dtype=np.float64)) for v in values]) if len(values) else np.zeros(0)
@@ -106,22 +107,34 @@ class Axes:
         return np.column_stack([self.px(x), self.py(y)])
 
 
-def text(rec: rr.RecordingStream, path: str, positions: list[list[float]], labels: list[str],
-          color: list[int] | None = None) -> None:  # fmt: skip
+def text(
+    rec: rr.RecordingStream, path: str, positions: list[list[float]], labels: list[str], color: list[int] | None = None
+) -> None:
     """Text (Rerun draws a point's label centred below it; the points themselves are invisible)."""
     if positions:
-        rec.log(path, rr.Points2D(positions, labels=labels, radii=0.01, colors=[color or TEXT], show_labels=True),
-                static=True)  # fmt: skip
+        rec.log(
+            path,
+            rr.Points2D(positions, labels=labels, radii=0.01, colors=[color or TEXT], show_labels=True),
+            static=True,
+        )
 
 
-def frame(rec: rr.RecordingStream, ax: Axes, *, xlabel: str, ylabel: str, xticks: Sequence[float] | None = None,
-          xticklabels: Sequence[str] | None = None, yticks: Sequence[float] | None = None,
-          yticklabels: Sequence[str] | None = None, title: str | None = None) -> None:  # fmt: skip
+def frame(
+    rec: rr.RecordingStream,
+    ax: Axes,
+    *,
+    xlabel: str,
+    ylabel: str,
+    xticks: Sequence[float] | None = None,
+    xticklabels: Sequence[str] | None = None,
+    yticks: Sequence[float] | None = None,
+    yticklabels: Sequence[str] | None = None,
+    title: str | None = None,
+) -> None:
     """The box, grid lines at the y ticks, tick labels and axis titles of ``ax``."""
     w, h = ax.width, ax.height
     box: list[list[float]] = [[0, 0], [w, 0], [w, h], [0, h], [0, 0]]
-    rec.log(f"{ax.root}/axes/box", rr.LineStrips2D([box], colors=[AXIS], radii=0.25, draw_order=30.0),
-            static=True)  # fmt: skip
+    rec.log(f"{ax.root}/axes/box", rr.LineStrips2D([box], colors=[AXIS], radii=0.25, draw_order=30.0), static=True)
     yt = list(nice_ticks(*ax.y)) if yticks is None else list(yticks)
     ystep = (yt[1] - yt[0]) if len(yt) > 1 else 1.0
     grid = [[[0, float(ax.py(v))], [w, float(ax.py(v))]] for v in yt]
@@ -159,29 +172,53 @@ def legend(rec: rr.RecordingStream, ax: Axes, items: Sequence[tuple[str, list[in
     ax.legend = True
 
 
-def lines(rec: rr.RecordingStream, ax: Axes, path: str, strips: Sequence[tuple[np.ndarray, np.ndarray]],
-          color: list[int], radius: float = 0.3) -> None:  # fmt: skip
+def lines(
+    rec: rr.RecordingStream,
+    ax: Axes,
+    path: str,
+    strips: Sequence[tuple[np.ndarray, np.ndarray]],
+    color: list[int],
+    radius: float = 0.3,
+) -> None:
     """Curves (x, y) in one colour, clipped to the y range."""
     data = [ax.xy(x, y) for x, y in strips if len(x) > 1]
     if data:
         rec.log(f"{ax.root}/{path}", rr.LineStrips2D(data, colors=[color], radii=radius, draw_order=10.0), static=True)
 
 
-def rectangles(rec: rr.RecordingStream, path: str, corners: Sequence[tuple[float, float, float, float]],
-               colors: Sequence[list[int]], draw_order: float = 10.0) -> None:  # fmt: skip
+def rectangles(
+    rec: rr.RecordingStream,
+    path: str,
+    corners: Sequence[tuple[float, float, float, float]],
+    colors: Sequence[list[int]],
+    draw_order: float = 10.0,
+) -> None:
     """Filled rectangles (x0, y0, x1, y1) in view units: each a one-pixel image, scaled (Rerun's
     2D boxes are outlines only, and thick lines have round ends)."""
     for i, ((x0, y0, x1, y1), color) in enumerate(zip(corners, colors, strict=True)):
         entity = f"{path}/{i}"
         pixels = np.tile(np.array(color[:3], dtype=np.uint8), (2, 2, 1))  # (2, 2, 3)
         rec.log(entity, rr.Image(pixels, color_model="RGB", draw_order=draw_order), static=True)
-        rec.log(entity, rr.Transform3D(translation=[min(x0, x1), min(y0, y1), 0.0],
-                                       scale=[max(abs(x1 - x0), 1e-3) / 2, max(abs(y1 - y0), 1e-3) / 2, 1.0]),
-                static=True)  # fmt: skip
+        rec.log(
+            entity,
+            rr.Transform3D(
+                translation=[min(x0, x1), min(y0, y1), 0.0],
+                scale=[max(abs(x1 - x0), 1e-3) / 2, max(abs(y1 - y0), 1e-3) / 2, 1.0],
+            ),
+            static=True,
+        )
 
 
-def bars(rec: rr.RecordingStream, ax: Axes, path: str, x: np.ndarray, values: np.ndarray, width: float,
-         colors: Sequence[list[int]], errors: np.ndarray | None = None) -> None:  # fmt: skip
+def bars(
+    rec: rr.RecordingStream,
+    ax: Axes,
+    path: str,
+    x: np.ndarray,
+    values: np.ndarray,
+    width: float,
+    colors: Sequence[list[int]],
+    errors: np.ndarray | None = None,
+) -> None:
     """Filled bars from 0, optional error bars of +- ``errors``; ``width`` in data units of x."""
     x = np.asarray(x, dtype=np.float64)
     v = np.asarray(values, dtype=np.float64)
@@ -203,15 +240,30 @@ def bars(rec: rr.RecordingStream, ax: Axes, path: str, x: np.ndarray, values: np
             cx = float(ax.px(xi))
             top, bottom = float(ax.py(vi + ei)), float(ax.py(vi - ei))
             cap = half * 0.5
-            whisk += [[[cx, bottom], [cx, top]], [[cx - cap, top], [cx + cap, top]],
-                      [[cx - cap, bottom], [cx + cap, bottom]]]  # fmt: skip
+            whisk += [
+                [[cx, bottom], [cx, top]],
+                [[cx - cap, top], [cx + cap, top]],
+                [[cx - cap, bottom], [cx + cap, bottom]],
+            ]
         if whisk:
-            rec.log(f"{ax.root}/{path}/errors", rr.LineStrips2D(whisk, colors=[[20, 20, 20]], radii=0.3, draw_order=20.0),
-                    static=True)  # fmt: skip
+            rec.log(
+                f"{ax.root}/{path}/errors",
+                rr.LineStrips2D(whisk, colors=[[20, 20, 20]], radii=0.3, draw_order=20.0),
+                static=True,
+            )
 
 
-def heatmap(rec: rr.RecordingStream, root: str, values: np.ndarray, rows: Sequence[str], cols: Sequence[str], *,
-            xlabel: str, ylabel: str, cell_text: Sequence[str] | None = None) -> Axes:  # fmt: skip
+def heatmap(
+    rec: rr.RecordingStream,
+    root: str,
+    values: np.ndarray,
+    rows: Sequence[str],
+    cols: Sequence[str],
+    *,
+    xlabel: str,
+    ylabel: str,
+    cell_text: Sequence[str] | None = None,
+) -> Axes:
     """A matrix as coloured cells (viridis from 0 to its largest value), each with its value
     written in it, class names on both axes and a colour bar labelled 0..max."""
     m = np.asarray(values, dtype=np.float64)
@@ -220,15 +272,19 @@ def heatmap(rec: rr.RecordingStream, root: str, values: np.ndarray, rows: Sequen
     ax = Axes(root, (0.0, float(n_cols)), (0.0, float(n_rows)), width=HEIGHT * n_cols / max(n_rows, 1), height=HEIGHT)
     cw, ch = ax.width / n_cols, ax.height / n_rows
     rgb = viridis(m / top)  # (rows, cols, 3)
-    rec.log(f"{root}/cells", rr.Image(rgb, color_model="RGB", magnification_filter="Nearest", draw_order=0.0),
-            static=True)  # fmt: skip
+    rec.log(
+        f"{root}/cells", rr.Image(rgb, color_model="RGB", magnification_filter="Nearest", draw_order=0.0), static=True
+    )
     rec.log(f"{root}/cells", rr.Transform3D(scale=[cw, ch, 1.0]), static=True)
     texts = list(cell_text) if cell_text is not None else [f"{v:g}" for v in m.ravel()]
-    text(rec, f"{root}/counts", [[(j + 0.5) * cw, (i + 0.5) * ch - 2.5] for i in range(n_rows) for j in range(n_cols)],
-          texts)  # fmt: skip
+    text(
+        rec,
+        f"{root}/counts",
+        [[(j + 0.5) * cw, (i + 0.5) * ch - 2.5] for i in range(n_rows) for j in range(n_cols)],
+        texts,
+    )
     box: list[list[float]] = [[0, 0], [ax.width, 0], [ax.width, ax.height], [0, ax.height], [0, 0]]
-    rec.log(f"{root}/axes/box", rr.LineStrips2D([box], colors=[AXIS], radii=0.25, draw_order=30.0),
-            static=True)  # fmt: skip
+    rec.log(f"{root}/axes/box", rr.LineStrips2D([box], colors=[AXIS], radii=0.25, draw_order=30.0), static=True)
     text(rec, f"{root}/axes/cols", [[(j + 0.5) * cw, ax.height + 1.5] for j in range(n_cols)], list(cols))
     text(rec, f"{root}/axes/rows", [[-12.0, (i + 0.5) * ch - 2.5] for i in range(n_rows)], list(rows))
     text(rec, f"{root}/axes/xlabel", [[ax.width / 2, ax.height + 11.0]], [xlabel])
@@ -237,11 +293,17 @@ def heatmap(rec: rr.RecordingStream, root: str, values: np.ndarray, rows: Sequen
     bar = viridis(np.linspace(1.0, 0.0, 64))[:, None, :]  # (64, 1, 3)
     x0 = ax.width + 6.0
     rec.log(f"{root}/colorbar", rr.Image(bar, color_model="RGB", draw_order=0.0), static=True)
-    rec.log(f"{root}/colorbar", rr.Transform3D(translation=[x0, 0.0, 0.0], scale=[5.0, ax.height / 64, 1.0]), static=True)
+    rec.log(
+        f"{root}/colorbar", rr.Transform3D(translation=[x0, 0.0, 0.0], scale=[5.0, ax.height / 64, 1.0]), static=True
+    )
     ticks = [v for v in nice_ticks(0.0, top, n=5) if v < 0.85 * top] + [top]  # 0 .. the largest value
     step = ticks[1] - ticks[0] if len(ticks) > 2 else 1.0
-    text(rec, f"{root}/colorbar_ticks", [[x0 + 13.0, ax.height * (1 - v / top) - 2.5] for v in ticks],
-          [fmt(v, step) for v in ticks])  # fmt: skip
+    text(
+        rec,
+        f"{root}/colorbar_ticks",
+        [[x0 + 13.0, ax.height * (1 - v / top) - 2.5] for v in ticks],
+        [fmt(v, step) for v in ticks],
+    )
     ax.colorbar = True
     return ax
 

@@ -182,15 +182,22 @@ def _log_taxels(rec: rr.RecordingStream, entry: SessionEntry, session: Session, 
         centre = pad_centre(slot, f, n_fingers)
         centres.append(centre)
         layout = f"{entry.path}/layout/{finger}"
-        rec.log(layout, rr.Points2D(xy + centre, radii=1.6, labels=[str(k + 1) for k in range(n_taxels)],
-                                    show_labels=False), static=True)  # fmt: skip
+        rec.log(
+            layout,
+            rr.Points2D(xy + centre, radii=1.6, labels=[str(k + 1) for k in range(n_taxels)], show_labels=False),
+            static=True,
+        )
         colors = colormap(p[:, f, :], full_scale).reshape(-1, 3)
-        rec.send_columns(layout, indexes=indexes,
-                         columns=rr.Points2D.columns(colors=colors).partition(np.full(n_rows, n_taxels)))  # fmt: skip
+        rec.send_columns(
+            layout, indexes=indexes, columns=rr.Points2D.columns(colors=colors).partition(np.full(n_rows, n_taxels))
+        )
         entry.fingers.append(finger)
     # no labels here: one per pad would overlap; the group's row and column names are in layout_labels
-    rec.log(f"{entry.path}/layout/pads", rr.Boxes2D(centers=np.array(centres), sizes=[[17.0, 17.0]] * len(centres),
-                                                    colors=[[128, 128, 128]]), static=True)  # fmt: skip
+    rec.log(
+        f"{entry.path}/layout/pads",
+        rr.Boxes2D(centers=np.array(centres), sizes=[[17.0, 17.0]] * len(centres), colors=[[128, 128, 128]]),
+        static=True,
+    )
 
 
 def _log_pose(rec: rr.RecordingStream, entry: SessionEntry, session: Session, t0: int) -> None:
@@ -199,24 +206,35 @@ def _log_pose(rec: rr.RecordingStream, entry: SessionEntry, session: Session, t0
     entry.has_pose = True
     indexes = time_indexes(session.pose_t, t0)
     rec.log(f"{entry.path}/hand_z", rr.SeriesLines(names=[f"{entry.name} z"]), static=True)
-    rec.send_columns(f"{entry.path}/hand_z", indexes=indexes, columns=rr.Scalars.columns(scalars=session.position[:, 2]))
+    rec.send_columns(
+        f"{entry.path}/hand_z", indexes=indexes, columns=rr.Scalars.columns(scalars=session.position[:, 2])
+    )
     rec.log(f"{entry.path}/scene/hand_path", rr.LineStrips3D([session.position], radii=0.0005), static=True)
-    rec.send_columns(f"{entry.path}/scene/hand", indexes=indexes,
-                     columns=rr.Points3D.columns(positions=session.position))  # fmt: skip
+    rec.send_columns(
+        f"{entry.path}/scene/hand", indexes=indexes, columns=rr.Points3D.columns(positions=session.position)
+    )
     rec.log(f"{entry.path}/scene/hand", rr.Points3D.from_fields(radii=0.003), static=True)
     tips = surfaces.fingertip_positions(session)
     if tips is None:
         return
     t_ns, positions = tips  # (N,), (N, F, 3)
     n_rows, n_fingers = positions.shape[:2]
-    rec.log(f"{entry.path}/scene/fingertip_paths", rr.LineStrips3D(list(positions.transpose(1, 0, 2)), radii=0.0004),
-            static=True)  # fmt: skip
-    rec.send_columns(f"{entry.path}/scene/fingertips", indexes=time_indexes(t_ns, t0),
-                     columns=rr.Points3D.columns(positions=positions.reshape(-1, 3))
-                     .partition(np.full(n_rows, n_fingers)))  # fmt: skip
+    rec.log(
+        f"{entry.path}/scene/fingertip_paths",
+        rr.LineStrips3D(list(positions.transpose(1, 0, 2)), radii=0.0004),
+        static=True,
+    )
+    rec.send_columns(
+        f"{entry.path}/scene/fingertips",
+        indexes=time_indexes(t_ns, t0),
+        columns=rr.Points3D.columns(positions=positions.reshape(-1, 3)).partition(np.full(n_rows, n_fingers)),
+    )
     # coloured, not labelled: ten trajectories' labels would overlap (the view's title names the colours)
-    rec.log(f"{entry.path}/scene/fingertips", rr.Points3D.from_fields(radii=0.002, colors=FINGER_COLORS[:n_fingers]),
-            static=True)  # fmt: skip
+    rec.log(
+        f"{entry.path}/scene/fingertips",
+        rr.Points3D.from_fields(radii=0.002, colors=FINGER_COLORS[:n_fingers]),
+        static=True,
+    )
 
 
 def log_surfaces(rec: rr.RecordingStream, groups: dict[str, Session]) -> list[str]:
@@ -229,8 +247,11 @@ def log_surfaces(rec: rr.RecordingStream, groups: dict[str, Session]) -> list[st
         if mesh is None:
             continue
         vertices, triangles = mesh
-        rec.log(f"{group}/scene/surface", rr.Mesh3D(vertex_positions=vertices, triangle_indices=triangles,
-                                                    albedo_factor=[200, 190, 170, 255]), static=True)  # fmt: skip
+        rec.log(
+            f"{group}/scene/surface",
+            rr.Mesh3D(vertex_positions=vertices, triangle_indices=triangles, albedo_factor=[200, 190, 170, 255]),
+            static=True,
+        )
         logged.append(group)
     return logged
 
@@ -256,8 +277,16 @@ def log_first_taps(rec: rr.RecordingStream, sessions: list[tuple[Path, Session]]
             continue
         # taxels numbered from 1, as in the tap paper; the two classes side by side, not on top of each other
         shift = {"plane": -0.2, "edge": 0.2}.get(label, 0.0)
-        rec.log(f"{scenario}/first_tap/{label}", rr.BarChart(values, abscissa=np.arange(1, len(values) + 1) + shift,
-                widths=[0.4] * len(values), color=_label_color(label)), static=True)  # fmt: skip
+        rec.log(
+            f"{scenario}/first_tap/{label}",
+            rr.BarChart(
+                values,
+                abscissa=np.arange(1, len(values) + 1) + shift,
+                widths=[0.4] * len(values),
+                color=_label_color(label),
+            ),
+            static=True,
+        )
         values_of.setdefault(scenario, {})[label] = values
     for scenario, by_label in values_of.items():
         _plot_first_tap(rec, scenario, by_label)
@@ -269,15 +298,22 @@ def _plot_first_tap(rec: rr.RecordingStream, scenario: str, by_label: dict[str, 
     from tactool.view import plot
 
     n = max(len(v) for v in by_label.values())
-    ax = plot.Axes(f"{scenario}/first_tap_plot", (0.4, n + 0.6), plot.robust_range(list(by_label.values()), 0, 100),
-                   width=110.0, height=80.0)  # fmt: skip
+    ax = plot.Axes(
+        f"{scenario}/first_tap_plot",
+        (0.4, n + 0.6),
+        plot.robust_range(list(by_label.values()), 0, 100),
+        width=110.0,
+        height=80.0,
+    )
     ax.y = (min(0.0, ax.y[0]), ax.y[1])
     plot.frame(rec, ax, xlabel="taxel", ylabel="mean pressure", xticks=range(1, n + 1, 2 if n > 8 else 1))
     labels = sorted(by_label, key=lambda x: {"plane": 0, "edge": 1}.get(x, 2))
     for i, label in enumerate(labels):
         v = by_label[label]
         shift = 0.4 * (i - (len(labels) - 1) / 2)
-        plot.bars(rec, ax, entity_name(label), np.arange(1, len(v) + 1) + shift, v, 0.38, [_label_color(label)] * len(v))
+        plot.bars(
+            rec, ax, entity_name(label), np.arange(1, len(v) + 1) + shift, v, 0.38, [_label_color(label)] * len(v)
+        )
     plot.legend(rec, ax, [(label, _label_color(label)) for label in labels])
 
 
@@ -314,7 +350,9 @@ def pad_centre(slot: int, finger: int, n_fingers: int) -> np.ndarray:
     return np.array([(slot % LAYOUT_COLUMNS) * PAD_SPACING_MM[0], row * PAD_SPACING_MM[1] + gap])
 
 
-def _log_layout_labels(rec: rr.RecordingStream, entries: list[SessionEntry], sessions: list[tuple[Path, Session]]) -> None:
+def _log_layout_labels(
+    rec: rr.RecordingStream, entries: list[SessionEntry], sessions: list[tuple[Path, Session]]
+) -> None:
     """Names in the taxel layout, once per recording tab at ``<tab>/layout_labels``: the fingers at
     the left of each row, and each session's number under its pads."""
     by_scene: dict[str, list[SessionEntry]] = {}
@@ -336,12 +374,16 @@ def _log_layout_labels(rec: rr.RecordingStream, entries: list[SessionEntry], ses
             x, y = pad_centre(e.slot, n - 1, n)
             positions.append([x, y + half - 1.0])
             names.append(e.name.rsplit("_", 1)[-1])
-        rec.log(f"{scene}/layout_labels", rr.Points2D(positions, labels=names, radii=0.01, colors=[[40, 40, 40]],
-                                                      show_labels=True), static=True)  # fmt: skip
+        rec.log(
+            f"{scene}/layout_labels",
+            rr.Points2D(positions, labels=names, radii=0.01, colors=[[40, 40, 40]], show_labels=True),
+            static=True,
+        )
 
 
-def log_recordings(rec: rr.RecordingStream, sessions: list[tuple[Path, Session]]
-                   ) -> tuple[list[SessionEntry], list[str], list[str]]:  # fmt: skip
+def log_recordings(
+    rec: rr.RecordingStream, sessions: list[tuple[Path, Session]]
+) -> tuple[list[SessionEntry], list[str], list[str]]:
     """Log every session, the face surfaces and the tap paper's Fig. 4.
 
     Returns the session entries, the groups with a face surface and the tap scenarios with Fig. 4.

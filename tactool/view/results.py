@@ -76,8 +76,9 @@ def log_results(rec: rr.RecordingStream, results: list[Result]) -> list[ResultEn
             else:
                 _log_margin(rec, entry, result.doc)
         except (KeyError, TypeError, ValueError) as exc:
-            raise TactoolError(f"unexpected {result.kind.value} document: {type(exc).__name__}: {exc}",
-                               result.path) from None  # fmt: skip
+            raise TactoolError(
+                f"unexpected {result.kind.value} document: {type(exc).__name__}: {exc}", result.path
+            ) from None
         entries.append(entry)
     return entries
 
@@ -118,9 +119,14 @@ def _log_crossval(rec: rr.RecordingStream, entry: ResultEntry, doc: dict[str, An
     if "confusion" in doc:
         entry.figures.append(_log_confusion(rec, entry.path, doc["confusion"], doc.get("runs")))
         entry.views.append("confusion")
-    rows = [f"| {x} | {per_label[x]['accuracy']:.1%} | " + " | ".join(
-        f"{per_label[x][k]:.2f}" if k in per_label[x] else "" for k in ("median", "q1", "q3", "min", "max")) + " |"
-        for x in labels]  # fmt: skip
+    rows = [
+        f"| {x} | {per_label[x]['accuracy']:.1%} | "
+        + " | ".join(
+            f"{per_label[x][k]:.2f}" if k in per_label[x] else "" for k in ("median", "q1", "q3", "min", "max")
+        )
+        + " |"
+        for x in labels
+    ]
     mis = doc.get("misclassified", {})
     lines = [
         f"**{doc.get('classifier', '?')}**, protocol {doc.get('protocol', '?')}, {doc.get('runs', '?')} runs: "
@@ -131,8 +137,11 @@ def _log_crossval(rec: rr.RecordingStream, entry: ResultEntry, doc: dict[str, An
         *rows,
     ]
     if mis:
-        lines += ["", f"misclassified per run: {mis.get('mean', 0):.2f} ± {mis.get('std', 0):.2f}"
-                      f" (best run: {mis.get('best_run', '?')})"]  # fmt: skip
+        lines += [
+            "",
+            f"misclassified per run: {mis.get('mean', 0):.2f} ± {mis.get('std', 0):.2f}"
+            f" (best run: {mis.get('best_run', '?')})",
+        ]
     _text(rec, f"{entry.path}/summary", "\n".join(lines))
     entry.views.append("summary")
     if tap:
@@ -145,13 +154,19 @@ def _categories(labels: list[str]) -> tuple[float, float]:
     return -0.6, len(labels) - 0.4
 
 
-def _log_boxplot(rec: rr.RecordingStream, root: str, labels: list[str], per_label: dict[str, Any],
-                 runs: Any) -> Figure:  # fmt: skip
+def _log_boxplot(rec: rr.RecordingStream, root: str, labels: list[str], per_label: dict[str, Any], runs: Any) -> Figure:
     """Fig. 7 of the face paper: per label, the median (red), the quartile box (blue) and whiskers
     to the min and max over runs (black), accuracy in %."""
     ax = plot.Axes(root, _categories(labels), (0.0, 105.0))
-    plot.frame(rec, ax, xlabel="face", ylabel="accuracy over runs, %", xticks=range(len(labels)), xticklabels=labels,
-               yticks=[0, 20, 40, 60, 80, 100])  # fmt: skip
+    plot.frame(
+        rec,
+        ax,
+        xlabel="face",
+        ylabel="accuracy over runs, %",
+        xticks=range(len(labels)),
+        xticklabels=labels,
+        yticks=[0, 20, 40, 60, 80, 100],
+    )
     half = 0.22 * ax.width / (ax.x[1] - ax.x[0])
     boxes, fills, medians, whiskers = [], [], [], []
     for i, lab in enumerate(labels):
@@ -163,31 +178,54 @@ def _log_boxplot(rec: rr.RecordingStream, root: str, labels: list[str], per_labe
         medians.append([[xc - half, float(ax.py(s["median"]))], [xc + half, float(ax.py(s["median"]))]])
         lo, hi = float(ax.py(s["min"])), float(ax.py(s["max"]))
         cap = half * 0.5
-        whiskers += [[[xc, q3], [xc, hi]], [[xc, q1], [xc, lo]], [[xc - cap, hi], [xc + cap, hi]],
-                     [[xc - cap, lo], [xc + cap, lo]]]  # fmt: skip
-    plot.rectangles(rec, f"{root}/fill", [(f[0][0] - half, f[0][1], f[0][0] + half, f[1][1]) for f in fills],
-                    [[198, 219, 239]] * len(fills), draw_order=5.0)  # fmt: skip
+        whiskers += [
+            [[xc, q3], [xc, hi]],
+            [[xc, q1], [xc, lo]],
+            [[xc - cap, hi], [xc + cap, hi]],
+            [[xc - cap, lo], [xc + cap, lo]],
+        ]
+    plot.rectangles(
+        rec,
+        f"{root}/fill",
+        [(f[0][0] - half, f[0][1], f[0][0] + half, f[1][1]) for f in fills],
+        [[198, 219, 239]] * len(fills),
+        draw_order=5.0,
+    )
     rec.log(f"{root}/quartiles", rr.LineStrips2D(boxes, colors=[BLUE], radii=0.45, draw_order=12.0), static=True)
-    rec.log(f"{root}/whiskers", rr.LineStrips2D(whiskers, colors=[[20, 20, 20]], radii=0.35, draw_order=11.0), static=True)
+    rec.log(
+        f"{root}/whiskers", rr.LineStrips2D(whiskers, colors=[[20, 20, 20]], radii=0.35, draw_order=11.0), static=True
+    )
     rec.log(f"{root}/median", rr.LineStrips2D(medians, colors=[RED], radii=0.8, draw_order=13.0), static=True)
     plot.legend(rec, ax, [("median", RED), ("q1 to q3", BLUE), ("min to max", [20, 20, 20])])
     return Figure(f"Fig. 7 (face paper): accuracy per face over {runs} runs: median, quartiles, min-max", ax)
 
 
-def _log_accuracy_bars(rec: rr.RecordingStream, root: str, labels: list[str], accuracy: np.ndarray,
-                       tap: bool) -> Figure:  # fmt: skip
+def _log_accuracy_bars(
+    rec: rr.RecordingStream, root: str, labels: list[str], accuracy: np.ndarray, tap: bool
+) -> Figure:
     """Accuracy per class over all runs, one bar per class (its colour), the paper's beside it."""
     ax = plot.Axes(root, _categories(labels), (0.0, 110.0))
-    plot.frame(rec, ax, xlabel="class" if tap else "face", ylabel="accuracy, all runs, %", xticks=range(len(labels)),
-               xticklabels=labels, yticks=[0, 20, 40, 60, 80, 100])  # fmt: skip
+    plot.frame(
+        rec,
+        ax,
+        xlabel="class" if tap else "face",
+        ylabel="accuracy, all runs, %",
+        xticks=range(len(labels)),
+        xticklabels=labels,
+        yticks=[0, 20, 40, 60, 80, 100],
+    )
     paper = np.array([PAPER_ACCURACY.get(x, np.nan) for x in labels]) if not tap else np.full(len(labels), np.nan)
     has_paper = bool(np.isfinite(paper).any())
     shift = 0.18 if has_paper else 0.0
     x = np.arange(len(labels), dtype=np.float64)
     colors = [label_color(labels, x) if not tap else TAP_COLORS.get(x, GREY) for x in labels]
     plot.bars(rec, ax, "ours", x - shift, 100.0 * accuracy, 0.34 if has_paper else 0.5, colors)
-    plot.text(rec, f"{root}/values", [[float(ax.px(i - shift)), float(ax.py(100 * a)) - 8.0] for i, a in enumerate(accuracy)],
-               [f"{100 * a:.0f}%" for a in accuracy])  # fmt: skip
+    plot.text(
+        rec,
+        f"{root}/values",
+        [[float(ax.px(i - shift)), float(ax.py(100 * a)) - 8.0] for i, a in enumerate(accuracy)],
+        [f"{100 * a:.0f}%" for a in accuracy],
+    )
     if has_paper:
         plot.bars(rec, ax, "paper", x + shift, paper, 0.34, [PAPER_COLOR] * len(labels))
     return Figure("accuracy per class, all runs" + (" (grey: the paper's)" if has_paper else ""), ax)
@@ -203,7 +241,10 @@ def _log_confusion(rec: rr.RecordingStream, root: str, confusion: dict[str, Any]
     ax = plot.heatmap(rec, f"{root}/confusion_plot", counts, labels, labels, xlabel="predicted", ylabel="true")
     header = "| true \\ predicted | " + " | ".join(labels) + " |"
     rule = "|---" * (len(labels) + 1) + "|"
-    body = [f"| **{lab}** | " + " | ".join(str(v) for v in row) + " |" for lab, row in zip(labels, counts.tolist(), strict=True)]
+    body = [
+        f"| **{lab}** | " + " | ".join(str(v) for v in row) + " |"
+        for lab, row in zip(labels, counts.tolist(), strict=True)
+    ]
     _text(rec, f"{root}/confusion_table", "\n".join([header, rule, *body]))
     return Figure(f"confusion, counts summed over {runs} runs (rows true, columns predicted)", ax)
 
@@ -257,17 +298,35 @@ def _log_taps(rec: rr.RecordingStream, root: str, doc: dict[str, Any], path: Pat
         step = float(np.min(np.diff(np.unique(xs)))) if len(np.unique(xs)) > 1 else 1.0
         a = f"{root}/taps/{scenario}"
         ax = plot.Axes(a, (float(xs.min()) - step, float(xs.max()) + step), (-1.25, 1.25))
-        plot.frame(rec, ax, xlabel="tap position x, mm", ylabel="classified as", yticks=[-1.0, 0.0, 1.0],
-                   yticklabels=[down, "", up], title=f"{scenario}")  # fmt: skip
+        plot.frame(
+            rec,
+            ax,
+            xlabel="tap position x, mm",
+            ylabel="classified as",
+            yticks=[-1.0, 0.0, 1.0],
+            yticklabels=[down, "", up],
+            title=f"{scenario}",
+        )
         plot_labels = [lab for lab in (down, up) if any(p[2] == lab for p in points)]
         for lab in plot_labels:
             mine = [(p[0], p[1]) for p in points if p[2] == lab]
             shift = 0.18 * step * (plot_labels.index(lab) - (len(plot_labels) - 1) / 2)
-            plot.bars(rec, ax, entity_name(lab), np.array([m[0] for m in mine]) + shift, np.array([m[1] for m in mine]),
-                      0.32 * step, [TAP_COLORS.get(lab, GREY)] * len(mine))  # fmt: skip
+            plot.bars(
+                rec,
+                ax,
+                entity_name(lab),
+                np.array([m[0] for m in mine]) + shift,
+                np.array([m[1] for m in mine]),
+                0.32 * step,
+                [TAP_COLORS.get(lab, GREY)] * len(mine),
+            )
         plot.legend(rec, ax, [(f"true {lab}", TAP_COLORS.get(lab, GREY)) for lab in plot_labels])
-        out.append((scenario, Figure(f"tap paper Fig. 5, {scenario}: class given to each tap along x (up: {up}, "
-                                     f"down: {down})", ax)))  # fmt: skip
+        out.append(
+            (
+                scenario,
+                Figure(f"tap paper Fig. 5, {scenario}: class given to each tap along x (up: {up}, down: {down})", ax),
+            )
+        )
     return out
 
 
@@ -286,11 +345,17 @@ def _log_margin(rec: rr.RecordingStream, entry: ResultEntry, doc: dict[str, Any]
         if not mine.any():
             continue
         values = np.where(mine & (first > 0), first, 0.0)[mine]
-        rec.log(f"{entry.path}/margin_run1/{entity_name(lab)}", rr.BarChart(values, abscissa=number[mine],
-                color=label_color(labels, lab)), static=True)  # fmt: skip
+        rec.log(
+            f"{entry.path}/margin_run1/{entity_name(lab)}",
+            rr.BarChart(values, abscissa=number[mine], color=label_color(labels, lab)),
+            static=True,
+        )
     negative = first < 0
-    rec.log(f"{entry.path}/margin_run1/negative", rr.BarChart(np.where(negative, first, 0.0), abscissa=number, color=RED),
-            static=True)  # fmt: skip
+    rec.log(
+        f"{entry.path}/margin_run1/negative",
+        rr.BarChart(np.where(negative, first, 0.0), abscissa=number, color=RED),
+        static=True,
+    )
     entry.views.append("margin_run1")
     means = np.array([float(doc["per_label"][x]["mean"]) for x in labels])
     rec.log(f"{entry.path}/mean_margin", rr.BarChart(means, color=BLUE), static=True)
@@ -298,26 +363,41 @@ def _log_margin(rec: rr.RecordingStream, entry: ResultEntry, doc: dict[str, Any]
     entry.figures.append(_log_fig8(rec, f"{entry.path}/fig8", labels, traj_labels, first))
     entry.figures += _log_table1(rec, f"{entry.path}/table1", labels, doc["per_label"])
     spread = "std_of_run_means" if all("std_of_run_means" in doc["per_label"][x] for x in labels) else None
-    lines = ["| label | margin of log-likelihood (mean ± std) |" + (" std of run means |" if spread else "")
-             + " paper (Table I) |", "|---|---|" + ("---|" if spread else "") + "---|"]  # fmt: skip
+    lines = [
+        "| label | margin of log-likelihood (mean ± std) |"
+        + (" std of run means |" if spread else "")
+        + " paper (Table I) |",
+        "|---|---|" + ("---|" if spread else "") + "---|",
+    ]
     for x in labels:
         row = doc["per_label"][x]
         paper = PAPER_MARGIN.get(x)
-        lines.append(f"| {x} | {row['mean']:.2f} ± {row.get('std', float('nan')):.2f} |"
-                     + (f" {row['std_of_run_means']:.2f} |" if spread else "")
-                     + (f" {paper[0]:.2f} ± {paper[1]:.2f} |" if paper else " |"))  # fmt: skip
+        lines.append(
+            f"| {x} | {row['mean']:.2f} ± {row.get('std', float('nan')):.2f} |"
+            + (f" {row['std_of_run_means']:.2f} |" if spread else "")
+            + (f" {paper[0]:.2f} ± {paper[1]:.2f} |" if paper else " |")
+        )
     bad = [(i + 1, t) for i, t in enumerate(trajectories) if any(m < 0 for m in t["margins"])]
-    lines += ["", f"Bars in the first-run chart are trajectories 1..{len(trajectories)} in file order; "
-              f"{int(negative.sum())} negative (misclassified) in run 1, in black.", ""]  # fmt: skip
+    lines += [
+        "",
+        f"Bars in the first-run chart are trajectories 1..{len(trajectories)} in file order; "
+        f"{int(negative.sum())} negative (misclassified) in run 1, in black.",
+        "",
+    ]
     if bad:
         lines += ["| # | file | label | runs with a negative margin |", "|---|---|---|---|"]
-        lines += [f"| {i} | {Path(t['file']).name} | {t['label']} | {sum(m < 0 for m in t['margins'])} of "
-                  f"{len(t['margins'])} |" for i, t in bad]  # fmt: skip
+        lines += [
+            f"| {i} | {Path(t['file']).name} | {t['label']} | {sum(m < 0 for m in t['margins'])} of "
+            f"{len(t['margins'])} |"
+            for i, t in bad
+        ]
     _text(rec, f"{entry.path}/summary", "\n".join(lines))
     entry.views.append("summary")
 
 
-def _log_fig8(rec: rr.RecordingStream, root: str, labels: list[str], traj_labels: list[str], first: np.ndarray) -> Figure:
+def _log_fig8(
+    rec: rr.RecordingStream, root: str, labels: list[str], traj_labels: list[str], first: np.ndarray
+) -> Figure:
     """Fig. 8 of the face paper: each trajectory's margin in run 1, coloured by face, negative in black."""
     n = len(first)
     finite = first[np.isfinite(first)]
@@ -331,14 +411,17 @@ def _log_fig8(rec: rr.RecordingStream, root: str, labels: list[str], traj_labels
         if idx:
             centres.append(float(np.mean(idx)))
             names.append(lab)
-    plot.frame(rec, ax, xlabel="trajectory (file order), by face", ylabel="margin, run 1", xticks=centres,
-               xticklabels=names)  # fmt: skip
+    plot.frame(
+        rec, ax, xlabel="trajectory (file order), by face", ylabel="margin, run 1", xticks=centres, xticklabels=names
+    )
     # negative (misclassified) in black: red is a face's colour (the fourth)
     colors = [NEGATIVE if v < 0 else label_color(labels, lab) for v, lab in zip(first, traj_labels, strict=True)]
     plot.bars(rec, ax, "bars", np.arange(1, n + 1, dtype=np.float64), first, 0.7, colors)
     plot.legend(rec, ax, [*((lab, label_color(labels, lab)) for lab in labels), ("negative", NEGATIVE)])
-    return Figure(f"Fig. 8 (face paper): margin of log-likelihood per trajectory, run 1, negative in black "
-                  f"(clipped at {hi:.0f})", ax)  # fmt: skip
+    return Figure(
+        f"Fig. 8 (face paper): margin of log-likelihood per trajectory, run 1, negative in black (clipped at {hi:.0f})",
+        ax,
+    )
 
 
 def _log_table1(rec: rr.RecordingStream, root: str, labels: list[str], per_label: dict[str, Any]) -> list[Figure]:
@@ -356,15 +439,27 @@ def _log_table1(rec: rr.RecordingStream, root: str, labels: list[str], per_label
         bottom = min(0.0, min(v - (e if np.isfinite(e) else 0.0) for v, e in zip(values, errors, strict=True)))
         span = max(top - bottom, 1e-9)
         a = f"{root}/{entity_name(lab)}"
-        ax = plot.Axes(a, (-0.6, len(values) - 0.4), (bottom - 0.02 * span, top + 0.1 * span), width=50.0,
-                       height=62.0)  # fmt: skip
-        plot.frame(rec, ax, xlabel="", ylabel="margin", xticks=range(len(values)),
-                   xticklabels=["ours", "paper"][: len(values)])  # fmt: skip
-        plot.bars(rec, ax, "bars", np.arange(len(values), dtype=np.float64), np.array(values), 0.55,
-                  [label_color(labels, lab), PAPER_COLOR][: len(values)], errors=np.array(errors))  # fmt: skip
+        ax = plot.Axes(a, (-0.6, len(values) - 0.4), (bottom - 0.02 * span, top + 0.1 * span), width=50.0, height=62.0)
+        plot.frame(
+            rec, ax, xlabel="", ylabel="margin", xticks=range(len(values)), xticklabels=["ours", "paper"][: len(values)]
+        )
+        plot.bars(
+            rec,
+            ax,
+            "bars",
+            np.arange(len(values), dtype=np.float64),
+            np.array(values),
+            0.55,
+            [label_color(labels, lab), PAPER_COLOR][: len(values)],
+            errors=np.array(errors),
+        )
         tops = [v + (e if np.isfinite(e) else 0.0) for v, e in zip(values, errors, strict=True)]  # above the error bar
-        plot.text(rec, f"{a}/values", [[float(ax.px(i)), float(ax.py(t)) - 10.0] for i, t in enumerate(tops)],
-                  [f"{v:.1f}" for v in values])
+        plot.text(
+            rec,
+            f"{a}/values",
+            [[float(ax.px(i)), float(ax.py(t)) - 10.0] for i, t in enumerate(tops)],
+            [f"{v:.1f}" for v in values],
+        )
         what = "std of run means" if key == "std_of_run_means" else "std over runs x trajectories"
         figures.append(Figure(f"Table I, {lab}: mean margin ± {what}, paper's beside", ax))
     return figures

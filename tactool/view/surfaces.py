@@ -123,7 +123,13 @@ def compute_fingertips(session: Session) -> tuple[np.ndarray, np.ndarray] | None
         orientation = np.tile(hand.HAND_ORIENTATION, (len(t), 1))
     # the recorded pose is the palm link's frame; the pad centre is a fixed point of each fingertip link
     links = [hand.FINGERTIP_LINK[f] for f in hand.FINGERS]
-    poses = kinematics.link_poses(urdf, links, base, np.asarray(orientation, dtype=np.float64), hand.JOINT_NAMES,
-                                  np.asarray(session.joint_position, dtype=np.float64))  # (N, F, 4, 4)
+    poses = kinematics.link_poses(
+        urdf,
+        links,
+        base,
+        np.asarray(orientation, dtype=np.float64),
+        hand.JOINT_NAMES,
+        np.asarray(session.joint_position, dtype=np.float64),
+    )  # (N, F, 4, 4)
     pads = poses[..., :3, :3] @ hand.PAD_ORIGIN_IN_LINK + poses[..., :3, 3]  # (N, F, 3)
     return t, pads
