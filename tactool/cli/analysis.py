@@ -419,6 +419,7 @@ def run_crossval(ctx: click.Context, features: list[Any], spec: Any) -> Any:
 @_bins_option
 @click.option(
     "--threshold",
+    "thresholds",
     default=None,
     metavar="P[,P...]",
     help="Histogram: also sweep decide-when-sure thresholds (accuracy vs samples used).",
@@ -434,24 +435,14 @@ def run_crossval(ctx: click.Context, features: list[Any], spec: Any) -> Any:
 @click.pass_context
 def crossval(
     ctx: click.Context,
+    /,
     paths: tuple[Path, ...],
-    runs: int | None,
-    classifier: str | None,
-    protocol: str | None,
-    states: str,
-    mix: str,
-    engine: str,
-    restarts: int,
-    bins: int | None,
-    threshold: str | None,
-    jobs: int,
-    scheduler: str | None,
-    seed: int,
     allow_partial: bool,
     skip_invalid: bool,
     as_json: bool,
     save_json: Path | None,
     force: bool,
+    **options: Any,
 ) -> None:
     """Cross-validate: Algorithm 1 of the face paper (hmm) or the tap paper's first-tap protocol.
 
@@ -476,20 +467,7 @@ def crossval(
     from tactool.evaluate.render import format_crossval_report
     from tactool.io.batch import annotate
 
-    spec = CrossvalSpec.from_options(
-        classifier=classifier,
-        protocol=protocol,
-        runs=runs,
-        states=states,
-        mix=mix,
-        engine=engine,
-        restarts=restarts,
-        bins=bins,
-        seed=seed,
-        jobs=jobs,
-        scheduler=scheduler,
-        thresholds=threshold,
-    )
+    spec = CrossvalSpec.from_options(**options)  # the protocol's options, spelled as on the command line
     check_outputs(save_json, force=force)
     features, report = _load(ctx, paths, batch_policy(allow_partial, skip_invalid))
     summary = annotate(run_crossval(ctx, features, spec).summary, report)
@@ -519,22 +497,14 @@ def crossval(
 @click.pass_context
 def margin(
     ctx: click.Context,
+    /,
     paths: tuple[Path, ...],
-    runs: int | None,
-    classifier: str | None,
-    states: str,
-    mix: str,
-    engine: str,
-    restarts: int,
-    bins: int | None,
-    jobs: int,
-    scheduler: str | None,
-    seed: int,
     allow_partial: bool,
     skip_invalid: bool,
     as_json: bool,
     save_json: Path | None,
     force: bool,
+    **options: Any,
 ) -> None:
     """Margins of log-likelihood per label, as the face paper's Table I (mean ± std).
 
@@ -551,18 +521,7 @@ def margin(
     from tactool.evaluate.render import format_margins
     from tactool.io.batch import annotate
 
-    spec = CrossvalSpec.from_options(
-        classifier=classifier,
-        runs=runs,
-        states=states,
-        mix=mix,
-        engine=engine,
-        restarts=restarts,
-        bins=bins,
-        seed=seed,
-        jobs=jobs,
-        scheduler=scheduler,
-    )
+    spec = CrossvalSpec.from_options(**options)
     check_outputs(save_json, force=force)
     features, report = _load(ctx, paths, batch_policy(allow_partial, skip_invalid))
     result = run_crossval(ctx, features, spec)
