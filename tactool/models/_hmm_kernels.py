@@ -262,6 +262,25 @@ def _forward(
 
 
 @njit(cache=True)
+def _log_weights(weights: np.ndarray) -> np.ndarray:
+    """log w (S, M), −inf for a weight of 0."""
+    out = np.empty_like(weights)
+    for s in range(weights.shape[0]):
+        for m in range(weights.shape[1]):
+            out[s, m] = math.log(weights[s, m]) if weights[s, m] > 0 else -np.inf
+    return out
+
+
+@njit(cache=True)
+def _buffers(lengths: np.ndarray, S: int, M: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Work arrays for the longest sequence: ew (L, S, M), e (L, S), shift (L,), α̂ (L, S), c (L,)."""
+    L = 1
+    for n in range(len(lengths)):
+        L = max(L, lengths[n])
+    return np.empty((L, S, M)), np.empty((L, S)), np.empty(L), np.empty((L, S)), np.empty(L)
+
+
+@njit(cache=True)
 def score_many(
     X: np.ndarray,
     starts: np.ndarray,
@@ -275,19 +294,9 @@ def score_many(
     """Log-likelihood of each sequence of ``X`` under one model (N,)."""
     S, M = weights.shape
     prec, const = _precisions(covars)
-    logw = np.empty_like(weights)
-    for s in range(S):
-        for m in range(M):
-            logw[s, m] = math.log(weights[s, m]) if weights[s, m] > 0 else -np.inf
+    logw = _log_weights(weights)
     out = np.empty(len(starts))
-    Lmax = 1
-    for n in range(len(lengths)):
-        Lmax = max(Lmax, lengths[n])
-    ew = np.empty((Lmax, S, M))
-    e = np.empty((Lmax, S))
-    shift = np.empty(Lmax)
-    alpha = np.empty((Lmax, S))
-    c = np.empty(Lmax)
+    ew, e, shift, alpha, c = _buffers(lengths, S, M)
     for n in range(len(starts)):
         L = lengths[n]
         if L == 0:
@@ -321,18 +330,8 @@ def _e_step(
     P, D = X.shape
     S, M = weights.shape
     prec, const = _precisions(covars)
-    logw = np.empty_like(weights)
-    for s in range(S):
-        for m in range(M):
-            logw[s, m] = math.log(weights[s, m]) if weights[s, m] > 0 else -np.inf
-    Lmax = 1
-    for n in range(len(lengths)):
-        Lmax = max(Lmax, lengths[n])
-    ew = np.empty((Lmax, S, M))
-    e = np.empty((Lmax, S))
-    shift = np.empty(Lmax)
-    alpha = np.empty((Lmax, S))
-    c = np.empty(Lmax)
+    logw = _log_weights(weights)
+    ew, e, shift, alpha, c = _buffers(lengths, S, M)
     beta = np.empty(S)
     nbeta = np.empty(S)
     r = np.empty(S)
