@@ -435,3 +435,19 @@ def test_ctrl_c_leaves_nothing_half_written_and_exits_130(args: list[str], tmp_p
     assert proc.returncode == 130, stderr
     assert stderr == "tactool: error: interrupted\n"
     assert list(out.rglob("*")) == [], list(out.rglob("*"))
+
+
+def test_view_refuses_a_partial_scan_unless_allowed(tmp_path: Path, warnings) -> None:
+    """``view`` reads sessions too: a truncated scan is exit 2 with one line, and
+    ``--allow-partial`` shows it with a warning."""
+    half = tmp_path / "half.mcap"
+    data = FACE.read_bytes()
+    half.write_bytes(data[: len(data) // 2])
+    out = tmp_path / "x.rrd"
+    refused = CliRunner().invoke(cli, ["view", str(half), "--save", str(out)])
+    assert refused.exit_code == 2 and "partial session" in refused.stderr and not out.exists()
+    assert len(refused.stderr.strip().splitlines()) == 1
+    shown = CliRunner().invoke(cli, ["view", str(half), "--save", str(out), "--allow-partial"])
+    assert shown.exit_code == 0, shown.output
+    assert out.exists()
+    assert any(str(half) in r.getMessage() and "partial session" in r.getMessage() for r in warnings.records)

@@ -30,7 +30,7 @@ from tactool.cli._shared import (
     trust_edited_option,
     write_json,
 )
-from tactool.models.hmm import DEFAULT_ENGINE, ENGINE_CHOICES
+from tactool.models.engines import DEFAULT_ENGINE, ENGINE_CHOICES
 
 
 # -- shared options ----------------------------------------------------------------------------

@@ -9,7 +9,7 @@ from pathlib import Path
 import click
 
 from tactool.cli import cli, common_options
-from tactool.cli._shared import force_option, paths_argument, progress
+from tactool.cli._shared import allow_partial_option, force_option, paths_argument, progress
 
 
 @cli.command()
@@ -34,6 +34,7 @@ from tactool.cli._shared import force_option, paths_argument, progress
     help="Address --serve listens on: loopback by default; 0.0.0.0 (or ::) serves other machines too.",
 )
 @click.option("--grpc-port", type=int, default=9876, show_default=True, help="gRPC port of --serve and --spawn.")
+@allow_partial_option
 @force_option
 @common_options
 @click.pass_context
@@ -45,6 +46,7 @@ def view(
     web_port: int,
     bind: str,
     grpc_port: int,
+    allow_partial: bool,
     force: bool,
 ) -> None:
     """Look at recordings, features and results in Rerun, laid out like the papers' figures.
@@ -69,13 +71,13 @@ def view(
         raise click.UsageError(f"--save and --{mode} exclude each other")
     with progress(ctx, v.count_inputs(paths), "reading") as advance:
         if save is not None:
-            contents = v.save_rrd(paths, save, force=force, advance=advance)
+            contents = v.save_rrd(paths, save, force=force, advance=advance, allow_partial=allow_partial)
         elif mode == "serve":
             url, contents, server = v.serve_viewer(
-                paths, bind=bind, grpc_port=grpc_port, web_port=web_port, advance=advance
+                paths, bind=bind, grpc_port=grpc_port, web_port=web_port, advance=advance, allow_partial=allow_partial
             )
         else:
-            contents = v.spawn_viewer(paths, port=grpc_port, advance=advance)
+            contents = v.spawn_viewer(paths, port=grpc_port, advance=advance, allow_partial=allow_partial)
     if save is not None:
         click.echo(
             f"{save}: {len(contents.sessions)} recordings, {len(contents.features)} feature sequences, "

@@ -32,6 +32,7 @@ import numpy as np
 
 from tactool.errors import ModelError
 from tactool.models.base import PerClassClassifier
+from tactool.models.engines import DEFAULT_ENGINE, ENGINE_CHOICES
 from tactool.models.hmm_fast import FitProblem
 
 log = logging.getLogger(__name__)
@@ -284,9 +285,6 @@ class FastEngine:
 
 
 ENGINES: dict[str, Callable[[], HMMEngine]] = {"fast": FastEngine, "hmmlearn": HmmlearnEngine}
-#: Names accepted by --engine; the first is the default.
-ENGINE_CHOICES = ("fast", "hmmlearn")
-DEFAULT_ENGINE = "fast"
 
 
 def get_engine(name: str) -> HMMEngine:

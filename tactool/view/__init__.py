@@ -88,14 +88,19 @@ def build_recording(paths: Iterable[str | Path] | Inputs, recording: rr.Recordin
 
 
 def save_rrd(
-    paths: Iterable[str | Path], out: str | Path, *, force: bool = False, advance: Advance | None = None
+    paths: Iterable[str | Path],
+    out: str | Path,
+    *,
+    force: bool = False,
+    advance: Advance | None = None,
+    allow_partial: bool = False,
 ) -> Contents:
     """Write the view of ``paths`` to the ``.rrd`` file ``out``, atomically, without a viewer.
     Open it with ``rerun OUT.rrd``."""
     paths = list(paths)
     out = Path(out)
     check_output(out, force)
-    inputs = load_inputs(paths, advance)  # bad inputs fail before anything is written
+    inputs = load_inputs(paths, advance, allow_partial=allow_partial)  # bad inputs fail before anything is written
     fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
     os.close(fd)
     umask = os.umask(0)
@@ -186,10 +191,12 @@ def _check_alive(viewer: subprocess.Popen[bytes], log_file: IO[bytes]) -> None:
     raise TactoolError(f"the Rerun viewer did not start ({why}); without a display, use --save OUT.rrd or --serve")
 
 
-def spawn_viewer(paths: Iterable[str | Path], *, port: int = 9876, advance: Advance | None = None) -> Contents:
+def spawn_viewer(
+    paths: Iterable[str | Path], *, port: int = 9876, advance: Advance | None = None, allow_partial: bool = False
+) -> Contents:
     """Start (or reuse) a native Rerun viewer on ``port`` and stream the view of ``paths`` to it."""
     paths = list(paths)
-    inputs = load_inputs(paths, advance)
+    inputs = load_inputs(paths, advance, allow_partial=allow_partial)
     rec = new_recording(paths)
     rec.connect_grpc(start_viewer(port))
     contents = build_recording(inputs, rec)
@@ -259,12 +266,13 @@ def serve_viewer(
     grpc_port: int = 9876,
     web_port: int = 9090,
     advance: Advance | None = None,
+    allow_partial: bool = False,
 ) -> tuple[str, Contents, subprocess.Popen[bytes]]:
     """Serve the view of ``paths`` to browsers: the web viewer over HTTP and the data over gRPC,
     both bound to ``bind`` (loopback by default). Returns the page to open, what was logged and
     the server process (the caller stops it; it keeps the data for viewers that connect later)."""
     paths = list(paths)
-    inputs = load_inputs(paths, advance)
+    inputs = load_inputs(paths, advance, allow_partial=allow_partial)
     server, grpc_url, page = start_web_server(bind, grpc_port, web_port)
     try:
         rec = new_recording(paths)

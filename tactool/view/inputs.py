@@ -139,9 +139,12 @@ def count_inputs(paths: Iterable[str | Path]) -> int:
     return len(_expand(paths))
 
 
-def load_inputs(paths: Iterable[str | Path], advance: Callable[[int], None] | None = None) -> Inputs:
+def load_inputs(
+    paths: Iterable[str | Path], advance: Callable[[int], None] | None = None, *, allow_partial: bool = False
+) -> Inputs:
     """Read every PATH (see the module docstring); ``advance(1)`` after each file. Raises
-    :class:`InputError` for a bad file."""
+    :class:`InputError` for a bad file, and for a partial session unless ``allow_partial``
+    (then it is shown, with a warning)."""
     inputs = Inputs()
     for path, explicit in _expand(paths):
         if advance is not None:
@@ -151,7 +154,7 @@ def load_inputs(paths: Iterable[str | Path], advance: Callable[[int], None] | No
             if result is not None:
                 inputs.results.append(result)
             continue
-        item = read_any(path)
+        item = read_any(path, allow_partial=allow_partial)
         if isinstance(item, FeatureSet):
             inputs.features.append((path, item))
         else:
