@@ -15,8 +15,8 @@ On the sample recordings (recordings/faces: 4 faces × 10 scans, G = 140, 2 fing
 Algorithm 1 makes n + 1 fits per face on about n trajectories each, so its total work grows as
 n²; the engine's own cost is linear when seconds per (fit × trajectory) stay flat.
 
-    .venv/bin/python benchmarks/crossval.py              # everything (~15 min here)
-    .venv/bin/python benchmarks/crossval.py --quick      # skip the grid search and n = 160
+    .venv/bin/python benchmarks/crossval.py              # everything (the 160 scans per face are recorded once)
+    .venv/bin/python benchmarks/crossval.py --quick      # skip the 40- and 160-trajectory cases
 """
 
 from __future__ import annotations
@@ -116,7 +116,7 @@ def relabelled(src: Path, copies: int, dst: Path) -> Path:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="skip the grid search and the 160-trajectory case")
+    parser.add_argument("--quick", action="store_true", help="skip the 40- and 160-trajectory cases")
     args = parser.parse_args()
     print(f"machine: {os.cpu_count()} cores; load average {os.getloadavg()[0]:.1f} at start\n")
 
@@ -143,24 +143,23 @@ def main() -> None:
     print()
 
     # 3. the grid search
-    if not args.quick:
-        s, mb, doc = run(["crossval", FACES, "--states", "3:10", "--mix", "1:3", "--runs", "10", "--jobs", "2"])
-        best = doc["grid"][0]
-        print(
-            table(
+    s, mb, doc = run(["crossval", FACES, "--states", "3:10", "--mix", "1:3", "--runs", "10", "--jobs", "2"])
+    best = doc["grid"][0]
+    print(
+        table(
+            [
                 [
-                    [
-                        "--states 3:10 --mix 1:3 --runs 10 --jobs 2",
-                        f"{s:.0f}",
-                        f"{len(doc['grid'])}",
-                        f"{best['states']}x{best['mix']} {100 * best['accuracy']:.1f}%",
-                        f"{mb:.0f}",
-                    ]
-                ],
-                ["grid search (fast)", "seconds", "cells", "best", "peak MiB"],
-            )
+                    "--states 3:10 --mix 1:3 --runs 10 --jobs 2",
+                    f"{s:.0f}",
+                    f"{len(doc['grid'])}",
+                    f"{best['states']}x{best['mix']} {100 * best['accuracy']:.1f}%",
+                    f"{mb:.0f}",
+                ]
+            ],
+            ["grid search (fast)", "seconds", "cells", "best", "peak MiB"],
         )
-        print()
+    )
+    print()
 
     # 4. scaling
     with tempfile.TemporaryDirectory() as tmp:

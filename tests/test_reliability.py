@@ -427,6 +427,9 @@ def test_ctrl_c_leaves_nothing_half_written_and_exits_130(args: list[str], tmp_p
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        # a job started in the background by a non-interactive shell (as CI may start the suite)
+        # inherits SIGINT ignored; a user's terminal delivers it, so the child gets the default back
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     time.sleep(1.5)  # mid-run: reading the 40 scans takes several seconds
     assert proc.poll() is None, "finished before the signal"
