@@ -407,6 +407,21 @@ def test_a_scan_short_of_its_label_is_partial_even_when_its_file_is_clean(batch:
 
 
 # -- Ctrl-C: a real SIGINT to a real process ----------------------------------------------------
+def _wait_until_it_reads_a_recording(proc: subprocess.Popen[str], limit_s: float = 3.0) -> None:
+    """Until the process has a sample recording open (its own file descriptors, Linux /proc), so
+    that the signal lands in the command's work and not in Python's start on a loaded machine;
+    at most ``limit_s`` (reading the 40 scans takes longer than that)."""
+    fds = Path(f"/proc/{proc.pid}/fd")
+    deadline = time.monotonic() + limit_s
+    while time.monotonic() < deadline and proc.poll() is None:
+        try:
+            if any(str(RECORDINGS) in os.readlink(fd) for fd in fds.iterdir()):
+                return
+        except OSError:  # a descriptor closed while we looked, or no /proc
+            pass
+        time.sleep(0.01)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize(
     "args",
@@ -431,7 +446,7 @@ def test_ctrl_c_leaves_nothing_half_written_and_exits_130(args: list[str], tmp_p
         # inherits SIGINT ignored; a user's terminal delivers it, so the child gets the default back
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
-    time.sleep(1.5)  # mid-run: reading the 40 scans takes several seconds
+    _wait_until_it_reads_a_recording(proc)  # mid-run: reading the 40 scans takes several seconds
     assert proc.poll() is None, "finished before the signal"
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)
