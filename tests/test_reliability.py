@@ -469,3 +469,18 @@ def test_view_refuses_a_partial_scan_unless_allowed(tmp_path: Path, warnings) ->
     assert shown.exit_code == 0, shown.output
     assert out.exists()
     assert any(str(half) in r.getMessage() and "partial session" in r.getMessage() for r in warnings.records)
+
+
+def test_an_interrupted_batch_leaves_no_file_and_no_new_folder(tmp_path: Path) -> None:
+    """What Ctrl-C in the middle of preprocess's writing leaves: nothing, not even the label
+    folders it had made (found when a SIGINT landed while the feature files were written)."""
+    from tactool.io._files import all_or_nothing, atomic_write_text, check_output
+
+    targets = [tmp_path / "out" / label / "x.mcap" for label in ("Doll1", "HOAP")]
+    with pytest.raises(KeyboardInterrupt), all_or_nothing(targets) as written:
+        for target in targets:
+            check_output(target, False)
+        atomic_write_text(targets[0], "first")
+        written.append(targets[0])
+        raise KeyboardInterrupt
+    assert list(tmp_path.iterdir()) == []

@@ -5,7 +5,7 @@ from __future__ import annotations
 import contextlib
 import os
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import IO, Any
 
@@ -60,10 +60,17 @@ def atomic_write_text(path: str | Path, text: str, force: bool = False) -> None:
 
 
 @contextlib.contextmanager
-def all_or_nothing() -> Iterator[list[Path]]:
+def all_or_nothing(targets: Sequence[Path] = ()) -> Iterator[list[Path]]:
     """Outputs of one batch: append each path once it is written; if the batch is cut short
-    (an error, Ctrl-C), every output written so far is removed, so the batch leaves all its
-    files or none. Each file is atomic on its own already (:func:`atomic_write`)."""
+    (an error, Ctrl-C), every output written so far is removed, and so are the folders that
+    did not exist before for ``targets`` (the batch's outputs), so the batch leaves all its
+    files or nothing at all. Each file is atomic on its own already (:func:`atomic_write`)."""
+    new_dirs: set[Path] = set()
+    for target in targets:
+        folder = Path(target).parent
+        while not folder.exists() and folder != folder.parent:
+            new_dirs.add(folder)
+            folder = folder.parent
     written: list[Path] = []
     try:
         yield written
@@ -71,4 +78,7 @@ def all_or_nothing() -> Iterator[list[Path]]:
         for path in written:
             with contextlib.suppress(FileNotFoundError):
                 os.unlink(path)
+        for folder in sorted(new_dirs, key=lambda d: len(d.parts), reverse=True):  # deepest first
+            with contextlib.suppress(OSError):  # not empty: something else put a file there
+                folder.rmdir()
         raise

@@ -182,9 +182,9 @@ def preprocess_batch(
         raise InputError(f"no usable input: all {report.total} files are bad")
     from tactool.io._files import all_or_nothing, check_output
 
-    for target, _ in jobs:  # refuse an existing output before writing any
-        check_output(target, force)
-    with all_or_nothing() as written:  # Ctrl-C while writing: no output of this batch is left
+    with all_or_nothing([t for t, _ in jobs]) as written:  # Ctrl-C: no output, no new folder is left
+        for target, _ in jobs:  # refuse an existing output before writing any
+            check_output(target, force)
         for target, features in jobs:
             written.append(write_features(target, features, force=force))
     report.files = [p for p in files if p in targets and targets[p] in written]
