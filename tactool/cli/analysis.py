@@ -391,6 +391,23 @@ def classify(
 
 
 # -- crossval / margin ---------------------------------------------------------------------------
+def _protocol_run_options(fn: F) -> F:
+    """What crossval and margin share besides the protocol: workers, seed, bad files, outputs."""
+    innermost_first = (
+        common_options,
+        force_option,
+        save_json_option,
+        json_option,
+        skip_invalid_option,
+        allow_partial_option,
+        seed_option,
+        _parallel_options,
+    )
+    for deco in innermost_first:
+        fn = deco(fn)
+    return fn
+
+
 def run_crossval(ctx: click.Context, features: list[Any], spec: Any) -> Any:
     from tactool.evaluate.crossval import crossval as do_crossval
     from tactool.evaluate.crossval import total_fits
@@ -424,14 +441,7 @@ def run_crossval(ctx: click.Context, features: list[Any], spec: Any) -> Any:
     metavar="P[,P...]",
     help="Histogram: also sweep decide-when-sure thresholds (accuracy vs samples used).",
 )
-@_parallel_options
-@seed_option
-@allow_partial_option
-@skip_invalid_option
-@json_option
-@save_json_option
-@force_option
-@common_options
+@_protocol_run_options
 @click.pass_context
 def crossval(
     ctx: click.Context,
@@ -486,14 +496,7 @@ def crossval(
 @_classifier_option
 @_hmm_options(grid=False)
 @_bins_option
-@_parallel_options
-@seed_option
-@allow_partial_option
-@skip_invalid_option
-@json_option
-@save_json_option
-@force_option
-@common_options
+@_protocol_run_options
 @click.pass_context
 def margin(
     ctx: click.Context,
