@@ -1,0 +1,165 @@
+#!/usr/bin/env python
+"""The fast engine against hmmlearn over several seeds: the agreement table of docs/results.md.
+
+    .venv/bin/python scripts/engine_agreement.py --jobs 2              # seeds 0..4, both engines
+    .venv/bin/python scripts/engine_agreement.py --engines hmmlearn    # one engine (the slow half)
+
+Algorithm 1 with 10 runs, 7 × 2, on recordings/faces, for every seed of ``--seeds`` with each
+engine. One seed is one sample of a spread that is wide for Doll1 (50–90% from run to run), so
+the two engines are compared by their means over the seeds, per face, with the spread over
+seeds beside them. The seeds are fixed in advance (0..4), never chosen from the results.
+
+Each (engine, seed) result is appended to benchmarks/.cache/agreement.jsonl as soon as it is
+done (hmmlearn takes 10–25 minutes a seed here), keyed by the recordings' digest, so an
+interrupted study resumes where it stopped. When every (engine, seed) is there, the table
+between ``<!-- agreement:begin -->`` and ``<!-- agreement:end -->`` in docs/results.md is
+rewritten.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import hashlib
+import json
+import re
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from tactool.evaluate.crossval import CrossvalSpec, crossval  # noqa: E402
+from tactool.evaluate.render import markdown_table as table  # noqa: E402
+from tactool.preprocess import load_features  # noqa: E402
+
+FACES = ("HOAP", "Robota", "Doll1", "Doll2")
+RUNS = 10
+ENGINES = ("fast", "hmmlearn")
+CACHE = ROOT / "benchmarks" / ".cache" / "agreement.jsonl"
+AGREE_BEGIN, AGREE_END = "<!-- agreement:begin -->", "<!-- agreement:end -->"
+
+
+def recordings_digest() -> str:
+    h = hashlib.sha256()
+    for f in sorted((ROOT / "recordings" / "faces").rglob("*.mcap")):
+        h.update(f.relative_to(ROOT).as_posix().encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def cached(digest: str) -> dict[tuple[str, int], dict]:
+    out: dict[tuple[str, int], dict] = {}
+    if CACHE.exists():
+        for line in CACHE.read_text().splitlines():
+            row = json.loads(line)
+            if row["recordings"] == digest and row["runs"] == RUNS:
+                out[(row["engine"], row["seed"])] = row
+    return out
+
+
+def run_one(features: list, engine: str, seed: int, jobs: int, digest: str) -> dict:
+    print(f"{engine}, seed {seed} ...", file=sys.stderr, flush=True)
+    t = time.perf_counter()
+    summary = crossval(features, CrossvalSpec(runs=RUNS, engine=engine, seed=seed, jobs=jobs)).summary
+    row = {
+        "recordings": digest,
+        "runs": RUNS,
+        "engine": engine,
+        "seed": seed,
+        "seconds": round(time.perf_counter() - t, 1),
+        "accuracy": summary["accuracy"],
+        "per_label": {f: summary["per_label"][f]["accuracy"] for f in FACES},
+    }
+    CACHE.parent.mkdir(parents=True, exist_ok=True)
+    with CACHE.open("a") as fh:
+        fh.write(json.dumps(row) + "\n")
+    print(f"  {row['seconds']:.0f} s, {100 * row['accuracy']:.1f}%", file=sys.stderr, flush=True)
+    return row
+
+
+def section(rows: dict[tuple[str, int], dict], seeds: list[int], jobs: int) -> str:
+    lines = []
+    for face in (*FACES, "overall"):
+        vals = {
+            e: 100
+            * np.array(
+                [rows[(e, s)]["accuracy"] if face == "overall" else rows[(e, s)]["per_label"][face] for s in seeds]
+            )
+            for e in ENGINES
+        }
+        f, h = vals["fast"], vals["hmmlearn"]
+        lines.append(
+            [
+                face,
+                f"{f.mean():.1f} ({f.min():.0f}–{f.max():.0f})",
+                f"{h.mean():.1f} ({h.min():.0f}–{h.max():.0f})",
+                f"{f.mean() - h.mean():+.1f}",
+                f"{np.std(f - h, ddof=1) / np.sqrt(len(seeds)):.1f}" if len(seeds) > 1 else "",
+            ]
+        )
+    secs = {e: np.median([rows[(e, s)]["seconds"] for s in seeds]) for e in ENGINES}
+    lines.append(
+        [
+            "seconds per seed (median)",
+            f"{secs['fast']:.0f}",
+            f"{secs['hmmlearn']:.0f}",
+            f"{secs['hmmlearn'] / secs['fast']:.0f}× faster",
+            "",
+        ]
+    )
+    seed_list = ", ".join(map(str, seeds))
+    return "\n".join(
+        [
+            AGREE_BEGIN,
+            "### The fast engine against hmmlearn",
+            "",
+            f"Algorithm 1 ({RUNS} runs, 7 × 2, `--jobs {jobs}`) with each engine for each of the seeds {seed_list} "
+            f"(fixed before any was run), generated {datetime.date.today()} by `scripts/engine_agreement.py`. "
+            "Accuracy is the mean over the seeds, with the lowest and highest seed in brackets; the last column is "
+            "the standard error of the difference (the spread over seeds of fast − hmmlearn, over √seeds). "
+            "The engines draw their K-means starts from different generators and hmmlearn's covariance update is "
+            "not the exact M-step (docs/engine.md), so one seed of each is one sample of the same procedure, not "
+            "the same numbers.",
+            "",
+            table(["face", "fast %", "hmmlearn %", "difference (points)", "± s.e."], lines),
+            "",
+            AGREE_END,
+        ]
+    )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--seeds", default="0,1,2,3,4", help="comma-separated seeds (default 0..4)")
+    parser.add_argument("--engines", default=",".join(ENGINES), help="run only these engines now")
+    args = parser.parse_args()
+    seeds = [int(s) for s in args.seeds.split(",")]
+    digest = recordings_digest()
+    rows = cached(digest)
+    features = None
+    for seed in seeds:
+        for engine in args.engines.split(","):
+            if (engine, seed) not in rows:
+                features = features if features is not None else load_features([ROOT / "recordings" / "faces"])
+                rows[(engine, seed)] = run_one(features, engine, seed, args.jobs, digest)
+    missing = [(e, s) for e in ENGINES for s in seeds if (e, s) not in rows]
+    if missing:
+        print(f"not written to docs/results.md yet: {missing} still to run", file=sys.stderr)
+        return
+    doc_path = ROOT / "docs" / "results.md"
+    doc = doc_path.read_text()
+    body = section(rows, seeds, args.jobs)
+    pattern = re.escape(AGREE_BEGIN) + ".*?" + re.escape(AGREE_END)
+    if not re.search(pattern, doc, flags=re.S):
+        sys.exit(f"{doc_path}: no {AGREE_BEGIN} ... {AGREE_END} section to rewrite")
+    doc_path.write_text(re.sub(pattern, lambda _: body, doc, flags=re.S))
+    print(f"wrote the agreement table into {doc_path}", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()
