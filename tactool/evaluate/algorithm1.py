@@ -28,11 +28,11 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from sklearn.base import clone
 
 from tactool.errors import InputError
 from tactool.evaluate.parallel import piece_runner, run_tasks
 from tactool.evaluate.report import Prediction, predicted_label
+from tactool.models.estimator import clone
 from tactool.models.hmm import score_models
 from tactool.session import FeatureSet
 

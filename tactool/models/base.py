@@ -6,7 +6,8 @@ classifier is a dictionary of :class:`ClassModel` fitted independently, and Algo
 leave-one-out refits one class's model alone. Engines (hmmlearn, a faster one) and emission
 models plug in behind :meth:`PerClassClassifier.fit_class`.
 
-Estimator contract (scikit-learn's, by subclassing its ``BaseEstimator`` and ``ClassifierMixin``):
+Estimator contract (scikit-learn's, through :mod:`tactool.models.estimator`, which implements it
+without importing scikit-learn):
 ``__init__`` only stores keyword parameters; ``random_state`` seeds every fit (numpy's global
 generator is never used); ``fit`` returns ``self``; fitted state ends in ``_``; ``predict`` and
 ``loglik`` take a list of sequences; scoring an unfitted model raises ModelError.
@@ -19,10 +20,10 @@ from collections.abc import Sequence
 from typing import Any, ClassVar, Generic, Protocol, Self
 
 import numpy as np
-from sklearn.base import BaseEstimator, ClassifierMixin
 from typing_extensions import TypeVar
 
 from tactool.errors import ModelError
+from tactool.models.estimator import Classifier
 
 
 class ClassModel(Protocol):
@@ -56,8 +57,7 @@ def seed_of(random_state: int | np.random.Generator | None) -> int:
     raise ModelError(f"random_state must be an int, a numpy Generator or None, got {random_state!r}")
 
 
-# scikit-learn ships no type information, so its base classes are Any to mypy.
-class PerClassClassifier(ClassifierMixin, BaseEstimator, abc.ABC, Generic[M]):  # type: ignore[misc]
+class PerClassClassifier(Classifier, abc.ABC, Generic[M]):
     """Winner-take-all over per-label log-likelihoods: a scikit-learn classifier of sequences.
 
     ``X`` is a list of sequences, each (T_i, D) (they may differ in length); ``y`` their labels.
