@@ -64,6 +64,45 @@ def test_estimators_follow_scikit_learn(make) -> None:
         clone(est).predict(X)
 
 
+SKLEARN_CHECKS = (
+    "check_get_params_invariance",
+    "check_set_params",
+    "check_no_attributes_set_in_init",
+    "check_parameters_default_constructible",
+    "check_estimator_repr",
+    "check_do_not_raise_errors_in_init_or_set_params",
+    "check_estimator_cloneable",
+)
+
+
+@pytest.mark.parametrize("check", SKLEARN_CHECKS)
+@pytest.mark.parametrize("cls", ["GMMHMMClassifier", "HistogramClassifier"])
+def test_scikit_learns_own_parameter_checks_pass(cls, check) -> None:
+    """The estimator checks of scikit-learn that apply to estimators of sequences (the others fit
+    2-D arrays of tabular data); tactool implements the protocol without importing scikit-learn."""
+    from sklearn.base import is_classifier
+    from sklearn.utils import estimator_checks
+
+    est = getattr(tt, cls)()
+    assert is_classifier(est)
+    getattr(estimator_checks, check)(cls, est)
+    with pytest.raises(ValueError, match="invalid parameter 'n_stats'"):
+        est.set_params(n_stats=3)
+
+
+def test_the_analysis_path_does_not_import_scikit_learn() -> None:
+    """scikit-learn takes about a second to import (scipy.stats, pandas); the fast engine's path
+    (crossval, margin, classify) must not pay it in the command or in any worker process."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, tactool as tt, tactool.evaluate.crossval, tactool.evaluate.margin, tactool.models.hmm_fast;"
+        "tt.GMMHMMClassifier(); assert 'sklearn' not in sys.modules, sorted(m for m in sys.modules if 'sklearn' in m)"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
 def test_fits_follow_random_state_and_leave_the_global_generator_alone() -> None:
     fs = hmm_features(labels=("A", "B"), n=3, T=40, seed=1)
     X, y = [f.values for f in fs], [f.label for f in fs]
@@ -105,7 +144,10 @@ FIXTURES = Path(__file__).resolve().parent / "fixtures"
 def test_the_redesign_changed_no_output(args, fixture, monkeypatch) -> None:
     """The library-first redesign (issue 9) must not change what the commands print: the JSON of
     crossval and margin on the sample recordings equals fixtures made by the code before it
-    (commit 6b02990, the same recordings), every field but ``seconds``."""
+    (commit 6b02990, the same recordings), every field but ``seconds``.
+
+    Labels, counts and decisions are compared exactly; real numbers to 1e-9 relative, since the
+    engine's kernels may change the order of a sum (its last bits) without changing any result."""
     import json
 
     from click.testing import CliRunner
@@ -117,4 +159,19 @@ def test_the_redesign_changed_no_output(args, fixture, monkeypatch) -> None:
     assert result.exit_code == 0, result.output
     now, before = json.loads(result.stdout), json.loads((FIXTURES / fixture).read_text())
     now.pop("seconds", None), before.pop("seconds", None)
-    assert now == before
+    assert _differences(now, before) == []
+
+
+def _differences(a: object, b: object, path: str = "") -> list[str]:
+    """Where ``a`` and ``b`` differ: structure and non-float leaves exactly, floats to 1e-9."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        if a.keys() != b.keys():
+            return [f"{path}: keys {sorted(a)} != {sorted(b)}"]
+        return [d for k in a for d in _differences(a[k], b[k], f"{path}.{k}")]
+    if isinstance(a, list) and isinstance(b, list):
+        if len(a) != len(b):
+            return [f"{path}: {len(a)} items != {len(b)}"]
+        return [d for i, (x, y) in enumerate(zip(a, b, strict=True)) for d in _differences(x, y, f"{path}[{i}]")]
+    if isinstance(a, float) and isinstance(b, float):
+        return [] if a == pytest.approx(b, rel=1e-9, abs=1e-12) else [f"{path}: {a!r} != {b!r}"]
+    return [] if (type(a), a) == (type(b), b) else [f"{path}: {a!r} != {b!r}"]
