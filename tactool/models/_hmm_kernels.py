@@ -233,14 +233,16 @@ def _forward(
     ll = 0.0
     pred = np.empty(S)
     for t in range(L):
-        for j in range(S):
-            if t == 0:
+        if t == 0:
+            for j in range(S):
                 pred[j] = startprob[j]
-            else:
-                a = 0.0
-                for i in range(S):
-                    a += alpha[t - 1, i] * transmat[i, j]
-                pred[j] = a
+        else:
+            for j in range(S):
+                pred[j] = 0.0
+            for i in range(S):  # row by row: the inner loop runs along contiguous memory
+                ai = alpha[t - 1, i]
+                for j in range(S):
+                    pred[j] += ai * transmat[i, j]
         total = 0.0
         for j in range(S):
             total += pred[j] * e[t, j]
@@ -356,14 +358,15 @@ def _e_step(
             beta[s] = 1.0
         for t in range(L - 1, -1, -1):
             if t < L - 1:
+                inv_c = 1.0 / c[t + 1]
                 for j in range(S):
-                    r[j] = e[t + 1, j] * beta[j] / c[t + 1]
+                    r[j] = e[t + 1, j] * beta[j] * inv_c
                 for i in range(S):
                     acc = 0.0
+                    ai = alpha[t, i]
                     for j in range(S):
-                        aij = transmat[i, j] * r[j]
-                        acc += aij
-                        stats_trans[i, j] += alpha[t, i] * aij
+                        acc += transmat[i, j] * r[j]
+                        stats_trans[i, j] += ai * r[j]  # × A[i, j] once, after every sequence
                     nbeta[i] = acc
                 for i in range(S):
                     beta[i] = nbeta[i]
@@ -378,11 +381,23 @@ def _e_step(
                 for m in range(M):
                     gm = g if M == 1 else ge * ew[t, s, m]
                     nk[s, m] += gm
+                    if D == 2:  # the face features: written out
+                        x0, x1 = x[t, 0], x[t, 1]
+                        g0, g1 = gm * x0, gm * x1
+                        m1[s, m, 0] += g0
+                        m1[s, m, 1] += g1
+                        m2[s, m, 0, 0] += g0 * x0
+                        m2[s, m, 0, 1] += g0 * x1
+                        m2[s, m, 1, 1] += g1 * x1
+                        continue
                     for d in range(D):
                         gx = gm * x[t, d]
                         m1[s, m, d] += gx
                         for f in range(d, D):  # upper triangle; mirrored below
                             m2[s, m, d, f] += gx * x[t, f]
+    for i in range(S):
+        for j in range(S):
+            stats_trans[i, j] *= transmat[i, j]
     for s in range(S):
         for m in range(M):
             for d in range(D):
