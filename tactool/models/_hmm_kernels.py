@@ -571,3 +571,79 @@ def lloyd(X: np.ndarray, w: np.ndarray, centres: np.ndarray, tol: float, max_ite
                 inertia += best
             break
     return inertia
+
+
+@njit(cache=True)
+def _draw(cdf: np.ndarray, u: float) -> int:
+    """The index drawn by uniform ``u`` from the cumulative weights ``cdf`` (as hmm_fast._sample)."""
+    idx = int(np.searchsorted(cdf, u * cdf[-1], side="right"))
+    return min(idx, len(cdf) - 1)
+
+
+@njit(cache=True)
+def kmeans_one(
+    X: np.ndarray, w: np.ndarray, k: int, u: np.ndarray, tol: float, max_iter: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`tactool.models.hmm_fast.kmeans` for one problem: greedy k-means++ seeding driven by
+    ``u`` (I, k, L), Lloyd iterations (:func:`lloyd`), the best of I restarts by inertia.
+    ``X`` (P, D), ``w`` (P,) 0/1. Returns centres (k, D) and labels (P,), −1 where ``w`` is 0."""
+    P, D = X.shape
+    n_init, _, L = u.shape
+    x2 = np.empty(P)
+    for p in range(P):
+        acc = 0.0
+        for d in range(D):
+            acc += X[p, d] * X[p, d]
+        x2[p] = acc
+    best_c = np.zeros((k, D))
+    best_in = np.inf
+    centres = np.empty((k, D))
+    closest = np.empty(P)
+    pot = np.empty(P)
+    best_pot = np.empty(P)
+    for i in range(n_init):
+        first = _draw(np.cumsum(w), u[i, 0, 0])
+        centres[0] = X[first]
+        for p in range(P):
+            dot = 0.0
+            for d in range(D):
+                dot += X[p, d] * X[first, d]
+            closest[p] = max(x2[p] - 2 * dot + x2[first], 0.0) * w[p]
+        for j in range(1, k):
+            cdf = np.cumsum(closest)
+            best_sum = np.inf
+            chosen = 0
+            for trial in range(L):
+                cand = _draw(cdf, u[i, j, trial])
+                total = 0.0
+                for p in range(P):
+                    dot = 0.0
+                    for d in range(D):
+                        dot += X[p, d] * X[cand, d]
+                    v = min(closest[p], max(x2[p] - 2 * dot + x2[cand], 0.0) * w[p])
+                    pot[p] = v
+                    total += v
+                if total < best_sum:
+                    best_sum = total
+                    chosen = cand
+                    best_pot[:] = pot
+            centres[j] = X[chosen]
+            closest[:] = best_pot
+        inertia = lloyd(X, w, centres, tol, max_iter)
+        if inertia < best_in:
+            best_in = inertia
+            best_c[:] = centres
+    labels = np.full(P, -1, dtype=np.int64)
+    for p in range(P):
+        if w[p] == 0:
+            continue
+        best = np.inf
+        for j in range(k):
+            dist = 0.0
+            for d in range(D):
+                diff = X[p, d] - best_c[j, d]
+                dist += diff * diff
+            if dist < best:
+                best = dist
+                labels[p] = j
+    return best_c, labels

@@ -275,21 +275,21 @@ def kmeans(
     at least ``k`` real points), ``u`` (B, I, k, L) uniforms in [0, 1) that drive the seeding of I
     restarts with L candidates per centre, ``tol`` (B,) absolute tolerance on the squared centre
     shift (each problem stops on its own). Returns centres (B, k, D) and labels (B, P) (−1 on
-    padding). ``kernel="numba"`` runs the Lloyd iterations compiled, one problem at a time.
+    padding). ``kernel="numba"`` runs it compiled, one problem at a time (``kmeans_one``).
     """
     B, P, D = X.shape
+    if kernel == "numba":
+        from tactool.models import _hmm_kernels as K
+
+        out = [K.kmeans_one(X[b], w[b], k, u[b], float(tol[b]), max_iter) for b in range(B)]
+        return np.stack([c for c, _ in out]), np.stack([lab for _, lab in out])
     _, I, _, L = u.shape  # noqa: E741 - I restarts, as in the docstring's shapes
     x2 = np.einsum("bpd,bpd->bp", X, X)  # (B, P)
     best_c = np.zeros((B, k, D))
     best_in = np.full(B, np.inf)
     for i in range(I):
         centres = _seed(X, w, x2, k, u[:, i])
-        if kernel == "numba":
-            from tactool.models import _hmm_kernels as K
-
-            inertia = np.array([K.lloyd(X[b], w[b], centres[b], float(tol[b]), max_iter) for b in range(B)])
-        else:
-            inertia = _lloyd_numpy(X, w, centres, tol, max_iter)
+        inertia = _lloyd_numpy(X, w, centres, tol, max_iter)
         better = inertia < best_in
         best_in = np.where(better, inertia, best_in)
         best_c[better] = centres[better]
