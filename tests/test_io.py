@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import subprocess
 import sys
 import textwrap
@@ -194,13 +196,38 @@ def test_fast_cdr_decoders_agree_with_mcap_ros2(tmp_path: Path, session, monkeyp
         values=np.arange(14.0).reshape(7, 2),
     )
     fpath = write_features(tmp_path / "f.mcap", fs)
+    scanned = reader.scan(path)
+    assert all(scanned.columns(topic) is not None for topic in scanned.messages)  # our files take the column path
+    columns_s, columns_f = read_session(path), read_features(fpath)
+    monkeypatch.setattr(reader, "fast_columns", lambda *_: None)
     fast_s, fast_f = read_session(path), read_features(fpath)
     monkeypatch.setattr(reader, "fast_decoder", lambda *_: None)
     slow_s, slow_f = read_session(path), read_features(fpath)
-    assert_sessions_equal(fast_s, slow_s)
-    np.testing.assert_array_equal(fast_s.taxel_layout, slow_s.taxel_layout)
-    np.testing.assert_array_equal(fast_f.values, slow_f.values)
-    assert fast_f.channel_names == slow_f.channel_names and fast_f.coordinate_name == slow_f.coordinate_name
+    for s, f in ((columns_s, columns_f), (fast_s, fast_f)):
+        assert_sessions_equal(s, slow_s)
+        np.testing.assert_array_equal(s.taxel_layout, slow_s.taxel_layout)
+        np.testing.assert_array_equal(s.joint_t, slow_s.joint_t)
+        assert s.joint_names == slow_s.joint_names and s.taxel_encoding == slow_s.taxel_encoding
+        np.testing.assert_array_equal(f.values, slow_f.values)
+        np.testing.assert_array_equal(f.coordinate, slow_f.coordinate)
+        assert f.channel_names == slow_f.channel_names and f.coordinate_name == slow_f.coordinate_name
+
+
+def test_messages_whose_layout_changes_are_read_one_by_one(tmp_path: Path, session) -> None:
+    """The column reader applies only when every message has the first one's names and counts;
+    a session whose joint names change mid-way is read message by message and refused there."""
+    from tactool.io import cdr, reader
+
+    path = write_session(tmp_path / "s.mcap", session)
+    scanned = reader.scan(path)
+    msgs = scanned.messages["/hand/joint_states"]
+    n = len(session.joint_names)
+    renamed = cdr.encode_joint_state(msgs[1].log_time, "hand", [j.swapcase() for j in session.joint_names], np.zeros(n))
+    assert len(renamed) == len(msgs[1].data)  # same length: only the names tell them apart
+    msgs[1] = dataclasses.replace(msgs[1], data=renamed)
+    assert scanned.columns("/hand/joint_states") is None
+    with pytest.raises(RecordingError, match="message 2 on /hand/joint_states names other joints"):
+        reader.session_from_scan(scanned)
 
 
 def test_a_write_cut_short_leaves_no_file(tmp_path: Path, session) -> None:

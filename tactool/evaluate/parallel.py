@@ -96,7 +96,7 @@ def _run_dask(
 
 
 #: Pieces per worker process: a few, so that a slow piece does not leave a core idle for long.
-PIECES_PER_JOB = 4
+PIECES_PER_JOB = 8
 #: Pieces sent to a Dask cluster (its size is not known in advance).
 DASK_PIECES = 16
 

@@ -78,8 +78,7 @@ class _Cursor:
         return SimpleNamespace(stamp=SimpleNamespace(sec=sec, nanosec=nanosec), frame_id=self.string())
 
 
-def _joint_state(buf: bytes) -> SimpleNamespace:
-    c = _Cursor(buf)
+def _joint_state(c: _Cursor) -> SimpleNamespace:
     return SimpleNamespace(
         header=c.header(),
         name=c.strings(),
@@ -89,8 +88,7 @@ def _joint_state(buf: bytes) -> SimpleNamespace:
     )
 
 
-def _pose_stamped(buf: bytes) -> SimpleNamespace:
-    c = _Cursor(buf)
+def _pose_stamped(c: _Cursor) -> SimpleNamespace:
     header = c.header()
     x, y, z, qx, qy, qz, qw = (c.f64() for _ in range(7))
     return SimpleNamespace(
@@ -101,8 +99,7 @@ def _pose_stamped(buf: bytes) -> SimpleNamespace:
     )
 
 
-def _taxels(buf: bytes) -> SimpleNamespace:
-    c = _Cursor(buf)
+def _taxels(c: _Cursor) -> SimpleNamespace:
     return SimpleNamespace(
         header=c.header(),
         finger_names=c.strings(),
@@ -114,8 +111,7 @@ def _taxels(buf: bytes) -> SimpleNamespace:
     )
 
 
-def _features(buf: bytes) -> SimpleNamespace:
-    c = _Cursor(buf)
+def _features(c: _Cursor) -> SimpleNamespace:
     return SimpleNamespace(
         header=c.header(),
         coordinate_name=c.string(),
@@ -125,7 +121,7 @@ def _features(buf: bytes) -> SimpleNamespace:
     )
 
 
-_DECODERS: dict[str, Callable[[bytes], SimpleNamespace]] = {
+_DECODERS: dict[str, Callable[[_Cursor], SimpleNamespace]] = {
     schemas.JOINT_STATE: _joint_state,
     schemas.POSE_STAMPED: _pose_stamped,
     schemas.TAXELS: _taxels,
@@ -133,12 +129,82 @@ _DECODERS: dict[str, Callable[[bytes], SimpleNamespace]] = {
 }
 
 
-def fast_decoder(schema_name: str, schema_data: bytes) -> Callable[[bytes], SimpleNamespace] | None:
-    """A fast decoder if the schema is exactly one of ours, else None (use the generic one)."""
+def _ours(schema_name: str, schema_data: bytes) -> Callable[[_Cursor], SimpleNamespace] | None:
     decoder = _DECODERS.get(schema_name)
     if decoder is None or schema_data.decode(errors="replace") != schemas.msgdef(schema_name):
         return None
     return decoder
+
+
+def fast_decoder(schema_name: str, schema_data: bytes) -> Callable[[bytes], SimpleNamespace] | None:
+    """A fast decoder if the schema is exactly one of ours, else None (use the generic one)."""
+    decoder = _ours(schema_name, schema_data)
+    if decoder is None:
+        return None
+    return lambda buf: decoder(_Cursor(buf))
+
+
+class _Columns(_Cursor):
+    """Walks the first message's structure (lengths, strings) and reads every number field as a
+    column over all the messages at once: ``(n,)`` for a scalar, ``(n, count)`` for an array.
+
+    Valid only if every byte that is not a number field is the same in every message (the same
+    names, counts and strings): :meth:`uniform` checks that, over the whole stack at once.
+    """
+
+    __slots__ = ("payload", "stack")
+
+    def __init__(self, stack: np.ndarray) -> None:
+        super().__init__(stack[0].tobytes())
+        self.stack = stack
+        self.payload = np.zeros(stack.shape[1], dtype=bool)
+
+    def _column(self, dtype: str, size: int, count: int) -> np.ndarray:
+        end = self.pos + size * count
+        if end > self.stack.shape[1]:
+            raise ValueError("a field runs past the end of the message")
+        block = np.ascontiguousarray(self.stack[:, self.pos : end])
+        self.payload[self.pos : end] = True
+        self.pos = end
+        return block.view(dtype).reshape(len(self.stack), count)
+
+    def f64(self) -> np.ndarray:  # type: ignore[override]
+        self._align(8)
+        return self._column("<f8", 8, 1)[:, 0]
+
+    def array(self, dtype: str, size: int) -> np.ndarray:
+        n = self.u32()
+        if n:
+            self._align(size)
+        return self._column(dtype, size, n)
+
+    def header(self) -> SimpleNamespace:
+        self._align(4)
+        sec, nanosec = self._column("<i4", 4, 1)[:, 0], self._column("<u4", 4, 1)[:, 0]
+        return SimpleNamespace(stamp=SimpleNamespace(sec=sec, nanosec=nanosec), frame_id=self.string())
+
+    def uniform(self) -> bool:
+        fixed = ~self.payload
+        return bool((self.stack[:, fixed] == self.stack[0, fixed]).all())
+
+
+def fast_columns(schema_name: str, schema_data: bytes, payloads: list[bytes]) -> SimpleNamespace | None:
+    """All messages of one of our schemas decoded at once, as columns (see :class:`_Columns`).
+
+    None when that does not apply: another schema, messages of different lengths or layouts
+    (other names or counts), or a first message that does not decode. The caller then decodes
+    message by message, which also names the message at fault.
+    """
+    decoder = _ours(schema_name, schema_data)
+    if decoder is None or not payloads or len({len(p) for p in payloads}) != 1 or not payloads[0]:
+        return None
+    stack = np.frombuffer(b"".join(payloads), dtype=np.uint8).reshape(len(payloads), -1)
+    try:
+        cursor = _Columns(stack)
+        out = decoder(cursor)
+    except (ValueError, IndexError, UnicodeDecodeError, struct.error):
+        return None
+    return out if cursor.uniform() else None
 
 
 class _Builder:

@@ -18,6 +18,7 @@ from collections import defaultdict
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import SimpleNamespace
 from typing import IO, Any, BinaryIO, cast
 
 import numpy as np
@@ -30,7 +31,7 @@ from mcap.stream_reader import CRCValidationError, StreamReader
 from mcap_ros2.decoder import DecoderFactory
 
 from tactool.errors import InputError, PartialSessionError, RecordingError
-from tactool.io.cdr import fast_decoder
+from tactool.io.cdr import fast_columns, fast_decoder
 from tactool.io.writer import (
     PROVENANCE_METADATA,
     SESSION_METADATA,
@@ -62,14 +63,9 @@ class ScannedFile:
     def counts(self) -> dict[str, int]:
         return {topic: len(msgs) for topic, msgs in sorted(self.messages.items())}
 
-    def decoded(self, topic: str) -> list[tuple[int, Any]]:
-        """Decode the messages of ``topic`` into ROS 2 message objects, in log-time order.
-
-        Raises :class:`RecordingError` for a message that cannot be decoded, or log times that
-        go backwards in file order (a broken clock; sorting would silently reorder the session).
-        """
-        factory = DecoderFactory()
-        decoders: dict[int, Any] = {}
+    def _check_order(self, topic: str) -> None:
+        """RecordingError if log times go backwards in file order (a broken clock; sorting would
+        silently reorder the session)."""
         msgs = self.messages.get(topic, [])
         for i in range(1, len(msgs)):
             if msgs[i].log_time < msgs[i - 1].log_time:
@@ -78,6 +74,34 @@ class ScannedFile:
                     f"({(msgs[i - 1].log_time - msgs[i].log_time) / 1e9:.6g} s back)",
                     self.path,
                 )
+
+    def columns(self, topic: str) -> tuple[np.ndarray, Any] | None:
+        """All messages of ``topic`` decoded at once: log times (N,) and the fields as columns
+        (:func:`tactool.io.cdr.fast_columns`), or None if that does not apply (then use
+        :meth:`decoded`, message by message). Same order check as :meth:`decoded`."""
+        msgs = self.messages.get(topic, [])
+        if not msgs or len({m.channel_id for m in msgs}) != 1:
+            return None
+        channel = self.channels[msgs[0].channel_id]
+        schema = self.schemas.get(channel.schema_id)
+        if schema is None or channel.message_encoding != "cdr":
+            return None
+        fields = fast_columns(schema.name, schema.data, [m.data for m in msgs])
+        if fields is None:
+            return None
+        self._check_order(topic)
+        return np.array([m.log_time for m in msgs], dtype=np.int64), fields
+
+    def decoded(self, topic: str) -> list[tuple[int, Any]]:
+        """Decode the messages of ``topic`` into ROS 2 message objects, in log-time order.
+
+        Raises :class:`RecordingError` for a message that cannot be decoded, or log times that
+        go backwards (:meth:`_check_order`).
+        """
+        factory = DecoderFactory()
+        decoders: dict[int, Any] = {}
+        msgs = self.messages.get(topic, [])
+        self._check_order(topic)
         out = []
         for i, msg in enumerate(msgs):
             decoder = decoders.get(msg.channel_id)
@@ -338,40 +362,15 @@ def _session_from_scan(scanned: ScannedFile) -> Session:
     path = scanned.path
     meta = meta_from_record(path, scanned.metadata.get(SESSION_METADATA), scanned.damage)
     session = Session(meta=meta)
-    joints = scanned.decoded(TOPIC_JOINTS)
-    if joints:
-        session.joint_names = tuple(joints[0][1].name)
-        for i, (_, m) in enumerate(joints):
-            if tuple(m.name) not in ((), session.joint_names):
-                raise RecordingError(f"message {i + 1} on {TOPIC_JOINTS} names other joints than the first", path)
-        session.joint_t = _time_array([t for t, _ in joints])
-        session.joint_position = _rows(
-            path, TOPIC_JOINTS, [m.position for _, m in joints], len(session.joint_names), "joint positions"
-        )
-    taxels = scanned.decoded(TOPIC_TAXELS)
-    if taxels:
-        first = taxels[0][1]
-        per_finger = int(first.taxels_per_finger)
-        session.finger_names = tuple(first.finger_names)
-        if per_finger <= 0 or not session.finger_names:
-            raise RecordingError(f"{TOPIC_TAXELS}: {len(session.finger_names)} fingers of {per_finger} taxels", path)
-        try:
-            session.taxel_encoding = TaxelEncoding(first.encoding)
-        except ValueError:
-            raise RecordingError(f"{TOPIC_TAXELS}: unknown taxel encoding {first.encoding!r}", path) from None
-        for i, (_, m) in enumerate(taxels):
-            if int(m.taxels_per_finger) != per_finger or tuple(m.finger_names) != session.finger_names:
-                raise RecordingError(f"message {i + 1} on {TOPIC_TAXELS} changes the fingers or taxel count", path)
-        session.taxel_t = _time_array([t for t, _ in taxels])
-        width = len(session.finger_names) * per_finger
-        values = _rows(
-            path,
-            TOPIC_TAXELS,
-            [m.values for _, m in taxels],
-            width,
-            f"taxel values ({len(session.finger_names)} fingers x {per_finger})",
-        ).astype(np.float32)
-        session.taxels = values.reshape(len(taxels), -1, per_finger)
+    joints = _joints(scanned)
+    if joints is not None:
+        session.joint_t, session.joint_names, session.joint_position = joints
+    taxels = _taxels(scanned)
+    if taxels is not None:
+        session.taxel_t, session.finger_names, encoding, values, first = taxels
+        per_finger = values.shape[-1]
+        session.taxel_encoding = encoding
+        session.taxels = values
         for name in ("layout", "normals"):
             arr = np.asarray(getattr(first, name), dtype=np.float64)
             if len(arr) and len(arr) != per_finger * 3:
@@ -380,13 +379,9 @@ def _session_from_scan(scanned: ScannedFile) -> Session:
                 )
             if len(arr):
                 setattr(session, f"taxel_{name}", arr.reshape(per_finger, 3))
-    poses = scanned.decoded(TOPIC_POSE)
-    if poses:
-        session.pose_t = _time_array([t for t, _ in poses])
-        session.position = np.array([(m.pose.position.x, m.pose.position.y, m.pose.position.z) for _, m in poses])
-        session.orientation = np.array(
-            [(m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w) for _, m in poses]
-        )
+    poses = _poses(scanned)
+    if poses is not None:
+        session.pose_t, session.position, session.orientation = poses
     if not (joints or taxels or poses):
         raise RecordingError(
             f"no tactool messages ({', '.join((TOPIC_JOINTS, TOPIC_TAXELS, TOPIC_POSE))})"
@@ -396,15 +391,91 @@ def _session_from_scan(scanned: ScannedFile) -> Session:
     return session
 
 
+def _joints(scanned: ScannedFile) -> tuple[np.ndarray, tuple[str, ...], np.ndarray] | None:
+    """Times (N,), joint names and positions (N, J) of ``/hand/joint_states``; None if absent."""
+    path = scanned.path
+    fast = scanned.columns(TOPIC_JOINTS)
+    if fast is not None:
+        t, c = fast
+        names = tuple(c.name)
+        if c.position.shape[1] != len(names):
+            raise RecordingError(
+                f"message 1 on {TOPIC_JOINTS} has {c.position.shape[1]} joint positions, expected {len(names)}", path
+            )
+        return t, names, c.position.astype(np.float64)
+    joints = scanned.decoded(TOPIC_JOINTS)
+    if not joints:
+        return None
+    names = tuple(joints[0][1].name)
+    for i, (_, m) in enumerate(joints):
+        if tuple(m.name) not in ((), names):
+            raise RecordingError(f"message {i + 1} on {TOPIC_JOINTS} names other joints than the first", path)
+    positions = _rows(path, TOPIC_JOINTS, [m.position for _, m in joints], len(names), "joint positions")
+    return _time_array([t for t, _ in joints]), names, positions
+
+
+def _taxels(scanned: ScannedFile) -> tuple[np.ndarray, tuple[str, ...], TaxelEncoding, np.ndarray, Any] | None:
+    """Times (N,), finger names, encoding, values (N, F, P) float32 and the first message (its
+    layout and normals) of ``/hand/taxels``; None if absent."""
+    path = scanned.path
+    fast = scanned.columns(TOPIC_TAXELS)
+    if fast is not None:
+        t, first = fast
+        values = first.values
+    else:
+        taxels = scanned.decoded(TOPIC_TAXELS)
+        if not taxels:
+            return None
+        t, first = _time_array([t for t, _ in taxels]), taxels[0][1]
+    per_finger = int(first.taxels_per_finger)
+    fingers = tuple(first.finger_names)
+    if per_finger <= 0 or not fingers:
+        raise RecordingError(f"{TOPIC_TAXELS}: {len(fingers)} fingers of {per_finger} taxels", path)
+    try:
+        encoding = TaxelEncoding(first.encoding)
+    except ValueError:
+        raise RecordingError(f"{TOPIC_TAXELS}: unknown taxel encoding {first.encoding!r}", path) from None
+    width = len(fingers) * per_finger
+    what = f"taxel values ({len(fingers)} fingers x {per_finger})"
+    if fast is not None:
+        if values.shape[1] != width:
+            raise RecordingError(f"message 1 on {TOPIC_TAXELS} has {values.shape[1]} {what}, expected {width}", path)
+        layout = SimpleNamespace(layout=first.layout[0], normals=first.normals[0])
+        return t, fingers, encoding, values.astype(np.float32).reshape(len(t), -1, per_finger), layout
+    for i, (_, m) in enumerate(taxels):
+        if int(m.taxels_per_finger) != per_finger or tuple(m.finger_names) != fingers:
+            raise RecordingError(f"message {i + 1} on {TOPIC_TAXELS} changes the fingers or taxel count", path)
+    rows = _rows(path, TOPIC_TAXELS, [m.values for _, m in taxels], width, what).astype(np.float32)
+    return t, fingers, encoding, rows.reshape(len(taxels), -1, per_finger), first
+
+
+def _poses(scanned: ScannedFile) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """Times (N,), positions (N, 3) and orientations (N, 4) xyzw of ``/hand/pose``; None if absent."""
+    fast = scanned.columns(TOPIC_POSE)
+    if fast is not None:
+        t, c = fast
+        p, q = c.pose.position, c.pose.orientation
+        return t, np.stack([p.x, p.y, p.z], axis=1), np.stack([q.x, q.y, q.z, q.w], axis=1)
+    poses = scanned.decoded(TOPIC_POSE)
+    if not poses:
+        return None
+    position = np.array([(m.pose.position.x, m.pose.position.y, m.pose.position.z) for _, m in poses])
+    orientation = np.array(
+        [(m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z, m.pose.orientation.w) for _, m in poses]
+    )
+    return _time_array([t for t, _ in poses]), position, orientation
+
+
 def _features_from_scan(scanned: ScannedFile) -> FeatureSet:
     path = scanned.path
     meta = meta_from_record(path, scanned.metadata.get(SESSION_METADATA), scanned.damage)
-    rows = scanned.decoded(TOPIC_FEATURES)
-    if not rows:
+    fast = scanned.columns(TOPIC_FEATURES)
+    rows = scanned.decoded(TOPIC_FEATURES) if fast is None else []
+    if fast is None and not rows:
         raise RecordingError(
             f"no {TOPIC_FEATURES} messages" + (f"; damage: {scanned.damage}" if scanned.damage else ""), path
         )
-    first = rows[0][1]
+    first = rows[0][1] if fast is None else fast[1]
     provenance: dict[str, Any] = {}
     for key, value in scanned.metadata.get(PROVENANCE_METADATA, {}).items():
         try:
@@ -412,12 +483,21 @@ def _features_from_scan(scanned: ScannedFile) -> FeatureSet:
         except ValueError:
             provenance[key] = value
     channels = tuple(first.channel_names)
+    if fast is not None:
+        coordinate, values = first.coordinate.astype(np.float64), first.values.astype(np.float64)
+        if values.shape[1] != len(channels):
+            raise RecordingError(
+                f"message 1 on {TOPIC_FEATURES} has {values.shape[1]} values, expected {len(channels)}", path
+            )
+    else:
+        coordinate = np.array([m.coordinate for _, m in rows], dtype=np.float64)
+        values = _rows(path, TOPIC_FEATURES, [m.values for _, m in rows], len(channels), "values")
     return FeatureSet(
         meta=meta,
         coordinate_name=first.coordinate_name,
-        coordinate=np.array([m.coordinate for _, m in rows], dtype=np.float64),
+        coordinate=coordinate,
         channel_names=channels,
-        values=_rows(path, TOPIC_FEATURES, [m.values for _, m in rows], len(channels), "values"),
+        values=values,
         provenance=provenance,
     )
 
