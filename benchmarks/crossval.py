@@ -24,8 +24,8 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import resource
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -39,17 +39,20 @@ TACTOOL = [str(Path(sys.executable).parent / "tactool")]
 
 
 def run(args: list[str | Path]) -> tuple[float, float, dict]:
-    """Wall seconds, peak RSS (MiB) and the JSON output of one ``tactool`` process."""
-    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    t = time.perf_counter()
-    proc = subprocess.run([*TACTOOL, *map(str, args), "--json"], capture_output=True, text=True, check=False)
-    seconds = time.perf_counter() - t
-    if proc.returncode != 0:
-        sys.exit(f"benchmark command failed: tactool {' '.join(map(str, args))}\n{proc.stderr}")
-    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
-    # ru_maxrss of children is the largest child so far: a case that uses less than an earlier one
-    # reports that earlier peak, so cases are ordered from small to large.
-    return seconds, max(peak, before) / 1024, json.loads(proc.stdout)
+    """Wall seconds, peak RSS (MiB) and the JSON output of one ``tactool`` process.
+
+    The peak is that process's own (``wait4``); worker processes of ``--jobs`` are not in it.
+    """
+    with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
+        t = time.perf_counter()
+        proc = subprocess.Popen([*TACTOOL, *map(str, args), "--json"], stdout=out, stderr=err, text=True)
+        _, status, usage = os.wait4(proc.pid, 0)
+        seconds = time.perf_counter() - t
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        out.seek(0), err.seek(0)
+        if proc.returncode != 0:
+            sys.exit(f"benchmark command failed: tactool {' '.join(map(str, args))}\n{err.read()}")
+        return seconds, usage.ru_maxrss / 1024, json.loads(out.read())
 
 
 def table(rows: list[list[object]], header: list[str]) -> str:
@@ -117,81 +120,113 @@ def relabelled(src: Path, copies: int, dst: Path) -> Path:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="skip the 40- and 160-trajectory cases")
+    parser.add_argument(
+        "--only",
+        default="ratio,full,grid,scaling",
+        help="comma-separated sections to run: ratio, full, grid, scaling (default: all)",
+    )
+    parser.add_argument("--repeat", type=int, default=3, help="runs of each fast case; the median is printed")
     args = parser.parse_args()
+    only = set(args.only.split(","))
     print(f"machine: {os.cpu_count()} cores; load average {os.getloadavg()[0]:.1f} at start\n")
 
-    # 1. the ratio, both engines in this run
-    ref_s, ref_mb, ref = run(["crossval", FACES, "--runs", "2", "--jobs", "1", "--engine", "hmmlearn"])
-    fast_s, fast_mb, fast = run(["crossval", FACES, "--runs", "2", "--jobs", "1", "--engine", "fast"])
-    print(
-        table(
-            [
-                ["hmmlearn", f"{ref_s:.1f}", f"{100 * ref['accuracy']:.1f}", "1.0 (baseline)"],
-                ["fast", f"{fast_s:.1f}", f"{100 * fast['accuracy']:.1f}", f"{ref_s / fast_s:.0f}x faster"],
-            ],
-            ["crossval --runs 2 --jobs 1", "seconds", "accuracy %", "ratio"],
+    def median_run(cmd: list[str | Path]) -> tuple[float, float, dict, list[float]]:
+        runs = [run(cmd) for _ in range(max(1, args.repeat))]
+        times = [r[0] for r in runs]
+        return statistics.median(times), max(r[1] for r in runs), runs[0][2], times
+
+    # 1. the ratio, both engines in this run (hmmlearn once: it takes minutes)
+    if "ratio" in only:
+        ref_s, _, ref = run(["crossval", FACES, "--runs", "2", "--jobs", "1", "--engine", "hmmlearn"])
+        fast_s, _, fast, times = median_run(["crossval", FACES, "--runs", "2", "--jobs", "1", "--engine", "fast"])
+        print(
+            table(
+                [
+                    ["hmmlearn", f"{ref_s:.1f}", "1 run", f"{100 * ref['accuracy']:.1f}", "1.0 (baseline)"],
+                    [
+                        "fast",
+                        f"{fast_s:.2f}",
+                        " ".join(f"{t:.2f}" for t in times),
+                        f"{100 * fast['accuracy']:.1f}",
+                        f"{ref_s / fast_s:.0f}x faster",
+                    ],
+                ],
+                ["crossval --runs 2 --jobs 1", "seconds (median)", "each run", "accuracy %", "ratio"],
+            )
         )
-    )
-    print()
+        print()
 
     # 2. the full protocol
-    rows = []
-    for jobs in (1, 2):
-        s, mb, doc = run(["crossval", FACES, "--runs", "10", "--jobs", str(jobs)])
-        rows.append([f"--runs 10 --jobs {jobs}", f"{s:.1f}", f"{100 * doc['accuracy']:.1f}", f"{mb:.0f}"])
-    print(table(rows, ["full protocol (fast)", "seconds", "accuracy %", "peak MiB"]))
-    print()
-
-    # 3. the grid search
-    s, mb, doc = run(["crossval", FACES, "--states", "3:10", "--mix", "1:3", "--runs", "10", "--jobs", "2"])
-    best = doc["grid"][0]
-    print(
-        table(
-            [
+    if "full" in only:
+        rows = []
+        for jobs in (1, 2):
+            s, mb, doc, times = median_run(["crossval", FACES, "--runs", "10", "--jobs", str(jobs)])
+            rows.append(
                 [
-                    "--states 3:10 --mix 1:3 --runs 10 --jobs 2",
-                    f"{s:.0f}",
-                    f"{len(doc['grid'])}",
-                    f"{best['states']}x{best['mix']} {100 * best['accuracy']:.1f}%",
+                    f"--runs 10 --jobs {jobs}",
+                    f"{s:.1f}",
+                    " ".join(f"{t:.1f}" for t in times),
+                    f"{100 * doc['accuracy']:.1f}",
                     f"{mb:.0f}",
                 ]
-            ],
-            ["grid search (fast)", "seconds", "cells", "best", "peak MiB"],
+            )
+        print(table(rows, ["full protocol (fast)", "seconds (median)", "each run", "accuracy %", "peak MiB"]))
+        print()
+
+    # 3. the grid search
+    if "grid" in only:
+        s, mb, doc = run(["crossval", FACES, "--states", "3:10", "--mix", "1:3", "--runs", "10", "--jobs", "2"])
+        best = doc["grid"][0]
+        print(
+            table(
+                [
+                    [
+                        "--states 3:10 --mix 1:3 --runs 10 --jobs 2",
+                        f"{s:.0f}",
+                        f"{len(doc['grid'])}",
+                        f"{best['states']}x{best['mix']} {100 * best['accuracy']:.1f}%",
+                        f"{mb:.0f}",
+                    ]
+                ],
+                ["grid search (fast)", "seconds", "cells", "best", "peak MiB"],
+            )
         )
-    )
-    print()
+        print()
 
     # 4. scaling
-    with tempfile.TemporaryDirectory() as tmp:
-        tmpdir = Path(tmp)
-        src = FACES if args.quick else faces_160()
-        rows = []
-        sizes = (10,) if args.quick else (10, 40, 160)
-        base = None
-        for n in sizes:
-            data = subset(src, n, 1, tmpdir / f"traj{n}")
-            s, mb, doc = run(["crossval", data, "--runs", "1", "--jobs", "1"])
-            fits = 4 * (n + 1)
-            unit = s / (fits * n)
-            base = base or unit
-            rows.append([n, fits, f"{s:.1f}", f"{1000 * s / fits:.0f}", f"{unit / base:.2f}", f"{mb:.0f}"])
-        print(table(rows, ["trajectories/face", "fits", "seconds", "ms/fit", "s/(fit x traj), ratio", "peak MiB"]))
-        print()
-        rows = []
-        base = None
-        for copies in (0.5, 1, 2):
-            if copies == 0.5:
-                data = tmpdir / "faces2"
-                for face in ("HOAP", "Robota"):
-                    shutil.copytree(FACES / face, data / face)
-            else:
-                data = relabelled(FACES, int(copies), tmpdir / f"faces{int(4 * copies)}")
-            n_faces = int(4 * copies)
-            s, mb, doc = run(["crossval", data, "--runs", "1", "--jobs", "1"])
-            fits = n_faces * 11
-            base = base or s / fits
-            rows.append([n_faces, fits, f"{s:.1f}", f"{1000 * s / fits:.0f}", f"{s / fits / base:.2f}", f"{mb:.0f}"])
-        print(table(rows, ["faces (10 scans each)", "fits", "seconds", "ms/fit", "s/fit, ratio", "peak MiB"]))
+    if "scaling" in only:
+        with tempfile.TemporaryDirectory() as tmp:
+            tmpdir = Path(tmp)
+            src = FACES if args.quick else faces_160()
+            rows = []
+            sizes = (10,) if args.quick else (10, 40, 160)
+            base = None
+            for n in sizes:
+                data = subset(src, n, 1, tmpdir / f"traj{n}")
+                s, mb, doc = run(["crossval", data, "--runs", "1", "--jobs", "1"])
+                fits = 4 * (n + 1)
+                unit = s / (fits * n)
+                base = base or unit
+                rows.append([n, fits, f"{s:.1f}", f"{1000 * s / fits:.0f}", f"{unit / base:.2f}", f"{mb:.0f}"])
+            print(table(rows, ["trajectories/face", "fits", "seconds", "ms/fit", "s/(fit x traj), ratio", "peak MiB"]))
+            print()
+            rows = []
+            base = None
+            for copies in (0.5, 1, 2):
+                if copies == 0.5:
+                    data = tmpdir / "faces2"
+                    for face in ("HOAP", "Robota"):
+                        shutil.copytree(FACES / face, data / face)
+                else:
+                    data = relabelled(FACES, int(copies), tmpdir / f"faces{int(4 * copies)}")
+                n_faces = int(4 * copies)
+                s, mb, doc = run(["crossval", data, "--runs", "1", "--jobs", "1"])
+                fits = n_faces * 11
+                base = base or s / fits
+                rows.append(
+                    [n_faces, fits, f"{s:.1f}", f"{1000 * s / fits:.0f}", f"{s / fits / base:.2f}", f"{mb:.0f}"]
+                )
+            print(table(rows, ["faces (10 scans each)", "fits", "seconds", "ms/fit", "s/fit, ratio", "peak MiB"]))
 
 
 if __name__ == "__main__":
