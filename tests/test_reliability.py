@@ -13,6 +13,7 @@ Two commands are diagnostic and succeed on a partial file on purpose: ``info`` d
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import os
@@ -453,6 +454,63 @@ def test_ctrl_c_leaves_nothing_half_written_and_exits_130(args: list[str], tmp_p
     assert proc.returncode == 130, stderr
     assert stderr == "tactool: error: interrupted\n"
     assert list(out.rglob("*")) == [], list(out.rglob("*"))
+
+
+def _descendants(pid: int) -> set[int]:
+    """Every process below ``pid`` (Linux /proc)."""
+    children: dict[int, list[int]] = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        children.setdefault(int(fields[1]), []).append(int(stat.parent.name))
+    out: set[int] = set()
+    todo = [pid]
+    while todo:
+        for child in children.get(todo.pop(), []):
+            if child not in out:
+                out.add(child)
+                todo.append(child)
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="worker clean-up on parent death is Linux-only")
+def test_a_killed_crossval_leaves_no_worker_computing(tmp_path: Path) -> None:
+    """SIGKILL to ``crossval --jobs 2`` (a killed job, a closed terminal): its worker processes,
+    each in the middle of a piece of hmmlearn fits, end too instead of computing for minutes."""
+    proc = subprocess.Popen(
+        [TACTOOL, "crossval", "recordings/faces", "--runs", "10", "--jobs", "2", "--engine", "hmmlearn"],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        deadline = time.monotonic() + 60
+        workers: set[int] = set()
+        while time.monotonic() < deadline and len(workers) < 3:  # the forkserver and two workers
+            time.sleep(0.2)
+            workers = _descendants(proc.pid)
+        assert len(workers) >= 3, workers
+        time.sleep(1.0)  # the workers are fitting now
+        proc.kill()
+        proc.wait(timeout=10)
+        deadline = time.monotonic() + 15
+        while time.monotonic() < deadline and any(_alive(w) for w in workers):
+            time.sleep(0.2)
+        assert not [w for w in workers if _alive(w)]
+    finally:
+        for w in _descendants(proc.pid) | {proc.pid}:
+            with contextlib.suppress(OSError):
+                os.kill(w, signal.SIGKILL)
 
 
 def test_view_refuses_a_partial_scan_unless_allowed(tmp_path: Path, warnings) -> None:

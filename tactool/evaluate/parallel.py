@@ -9,6 +9,8 @@ one thread: the workers are the parallelism, and K-means' threads would oversubs
 from __future__ import annotations
 
 import logging
+import os
+import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any
@@ -24,6 +26,39 @@ def single_threaded(fn: Callable[..., Any], *args: Any) -> Any:
 
     with one_thread():
         return fn(*args)
+
+
+def _gone(pid: int) -> bool:
+    """True if process ``pid`` has exited (a zombie counts as exited)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    except PermissionError:
+        return False
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] == "Z"
+    except OSError:
+        return False
+
+
+def die_with_parent(parent: int) -> None:
+    """A worker process's initializer: end this worker when the command that started it exits.
+
+    Killing ``tactool crossval`` (SIGTERM, SIGKILL, a closed terminal) would otherwise leave its
+    workers computing their pieces, minutes of CPU with hmmlearn, with nobody to receive the
+    results: a forkserver worker's parent is the forkserver, which waits for its children. A
+    daemon thread looks once a second.
+    """
+    import threading
+
+    def watch() -> None:
+        while not _gone(parent):
+            time.sleep(1.0)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="tactool-parent-watch", daemon=True).start()
 
 
 def _no_progress(n: int = 1) -> None:
@@ -63,7 +98,9 @@ def run_tasks(
 
     # forkserver: workers do not inherit the parent's threads or open files (safe under Dask/pytest too)
     context = multiprocessing.get_context("forkserver")
-    with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
+    with ProcessPoolExecutor(
+        max_workers=jobs, mp_context=context, initializer=die_with_parent, initargs=(os.getpid(),)
+    ) as pool:
         futures = {pool.submit(single_threaded, fn, *t): i for i, t in enumerate(tasks)}
         for fut in as_completed(futures):
             results[futures[fut]] = fut.result()
