@@ -98,6 +98,10 @@ def run_tasks(
 
     # forkserver: workers do not inherit the parent's threads or open files (safe under Dask/pytest too)
     context = multiprocessing.get_context("forkserver")
+    # The forkserver imports the engine once (numba is most of a second), so that every worker
+    # forked from it, in this pool or the next one (a grid search opens one per cell), starts
+    # with it imported. Only the first pool of a process starts the forkserver and reads this.
+    context.set_forkserver_preload(["__main__", *WORKER_PRELOAD])
     with ProcessPoolExecutor(
         max_workers=jobs, mp_context=context, initializer=die_with_parent, initargs=(os.getpid(),)
     ) as pool:
@@ -131,6 +135,9 @@ def _run_dask(
         client.close()
     return results
 
+
+#: Modules a worker process needs to fit and score; the forkserver imports them once.
+WORKER_PRELOAD = ("tactool.models.hmm", "tactool.models.hmm_fast", "tactool.models._hmm_kernels")
 
 #: Pieces per worker process: a few, so that a slow piece does not leave a core idle for long.
 PIECES_PER_JOB = 8
