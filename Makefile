@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test quick lint venv recordings results bench clean screenshots
+.PHONY: demo test quick lint venv recordings results agreement bench clean screenshots
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -39,11 +39,14 @@ recordings: $(STAMP)
 
 # Regenerate docs/results.md and docs/results-taps.md: the face protocol, 10 runs, with plain and
 # robust lowess; the grid search and restarts (fast engine); then the taps (a few minutes on 2
-# cores). scripts/results_engine.py --agreement adds the comparison with hmmlearn (~10 min more).
+# cores). `make agreement` adds the comparison with hmmlearn over 5 seeds (about 1.5 h; resumable).
 results: $(STAMP)
 	$(BIN)/python scripts/results.py --runs 10 --jobs 2 --restarts 0
 	$(BIN)/python scripts/results_engine.py --jobs 2
 	$(BIN)/python scripts/tap_results.py
+
+agreement: $(STAMP)
+	$(BIN)/python scripts/engine_agreement.py --jobs 2
 
 # docs/img/*.png: every tab of `tactool view` on the demo dataset, in headless Debian chromium
 # (apt-get install chromium). The demo is recorded once into build/demo with 3 cross-validation runs
