@@ -237,17 +237,26 @@ class HmmlearnEngine:
                 advance(1)
         return out
 
-    def score(self, params: GMMHMMParams, X: np.ndarray) -> float:
+    def _scorer(self, params: GMMHMMParams) -> Any:
         S, M, _ = params.shape
         model = self._model(S, M, 0, 1e-3, 1, 0.0)
         model.n_features = params.means.shape[2]
         model.startprob_, model.transmat_ = params.startprob, params.transmat
         model.weights_, model.means_, model.covars_ = params.weights, params.means, params.covars
-        with _hmmlearn_quiet():
-            return float(model.score(np.asarray(X, dtype=np.float64)))
+        return model
+
+    def score(self, params: GMMHMMParams, X: np.ndarray) -> float:
+        return float(self.score_piece([params], [[X]])[0][0])
 
     def score_piece(self, models: Sequence[GMMHMMParams], groups: Sequence[Sequence[np.ndarray]]) -> list[np.ndarray]:
-        return [np.array([self.score(p, x) for x in g]) for p, g in zip(models, groups, strict=True)]
+        """One hmmlearn model per set of parameters, scoring its group; BLAS on one thread, as
+        for the fits (its threads only contend on these small matrices)."""
+        out = []
+        with one_thread(), _hmmlearn_quiet():
+            for params, group in zip(models, groups, strict=True):
+                model = self._scorer(params)
+                out.append(np.array([float(model.score(np.asarray(x, dtype=np.float64))) for x in group]))
+        return out
 
 
 class FastEngine:
