@@ -101,16 +101,6 @@ def section(rows: dict[tuple[str, int], dict], seeds: list[int], jobs: int) -> s
                 f"{np.std(f - h, ddof=1) / np.sqrt(len(seeds)):.1f}" if len(seeds) > 1 else "",
             ]
         )
-    secs = {e: np.median([rows[(e, s)]["seconds"] for s in seeds]) for e in ENGINES}
-    lines.append(
-        [
-            "seconds per seed (median)",
-            f"{secs['fast']:.0f}",
-            f"{secs['hmmlearn']:.0f}",
-            f"{secs['hmmlearn'] / secs['fast']:.0f}× faster",
-            "",
-        ]
-    )
     seed_list = ", ".join(map(str, seeds))
     return "\n".join(
         [
@@ -123,7 +113,8 @@ def section(rows: dict[tuple[str, int], dict], seeds: list[int], jobs: int) -> s
             "the standard error of the difference (the spread over seeds of fast − hmmlearn, over √seeds). "
             "The engines draw their K-means starts from different generators and hmmlearn's covariance update is "
             "not the exact M-step (docs/engine.md), so one seed of each is one sample of the same procedure, not "
-            "the same numbers.",
+            "the same numbers. Times are not compared here: these runs shared the machine with other work "
+            "(docs/engine.md has the benchmarks).",
             "",
             table(["face", "fast %", "hmmlearn %", "difference (points)", "± s.e."], lines),
             "",
