@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import signal
-import sys
 from pathlib import Path
 
 import click
@@ -69,36 +67,12 @@ def view(
 
     if save is not None and mode is not None:
         raise click.UsageError(f"--save and --{mode} exclude each other")
+    target = v.ViewTarget(save, mode, bind, grpc_port, web_port, force)
     with progress(ctx, v.count_inputs(paths), "reading") as advance:
-        if save is not None:
-            contents = v.save_rrd(paths, save, force=force, advance=advance, allow_partial=allow_partial)
-        elif mode == "serve":
-            url, contents, server = v.serve_viewer(
-                paths, bind=bind, grpc_port=grpc_port, web_port=web_port, advance=advance, allow_partial=allow_partial
-            )
-        else:
-            contents = v.spawn_viewer(paths, port=grpc_port, advance=advance, allow_partial=allow_partial)
-    if save is not None:
-        click.echo(
-            f"{save}: {len(contents.sessions)} recordings, {len(contents.features)} feature sequences, "
-            f"{len(contents.results)} results; open it with: rerun {save}"
-        )
-        return
-    if mode == "serve":
-        click.echo(f"serving {len(contents.sessions) + len(contents.features) + len(contents.results)} items at {url}")
+        shown = v.show(paths, target, advance=advance, allow_partial=allow_partial)
+    click.echo(shown.summary())
+    if shown.server is not None:
         click.echo("press Ctrl-C to stop", err=True)
-        # a plain kill (SIGTERM) must stop the web server too, not leave it behind
-        signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
-        try:
-            code = server.wait()
-        except KeyboardInterrupt:
-            code = None
-        finally:
-            v.stop_server(server)
+        code = v.serve_until_stopped(shown.server)
         if code is not None:
             raise click.ClickException(f"the Rerun web server stopped (exit code {code})")
-        return
-    click.echo(
-        f"sent {len(contents.sessions)} recordings, {len(contents.features)} feature sequences, "
-        f"{len(contents.results)} results to the Rerun viewer"
-    )

@@ -29,6 +29,7 @@ import time
 import urllib.parse
 import uuid
 from collections.abc import Callable, Iterable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import IO
 
@@ -54,13 +55,17 @@ VIEWER_GRACE_S = 1.0
 
 __all__ = [
     "Contents",
+    "Shown",
+    "ViewTarget",
     "build_blueprint",
     "build_recording",
     "count_inputs",
     "load_inputs",
     "new_recording",
     "save_rrd",
+    "serve_until_stopped",
     "serve_viewer",
+    "show",
     "spawn_viewer",
     "start_web_server",
     "stop_server",
@@ -87,6 +92,24 @@ def build_recording(paths: Iterable[str | Path] | Inputs, recording: rr.Recordin
     return contents
 
 
+def _log_to(
+    connect: Callable[[rr.RecordingStream], object],
+    paths: list[str | Path],
+    inputs: Inputs,
+    *,
+    disconnect: bool = True,
+) -> Contents:
+    """Log ``inputs`` into a new recording of ``paths`` whose sink ``connect`` chooses, and
+    flush it (then disconnect, unless the viewer is to keep the stream)."""
+    rec = new_recording(paths)
+    connect(rec)
+    contents = build_recording(inputs, rec)
+    rec.flush()
+    if disconnect:
+        rec.disconnect()
+    return contents
+
+
 def save_rrd(
     paths: Iterable[str | Path],
     out: str | Path,
@@ -107,11 +130,7 @@ def save_rrd(
     os.umask(umask)
     os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it private; an output should be like any other file
     try:
-        rec = new_recording(paths)
-        rec.save(tmp)
-        contents = build_recording(inputs, rec)
-        rec.flush()
-        rec.disconnect()
+        contents = _log_to(lambda rec: rec.save(tmp), paths, inputs)
         if not os.path.getsize(tmp):
             raise OutputError("Rerun wrote nothing", out)
         os.replace(tmp, out)
@@ -197,11 +216,8 @@ def spawn_viewer(
     """Start (or reuse) a native Rerun viewer on ``port`` and stream the view of ``paths`` to it."""
     paths = list(paths)
     inputs = load_inputs(paths, advance, allow_partial=allow_partial)
-    rec = new_recording(paths)
-    rec.connect_grpc(start_viewer(port))
-    contents = build_recording(inputs, rec)
-    rec.flush()
-    return contents
+    url = start_viewer(port)
+    return _log_to(lambda rec: rec.connect_grpc(url), paths, inputs, disconnect=False)
 
 
 #: Where ``--serve`` listens unless told otherwise: loopback only (Rerun's own CLI binds 0.0.0.0).
@@ -275,11 +291,7 @@ def serve_viewer(
     inputs = load_inputs(paths, advance, allow_partial=allow_partial)
     server, grpc_url, page = start_web_server(bind, grpc_port, web_port)
     try:
-        rec = new_recording(paths)
-        rec.connect_grpc(grpc_url)
-        contents = build_recording(inputs, rec)
-        rec.flush()
-        rec.disconnect()
+        contents = _log_to(lambda rec: rec.connect_grpc(grpc_url), paths, inputs)
     except BaseException:
         stop_server(server)
         raise
@@ -296,3 +308,74 @@ def stop_server(server: subprocess.Popen[bytes], timeout_s: float = 5.0) -> None
             return
         except subprocess.TimeoutExpired:
             continue
+
+
+@dataclass(frozen=True)
+class ViewTarget:
+    """Where :func:`show` sends the view: the ``.rrd`` file ``save`` (no viewer), else a native
+    viewer (``mode`` ``"spawn"`` or None) or a browser viewer (``"serve"``) on these ports."""
+
+    save: Path | None = None
+    mode: str | None = None
+    bind: str = DEFAULT_BIND
+    grpc_port: int = 9876
+    web_port: int = 9090
+    force: bool = False  # overwrite an existing ``save``
+
+
+@dataclass
+class Shown:
+    """What :func:`show` did: what was logged, and for a browser viewer the page to open and the
+    server process (the caller waits on it: :func:`serve_until_stopped`)."""
+
+    target: ViewTarget
+    contents: Contents
+    page: str | None = None
+    server: subprocess.Popen[bytes] | None = None
+
+    def summary(self) -> str:
+        """One line for the user: where the view went and how many items it holds."""
+        c = self.contents
+        counts = f"{len(c.sessions)} recordings, {len(c.features)} feature sequences, {len(c.results)} results"
+        if self.target.save is not None:
+            return f"{self.target.save}: {counts}; open it with: rerun {self.target.save}"
+        if self.page is not None:
+            return f"serving {len(c.sessions) + len(c.features) + len(c.results)} items at {self.page}"
+        return f"sent {counts} to the Rerun viewer"
+
+
+def show(
+    paths: Iterable[str | Path], target: ViewTarget, *, advance: Advance | None = None, allow_partial: bool = False
+) -> Shown:
+    """Send the view of ``paths`` where ``target`` says: :func:`save_rrd`, :func:`serve_viewer`
+    or :func:`spawn_viewer`."""
+    if target.save is not None:
+        contents = save_rrd(paths, target.save, force=target.force, advance=advance, allow_partial=allow_partial)
+        return Shown(target, contents)
+    if target.mode == "serve":
+        page, contents, server = serve_viewer(
+            paths,
+            bind=target.bind,
+            grpc_port=target.grpc_port,
+            web_port=target.web_port,
+            advance=advance,
+            allow_partial=allow_partial,
+        )
+        return Shown(target, contents, page, server)
+    contents = spawn_viewer(paths, port=target.grpc_port, advance=advance, allow_partial=allow_partial)
+    return Shown(target, contents)
+
+
+def serve_until_stopped(server: subprocess.Popen[bytes]) -> int | None:
+    """Wait on a server from :func:`serve_viewer` until Ctrl-C (returns None) or until it exits
+    by itself (returns its exit code), then stop it and everything it started.
+
+    Call from the main thread: a plain kill (SIGTERM) exits this process with 143, and stops
+    the web server too instead of leaving it behind."""
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
+    try:
+        return server.wait()
+    except KeyboardInterrupt:
+        return None
+    finally:
+        stop_server(server)
