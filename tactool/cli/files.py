@@ -15,7 +15,6 @@ from tactool.cli._shared import (
     paths_argument,
     skip_invalid_option,
 )
-from tactool.evaluate import render
 
 
 @cli.command()
@@ -38,31 +37,13 @@ def info(paths: tuple[Path, ...], skip_invalid: bool, as_json: bool) -> None:
       tactool info recordings/taps/backward/tap00.mcap --json
     """
     from tactool.io import expand_paths
-    from tactool.io.batch import describe_batch
+    from tactool.io.batch import describe_batch, format_info, info_document
 
     rows, report = describe_batch(expand_paths(paths), batch_policy(skip_invalid=skip_invalid))
     if as_json:
-        emit_json(rows + [{"file": s["file"], "skipped": True, "problem": s["problem"]} for s in report.skipped])
+        emit_json(info_document(rows, report))
         return
-    topics = sorted({t for r in rows for t in r["messages"]})
-    headers = ["file", "label", "experiment", "source", "duration_s", *topics, "clean", "partial"]
-    table = [
-        [
-            r["file"],
-            r["label"],
-            r["experiment"],
-            r["source"],
-            r["duration_s"],
-            *(r["messages"].get(t, 0) for t in topics),
-            "yes" if r["clean"] else "no",
-            "yes" if r["partial"] else "no",
-        ]
-        for r in rows
-    ]
-    click.echo(render.table(headers, table))
-    for r in rows:
-        if r["partial"]:
-            click.echo(f"{r['file']}: partial: {r['partial_reason']}")
+    click.echo(format_info(rows))
 
 
 @cli.command()

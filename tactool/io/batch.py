@@ -184,3 +184,33 @@ def describe_batch(
         if row["partial"]:
             report.partial[row["file"]] = row["partial_reason"]
     return rows, report
+
+
+def info_document(rows: Sequence[dict[str, Any]], report: BatchReport) -> list[dict[str, Any]]:
+    """``tactool info --json``: the rows of :func:`describe_batch`, then one
+    ``{"file", "skipped": true, "problem"}`` per file it skipped."""
+    return [*rows, *({"file": s["file"], "skipped": True, "problem": s["problem"]} for s in report.skipped)]
+
+
+def format_info(rows: Sequence[dict[str, Any]]) -> str:
+    """``tactool info``'s table of :func:`describe_batch` rows (one column per topic, its message
+    count), then one line per partial file saying why."""
+    from tactool.table import format_table
+
+    topics = sorted({t for r in rows for t in r["messages"]})
+    headers = ["file", "label", "experiment", "source", "duration_s", *topics, "clean", "partial"]
+    table = [
+        [
+            r["file"],
+            r["label"],
+            r["experiment"],
+            r["source"],
+            r["duration_s"],
+            *(r["messages"].get(t, 0) for t in topics),
+            "yes" if r["clean"] else "no",
+            "yes" if r["partial"] else "no",
+        ]
+        for r in rows
+    ]
+    partial = [f"{r['file']}: partial: {r['partial_reason']}" for r in rows if r["partial"]]
+    return "\n".join([format_table(headers, table), *partial])
