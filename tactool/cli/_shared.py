@@ -62,6 +62,20 @@ def force_option(fn: Any) -> Any:
     return click.option("--force", is_flag=True, help="Overwrite existing outputs.")(fn)
 
 
+def simulation_outputs(out_help: str) -> Callable[[Any], Any]:
+    """What the simulated recordings share: --seed, --out FOLDER (``out_help``), --force, and
+    --debug/--quiet, in that order."""
+    from tactool.cli import common_options
+
+    def deco(fn: Any) -> Any:
+        fn = common_options(fn)
+        fn = force_option(fn)
+        fn = click.option("--out", "out", required=True, type=click.Path(path_type=Path), help=out_help)(fn)
+        return seed_option(fn)
+
+    return deco
+
+
 def paths_argument(fn: Any) -> Any:
     return click.argument("paths", nargs=-1, required=True, type=click.Path(path_type=Path))(fn)
 
@@ -89,6 +103,31 @@ def progress(ctx: click.Context, length: int, label: str) -> Iterator[Advance]:
         return
     with click.progressbar(length=length, label=label, file=sys.stderr, show_pos=True, show_eta=True) as bar:
         yield bar.update
+
+
+@contextlib.contextmanager
+def status_line(ctx: click.Context) -> Iterator[Callable[[str], None] | None]:
+    """A status line on stderr, rewritten in place and ended by a newline; None (no line) off a
+    terminal or with --quiet."""
+    if not show_progress(ctx):
+        yield None
+        return
+    try:
+        yield lambda text: click.echo(f"\r{text}   ", file=sys.stderr, nl=False)
+    finally:
+        click.echo(file=sys.stderr)
+
+
+def line_format_option(help: str) -> Callable[[Any], Any]:
+    """--format jsonl|csv: the device line format (docs/device.md)."""
+    return click.option(
+        "--format",
+        "fmt",
+        type=click.Choice(["jsonl", "csv"]),
+        default="jsonl",
+        show_default=True,
+        help=help,
+    )
 
 
 def emit_json(data: Any) -> None:

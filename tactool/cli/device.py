@@ -9,7 +9,7 @@ from pathlib import Path
 import click
 
 from tactool.cli import cli, common_options
-from tactool.cli._shared import allow_partial_option
+from tactool.cli._shared import allow_partial_option, line_format_option
 
 
 def _listen(_ctx: click.Context, param: click.Parameter, value: str) -> tuple[str, int]:
@@ -42,14 +42,7 @@ def _speed(_ctx: click.Context, param: click.Parameter, value: float) -> float:
     callback=_speed,
     help="Times the recorded rate; 0 or inf sends as fast as possible.",
 )
-@click.option(
-    "--format",
-    "fmt",
-    type=click.Choice(["jsonl", "csv"]),
-    default="jsonl",
-    show_default=True,
-    help="Line format to send (docs/device.md).",
-)
+@line_format_option("Line format to send (docs/device.md).")
 @click.option("--loop", is_flag=True, help="Repeat the session until the client leaves, its clock running on.")
 @click.option(
     "--clients",

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
+from typing import Any
 
 import click
 
 from tactool.cli import common_options
-from tactool.cli._shared import force_option, positive, show_progress
+from tactool.cli._shared import force_option, line_format_option, positive, status_line
 from tactool.cli.record import record
 from tactool.session import Experiment, TaxelEncoding
 
@@ -22,14 +22,7 @@ from tactool.session import Experiment, TaxelEncoding
     help="pyserial URL or device path: /dev/ttyUSB0, socket://HOST:PORT, rfc2217://..., loop://.",
 )
 @click.option("--label", required=True, help="The session's label: the face, or the class of a tap.")
-@click.option(
-    "--format",
-    "fmt",
-    type=click.Choice(["jsonl", "csv"]),
-    default="jsonl",
-    show_default=True,
-    help="Line format the device sends (docs/device.md).",
-)
+@line_format_option("Line format the device sends (docs/device.md).")
 @click.option(
     "--duration",
     type=float,
@@ -72,19 +65,7 @@ from tactool.session import Experiment, TaxelEncoding
 @force_option
 @common_options
 @click.pass_context
-def record_device(
-    ctx: click.Context,
-    url: str,
-    label: str,
-    fmt: str,
-    duration: float | None,
-    baud: int,
-    experiment: str,
-    index: int,
-    encoding: str | None,
-    out: Path,
-    force: bool,
-) -> None:
+def record_device(ctx: click.Context, /, url: str, **options: Any) -> None:
     """Record frames streamed by a device, one per line, into an MCAP session file.
 
     Frames are written as they arrive and flushed every second: a killed recorder leaves
@@ -98,36 +79,10 @@ def record_device(
       tactool record device --port socket://localhost:7000 --format csv --label edge \\
           --experiment tap --out tap00.mcap
     """
+    from tactool.device import progress_text, stop_on_signals
     from tactool.device import record_device as run
-    from tactool.device import stop_on_signals
 
-    tty = show_progress(ctx)
-
-    def progress(frames: int, rate: float, malformed: int) -> None:
-        skipped = f", {malformed} malformed" if malformed else ""
-        click.echo(f"\r{url}: {frames} frames, {rate:.1f} Hz{skipped}   ", file=sys.stderr, nl=False)
-
-    try:
-        with stop_on_signals() as stop:
-            report = run(
-                url,
-                out,
-                label,
-                fmt,
-                duration,
-                baud=baud,
-                experiment=experiment,
-                index=index,
-                encoding=encoding,
-                force=force,
-                stop=stop,
-                progress=progress if tty else None,
-            )
-    finally:
-        if tty:
-            click.echo(file=sys.stderr)
-    skipped = f", {report.malformed} malformed lines skipped" if report.malformed else ""
-    click.echo(
-        f"{report.path}: {report.frames} frames in {report.seconds:.1f} s ({report.rate_hz:.1f} Hz) "
-        f"from {url}, ended by {report.ending.value}{skipped}"
-    )
+    with status_line(ctx) as status, stop_on_signals() as stop:
+        shown = None if status is None else lambda *state: status(progress_text(url, *state))
+        report = run(url, stop=stop, progress=shown, **options)
+    click.echo(report.summary())

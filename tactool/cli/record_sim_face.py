@@ -6,8 +6,7 @@ from pathlib import Path
 
 import click
 
-from tactool.cli import common_options
-from tactool.cli._shared import force_option, positive, progress, seed_option
+from tactool.cli._shared import positive, progress, simulation_outputs
 from tactool.cli.record import record
 from tactool.sim.faces import FACE_NAMES  # numpy only: PyBullet is imported when recording
 
@@ -22,16 +21,7 @@ from tactool.sim.faces import FACE_NAMES  # numpy only: PyBullet is imported whe
     callback=positive,
     help="Scans, shifted horizontally to span the face's width.",
 )
-@seed_option
-@click.option(
-    "--out",
-    "out",
-    required=True,
-    type=click.Path(path_type=Path),
-    help="Folder for the recordings, one <Face>_<NN>.mcap per trajectory.",
-)
-@force_option
-@common_options
+@simulation_outputs("Folder for the recordings, one <Face>_<NN>.mcap per trajectory.")
 @click.pass_context
 def sim_face(ctx: click.Context, face: str, trajectories: int, seed: int, out: Path, force: bool) -> None:
     """Simulate the iCub hand scanning a face with its index and middle fingers.

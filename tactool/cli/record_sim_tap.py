@@ -6,8 +6,7 @@ from pathlib import Path
 
 import click
 
-from tactool.cli import common_options
-from tactool.cli._shared import force_option, progress, seed_option
+from tactool.cli._shared import progress, simulation_outputs
 from tactool.cli.record import record
 
 SCENARIOS = ("backward", "lateral", "across")  # tactool.sim.tap.SCENARIOS, without importing PyBullet for --help
@@ -23,16 +22,7 @@ SCENARIOS = ("backward", "lateral", "across")  # tactool.sim.tap.SCENARIOS, with
     "across: 11 taps stepping the pad centre from 5 mm inside the wall to 5 mm beyond "
     "the edge, 1 mm apart (for localisation).",
 )
-@seed_option
-@click.option(
-    "--out",
-    "out",
-    required=True,
-    type=click.Path(path_type=Path),
-    help="Folder for the recordings, one tap_NN.mcap per tap.",
-)
-@force_option
-@common_options
+@simulation_outputs("Folder for the recordings, one tap_NN.mcap per tap.")
 @click.pass_context
 def sim_tap(ctx: click.Context, scenario: str, seed: int, out: Path, force: bool) -> None:
     """Simulate the tap paper's xy-table rig: an iCub fingertip taps a plastic wall.

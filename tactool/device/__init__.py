@@ -18,7 +18,7 @@ from tactool.device.lines import (
     parse_jsonl_line,
     session_lines,
 )
-from tactool.device.source import DeviceClock, Ending, RecordReport, record_device, stop_on_signals
+from tactool.device.source import DeviceClock, Ending, RecordReport, progress_text, record_device, stop_on_signals
 
 __all__ = [
     "CsvParser",
@@ -40,6 +40,7 @@ __all__ = [
     "make_parser",
     "parse_end_line",
     "parse_jsonl_line",
+    "progress_text",
     "record_device",
     "serve_session",
     "session_lines",

@@ -80,9 +80,23 @@ class RecordReport:
     def rate_hz(self) -> float:
         return self.frames / self.seconds if self.seconds > 0 else 0.0
 
+    def summary(self) -> str:
+        """One line: the file, frames, duration and rate, the port and why the recording ended."""
+        skipped = f", {self.malformed} malformed lines skipped" if self.malformed else ""
+        return (
+            f"{self.path}: {self.frames} frames in {self.seconds:.1f} s ({self.rate_hz:.1f} Hz) "
+            f"from {self.port}, ended by {self.ending.value}{skipped}"
+        )
+
 
 #: A progress callback: ``progress(frames, rate_hz, malformed)``.
 Progress = Callable[[int, float, int], None]
+
+
+def progress_text(url: str, frames: int, rate_hz: float, malformed: int) -> str:
+    """The recorder's status line for a :data:`Progress` callback's arguments."""
+    skipped = f", {malformed} malformed" if malformed else ""
+    return f"{url}: {frames} frames, {rate_hz:.1f} Hz{skipped}"
 
 
 class DeviceClock:
