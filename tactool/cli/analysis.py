@@ -416,6 +416,32 @@ def run_crossval(ctx: click.Context, features: list[Any], spec: Any) -> Any:
         return do_crossval(features, spec, advance=advance)
 
 
+def _protocol_document(
+    ctx: click.Context,
+    paths: tuple[Path, ...],
+    options: dict[str, Any],
+    policy: Any,
+    save_json: Path | None,
+    force: bool,
+    document: Callable[[Any], Any],
+) -> tuple[Any, Any, list[Any]]:
+    """crossval and margin: run the protocol that ``options`` spell on the features of ``paths``.
+
+    Returns its document (``document(result)`` with the batch's skipped and partial files, also
+    written to ``save_json``), the protocol's result and the features.
+    """
+    from tactool.evaluate.crossval import CrossvalSpec
+    from tactool.io.batch import annotate
+
+    spec = CrossvalSpec.from_options(**options)  # the protocol's options, spelled as on the command line
+    check_outputs(save_json, force=force)
+    features, report = _load(ctx, paths, policy)
+    result = run_crossval(ctx, features, spec)
+    doc = annotate(document(result), report)
+    write_json(save_json, doc, force)
+    return doc, result, features
+
+
 @cli.command()
 @paths_argument
 @click.option(
@@ -473,15 +499,10 @@ def crossval(
       tactool crossval recordings/taps/lateral --threshold 0.9,0.99,0.999
       tactool crossval recordings/faces --runs 3 --save-json crossval.json && tactool view crossval.json
     """
-    from tactool.evaluate.crossval import CrossvalSpec
     from tactool.evaluate.render import format_crossval_report
-    from tactool.io.batch import annotate
 
-    spec = CrossvalSpec.from_options(**options)  # the protocol's options, spelled as on the command line
-    check_outputs(save_json, force=force)
-    features, report = _load(ctx, paths, batch_policy(allow_partial, skip_invalid))
-    summary = annotate(run_crossval(ctx, features, spec).summary, report)
-    write_json(save_json, summary, force)
+    policy = batch_policy(allow_partial, skip_invalid)
+    summary, _, features = _protocol_document(ctx, paths, options, policy, save_json, force, lambda r: r.summary)
     if as_json:
         emit_json(summary)
         return
@@ -519,17 +540,11 @@ def margin(
       tactool margin recordings/faces --runs 10 --jobs 2
       tactool margin features/faces --runs 2 --json
     """
-    from tactool.evaluate.crossval import CrossvalSpec
     from tactool.evaluate.margin import margins
     from tactool.evaluate.render import format_margins
-    from tactool.io.batch import annotate
 
-    spec = CrossvalSpec.from_options(**options)
-    check_outputs(save_json, force=force)
-    features, report = _load(ctx, paths, batch_policy(allow_partial, skip_invalid))
-    result = run_crossval(ctx, features, spec)
-    doc = annotate(margins(result.predictions), report)
-    write_json(save_json, doc, force)
+    policy = batch_policy(allow_partial, skip_invalid)
+    doc, result, _ = _protocol_document(ctx, paths, options, policy, save_json, force, lambda r: margins(r.predictions))
     if as_json:
         emit_json(doc)
         return
