@@ -6,6 +6,7 @@ subprocesses running the console script.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -16,10 +17,11 @@ import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
+from click.testing import CliRunner, Result
 
 from tactool.cli import cli
 from tactool.device import (
@@ -85,6 +87,36 @@ def emulator(original: Path, request: pytest.FixtureRequest) -> Iterator[DeviceE
         yield emu
         stop.set()
         thread.join(5)
+
+
+@contextlib.contextmanager
+def serving_one_client(session: Session, **emulator: Any) -> Iterator[DeviceEmulator]:
+    """A real emulator of ``session`` (``DeviceEmulator`` keywords) serving one client in a thread."""
+    with DeviceEmulator(session, **emulator) as emu:
+        threading.Thread(target=emu.serve, kwargs={"clients": 1}, daemon=True).start()
+        yield emu
+
+
+def record_csv_with_the_cli(original: Path, out: Path, **emulator: Any) -> tuple[Result, str]:
+    """`tactool record device --format csv --index 3` of ``original``, served at full speed by a real
+    emulator (``DeviceEmulator`` keywords); the CLI's result and the emulator's URL."""
+    with serving_one_client(read_session(original), speed=0, fmt="csv", **emulator) as emu:
+        args = ["--port", emu.url, "--label", "Doll1", "--format", "csv", "--index", "3", "--out", str(out)]
+        return CliRunner().invoke(cli, ["record", "device", *args]), emu.url
+
+
+@contextlib.contextmanager
+def emulate_device_process(original: Path, *options: str) -> Iterator[tuple[subprocess.Popen[str], str]]:
+    """`tactool emulate-device ORIGINAL --listen 127.0.0.1:0 --speed inf --clients 1 OPTIONS` as a
+    real subprocess, and the URL it listens on; killed on the way out if it is still running."""
+    cmd = [TACTOOL, "emulate-device", str(original), "--listen", "127.0.0.1:0", "--speed", "inf", "--clients", "1"]
+    proc = subprocess.Popen([*cmd, *options], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout is not None
+        yield proc, proc.stdout.readline().split()[-1]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
 
 
 class LineServer:
@@ -225,8 +257,7 @@ def test_round_trip_of_a_simulated_face_recording(tmp_path: Path) -> None:
     if not recordings:
         pytest.skip("recordings/faces/*.mcap not generated yet")
     want = read_session(recordings[0])
-    with DeviceEmulator(want, speed=0, fmt=LineFormat.JSONL) as emu:
-        threading.Thread(target=emu.serve, kwargs={"clients": 1}, daemon=True).start()
+    with serving_one_client(want, speed=0, fmt=LineFormat.JSONL) as emu:
         record_device(emu.url, tmp_path / "face.mcap", want.meta.label, encoding=want.taxel_encoding)
     got = read_session(tmp_path / "face.mcap")
     assert_same_streams(got, want)
@@ -234,55 +265,19 @@ def test_round_trip_of_a_simulated_face_recording(tmp_path: Path) -> None:
 
 
 def test_cli_round_trip_csv_ends_with_the_end_line_and_exit_0(original: Path, tmp_path: Path) -> None:
-    with DeviceEmulator(read_session(original), speed=0, fmt="csv") as emu:
-        threading.Thread(target=emu.serve, kwargs={"clients": 1}, daemon=True).start()
-        out = tmp_path / "cli.mcap"
-        result = CliRunner().invoke(
-            cli,
-            [
-                "record",
-                "device",
-                "--port",
-                emu.url,
-                "--label",
-                "Doll1",
-                "--format",
-                "csv",
-                "--index",
-                "3",
-                "--out",
-                str(out),
-            ],
-        )
+    out = tmp_path / "cli.mcap"
+    result, _ = record_csv_with_the_cli(original, out)
     assert result.exit_code == 0, result.output
     assert "ended by end of session" in result.stdout and not result.stderr
     assert_same_streams(read_session(out), read_session(original))
 
 
 def test_cli_round_trip_csv_drop_end_exits_3_with_one_line(original: Path, tmp_path: Path) -> None:
-    with DeviceEmulator(read_session(original), speed=0, fmt="csv", drop_end=True) as emu:
-        threading.Thread(target=emu.serve, kwargs={"clients": 1}, daemon=True).start()
-        out = tmp_path / "cli.mcap"
-        result = CliRunner().invoke(
-            cli,
-            [
-                "record",
-                "device",
-                "--port",
-                emu.url,
-                "--label",
-                "Doll1",
-                "--format",
-                "csv",
-                "--index",
-                "3",
-                "--out",
-                str(out),
-            ],
-        )
+    out = tmp_path / "cli.mcap"
+    result, url = record_csv_with_the_cli(original, out, drop_end=True)
     assert result.exit_code == 3, result.output
     lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith(f"tactool: error: {emu.url}: device disconnected")
+    assert len(lines) == 1 and lines[0].startswith(f"tactool: error: {url}: device disconnected")
     got = read_session(out)
     assert got.meta.index == 3
     assert_same_streams(got, read_session(original))
@@ -509,56 +504,17 @@ def test_sigkill_leaves_a_part_file_that_info_reads_and_recover_mends(emulator: 
 
 
 def test_emulate_device_cli_serves_one_client_then_exits(original: Path, tmp_path: Path) -> None:
-    proc = subprocess.Popen(
-        [
-            TACTOOL,
-            "emulate-device",
-            str(original),
-            "--listen",
-            "127.0.0.1:0",
-            "--speed",
-            "inf",
-            "--format",
-            "csv",
-            "--clients",
-            "1",
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        url = proc.stdout.readline().split()[-1]
+    with emulate_device_process(original, "--format", "csv") as (proc, url):
         assert url.startswith("socket://127.0.0.1:")
         assert record_device(url, tmp_path / "e.mcap", "Doll1", "csv").ending is Ending.END
         assert proc.wait(15) == 0
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    assert proc.stderr is not None
     assert "served 150 frames to 1 clients" in proc.stderr.read()
     assert_same_streams(read_session(tmp_path / "e.mcap"), read_session(original))
 
 
 def test_emulate_device_cli_drop_end_makes_the_recorder_exit_3(original: Path, tmp_path: Path) -> None:
-    proc = subprocess.Popen(
-        [
-            TACTOOL,
-            "emulate-device",
-            str(original),
-            "--listen",
-            "127.0.0.1:0",
-            "--speed",
-            "inf",
-            "--clients",
-            "1",
-            "--drop-end",
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        url = proc.stdout.readline().split()[-1]
+    with emulate_device_process(original, "--drop-end") as (proc, url):
         out = tmp_path / "d.mcap"
         rec = subprocess.run(
             [TACTOOL, "record", "device", "--port", url, "--label", "Doll1", "--out", str(out)],
@@ -567,9 +523,6 @@ def test_emulate_device_cli_drop_end_makes_the_recorder_exit_3(original: Path, t
             timeout=60,
         )
         assert proc.wait(15) == 0
-    finally:
-        if proc.poll() is None:
-            proc.kill()
     assert rec.returncode == 3, rec.stderr
     assert rec.stderr.count("\n") == 1 and "device disconnected" in rec.stderr
     assert_same_streams(read_session(out), read_session(original))  # every frame kept all the same
@@ -588,8 +541,7 @@ def test_end_line_round_trip_and_is_not_a_frame(fmt: LineFormat) -> None:
 
 def test_emulator_paces_frames_at_the_recorded_rate_times_speed(original: Path, tmp_path: Path) -> None:
     session = read_session(original)  # 150 frames 20 ms apart: 2.98 s, at speed 4: 0.75 s
-    with DeviceEmulator(session, speed=4.0) as emu:
-        threading.Thread(target=emu.serve, kwargs={"clients": 1}, daemon=True).start()
+    with serving_one_client(session, speed=4.0) as emu:
         start = time.monotonic()
         record_device(emu.url, tmp_path / "p.mcap", "Doll1")
         elapsed = time.monotonic() - start
