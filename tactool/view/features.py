@@ -269,7 +269,7 @@ def true_profiles(fs: FeatureSet, session: Session | None) -> dict[str, np.ndarr
     offset and the hand's z stand in for both (an approximation: the pads are above the hand
     and either side of the offset)."""
     z_hand = np.asarray(fs.coordinate, dtype=np.float64)
-    tips = None if session is None else surfaces.fingertip_positions(session)
+    tips = None if session is None else surfaces.compute_fingertips(session)
     out: dict[str, np.ndarray] = {}
     if tips is not None and session is not None:  # tips come from a session
         t, pads = tips  # (N,), (N, F, 3)

@@ -214,7 +214,7 @@ def _log_pose(rec: rr.RecordingStream, entry: SessionEntry, session: Session, t0
         f"{entry.path}/scene/hand", indexes=indexes, columns=rr.Points3D.columns(positions=session.position)
     )
     rec.log(f"{entry.path}/scene/hand", rr.Points3D.from_fields(radii=0.003), static=True)
-    tips = surfaces.fingertip_positions(session)
+    tips = surfaces.compute_fingertips(session)
     if tips is None:
         return
     t_ns, positions = tips  # (N,), (N, F, 3)

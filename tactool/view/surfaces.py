@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import functools
 import logging
-import weakref
 from pathlib import Path
 from typing import Any
 
@@ -81,23 +80,11 @@ def _hand_urdf() -> Path | None:
         return None
 
 
-_TIPS: dict[int, tuple[Any, tuple[np.ndarray, np.ndarray] | None]] = {}
-
-
-def fingertip_positions(session: Session) -> tuple[np.ndarray, np.ndarray] | None:
-    """:func:`compute_fingertips`, computed once per session object (recordings and features both use it)."""
-    hit = _TIPS.get(id(session))
-    if hit is not None and hit[0]() is session:
-        return hit[1]
-    result = compute_fingertips(session)
-    _TIPS[id(session)] = (weakref.ref(session), result)
-    return result
-
-
 def compute_fingertips(session: Session) -> tuple[np.ndarray, np.ndarray] | None:
     """Fingertip pad centres over time, ``(t_ns (N,), positions (N, F, 3) metres)``, by forward
     kinematics of the simulator's own hand model (its URDF, in numpy: :mod:`tactool.view.kinematics`)
-    from the recorded hand pose and joint angles.
+    from the recorded hand pose and joint angles. Computed from the recording at every call
+    (about a millisecond for a 10 s scan), so nothing is cached per session.
 
     None when the recording is not from that hand model (a device, another simulator): then
     only the hand's path is shown."""
