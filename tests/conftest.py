@@ -12,6 +12,18 @@ from tactool.session import SIM_EPOCH_NS, Experiment, Session, SessionMeta, Sour
 
 ROOT = Path(__file__).resolve().parent.parent
 RECORDINGS = ROOT / "recordings"
+#: The scanning fingers' joints of the iCub hand model, in the order the face simulator records them.
+HAND_JOINTS = (
+    "l_hand_index_proximal_joint",
+    "l_hand_index_distal_joint",
+    "l_hand_medium_proximal_joint",
+    "l_hand_medium_distal_joint",
+)
+
+
+def sim_stamps(n: int, period_ms: int = 20) -> np.ndarray:
+    """``n`` timestamps (ns) from SIM_EPOCH_NS, ``period_ms`` apart: 50 Hz by default."""
+    return SIM_EPOCH_NS + np.arange(n, dtype=np.int64) * period_ms * 1_000_000
 
 
 @pytest.fixture(autouse=True)
@@ -27,17 +39,11 @@ def make_session(seed: int = 0, n: int = 50, label: str = "Doll1", index: int = 
     """A small synthetic face-scan session with all three streams at 50 Hz."""
     print(f"make_session seed={seed}")
     rng = np.random.default_rng(seed)
-    t = SIM_EPOCH_NS + np.arange(n, dtype=np.int64) * 20_000_000
+    t = sim_stamps(n)
     z = np.linspace(0.3, 0.2, n)
+    params = {"offset_m": 0.01 * index, "distance_m": 0.05}
     return Session(
-        meta=SessionMeta(
-            label=label,
-            experiment=Experiment.FACE_SCAN,
-            index=index,
-            source=Source.SIM,
-            seed=seed,
-            params={"offset_m": 0.01 * index, "distance_m": 0.05},
-        ),
+        meta=SessionMeta(label, Experiment.FACE_SCAN, index, Source.SIM, seed, params),
         joint_names=("l_hand_index_proximal_joint", "l_hand_medium_proximal_joint"),
         joint_t=t,
         joint_position=rng.uniform(0, 1.5, (n, 2)),

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from conftest import HAND_JOINTS, sim_stamps
 from tactool.io import write_features
 from tactool.session import SIM_EPOCH_NS, Experiment, FeatureSet, Session, SessionMeta, Source
 
@@ -78,7 +79,7 @@ def raw_scan(
     """A raw face scan at 50 Hz: z from 0.30 m down by ``travel`` at a non-constant speed,
     index/middle proximal angles θ = asin(profile), distal coupled (equal), small angle noise."""
     rng = np.random.default_rng(seed)
-    t = SIM_EPOCH_NS + np.arange(T, dtype=np.int64) * 20_000_000
+    t = sim_stamps(T)
     s = np.linspace(0, 1, T)
     z = 0.30 - travel * (s + 0.1 * np.sin(2 * np.pi * s) / (2 * np.pi))  # speed varies, still monotonic
     offset = 0.01 * index
@@ -86,20 +87,8 @@ def raw_scan(
     theta = theta + rng.normal(0, noise, theta.shape)
     joints = np.column_stack([theta[:, 0], theta[:, 0], theta[:, 1], theta[:, 1]])
     return Session(
-        meta=SessionMeta(
-            label=label,
-            experiment=Experiment.FACE_SCAN,
-            index=index,
-            source=Source.SIM,
-            seed=seed,
-            params={"offset_m": offset},
-        ),
-        joint_names=(
-            "l_hand_index_proximal_joint",
-            "l_hand_index_distal_joint",
-            "l_hand_medium_proximal_joint",
-            "l_hand_medium_distal_joint",
-        ),
+        meta=SessionMeta(label, Experiment.FACE_SCAN, index, Source.SIM, seed, {"offset_m": offset}),
+        joint_names=HAND_JOINTS,
         joint_t=t,
         joint_position=joints,
         pose_t=t,

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from tactool.session import SIM_EPOCH_NS, Experiment, Session, SessionMeta, Source, TaxelEncoding
+from conftest import sim_stamps
+from tactool.session import Experiment, Session, SessionMeta, Source, TaxelEncoding
 
 #: Mean contact pressure (raw units below the no-contact level) of each taxel, per class:
 #: the edge presses taxels 2 and 10 harder, as in the tap paper's Fig. 4.
@@ -37,7 +38,7 @@ def make_tap_session(
     """
     rng = np.random.default_rng(seed)
     m = pre + contact + post
-    t = SIM_EPOCH_NS + np.arange(m, dtype=np.int64) * 20_000_000
+    t = sim_stamps(m)
     level = 244.0 - offset - np.linspace(0.0, 1.0, m)[:, None] * rng.uniform(0.2, 1.0, 12) * drift  # (M, 12)
     profile = np.zeros(m)
     profile[pre : pre + contact] = 1.0
@@ -49,12 +50,7 @@ def make_tap_session(
     raw = np.clip(np.round(raw), 0, 244)
     return Session(
         meta=SessionMeta(
-            label=label,
-            experiment=Experiment.TAP,
-            index=index,
-            source=Source.SIM,
-            seed=seed,
-            params={"x_mm": float(index), "scenario": "synthetic"},
+            label, Experiment.TAP, index, Source.SIM, seed, {"x_mm": float(index), "scenario": "synthetic"}
         ),
         finger_names=("index",),
         taxel_encoding=TaxelEncoding.CAPACITIVE_0_244,

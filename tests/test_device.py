@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner, Result
 
+from conftest import sim_stamps
 from tactool.cli import cli
 from tactool.device import (
     CsvParser,
@@ -42,7 +43,7 @@ from tactool.device import (
 from tactool.errors import DeviceDisconnected, DeviceError, OutputError
 from tactool.io import file_info, read_session, write_session
 from tactool.io.writer import session_frames
-from tactool.session import SIM_EPOCH_NS, Experiment, Session, SessionMeta, Source, TaxelEncoding
+from tactool.session import Experiment, Session, SessionMeta, Source, TaxelEncoding
 
 ROOT = Path(__file__).resolve().parents[1]
 TACTOOL = str(Path(sys.executable).with_name("tactool"))
@@ -54,7 +55,7 @@ def small_session(n: int = 150, seed: int = SEED, period_ms: int = 20) -> Sessio
     """A face-scan-like session at 50 Hz: 4 joints, 2 fingertips x 12 taxels, a pose; some frames lack streams."""
     print(f"seed={seed}")
     rng = np.random.default_rng(seed)
-    t = SIM_EPOCH_NS + np.arange(n, dtype=np.int64) * period_ms * 1_000_000
+    t = sim_stamps(n, period_ms)
     taxel_t = t[::2]  # taxels at half the rate: frames without taxels must survive the trip
     return Session(
         meta=SessionMeta(label="Doll1", experiment=Experiment.FACE_SCAN, seed=seed),

@@ -18,44 +18,25 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from conftest import HAND_JOINTS, sim_stamps
 from tactool.cli import cli
 from tactool.io import write_session
-from tactool.session import SIM_EPOCH_NS, Experiment, Session, SessionMeta, TaxelEncoding
+from tactool.session import Experiment, Session, SessionMeta, TaxelEncoding
 
 SEED = 20261213
 REPO = Path(__file__).resolve().parent.parent
 RECORDINGS = REPO / "recordings"
-JOINTS = (
-    "l_hand_index_proximal_joint",
-    "l_hand_index_distal_joint",
-    "l_hand_medium_proximal_joint",
-    "l_hand_medium_distal_joint",
-)
-
-
-@pytest.fixture(autouse=True)
-def offline(tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest.MonkeyPatch) -> None:
-    home = tmp_path_factory.mktemp("xdg")
-    monkeypatch.setenv("CI", "1")
-    monkeypatch.setenv("XDG_CONFIG_HOME", str(home / "config"))
-    monkeypatch.setenv("XDG_DATA_HOME", str(home / "data"))
 
 
 def face_session(label: str, index: int, n: int, rng: np.random.Generator) -> Session:
     """A face scan: the hand moves down 15 cm at 50 Hz while the fingers follow a bumpy profile."""
-    t = SIM_EPOCH_NS + np.arange(n, dtype=np.int64) * 20_000_000
+    t = sim_stamps(n)
     z = np.linspace(0.20, 0.05, n)
     prox = 0.5 + 0.2 * np.sin(40 * z + index) + rng.normal(0, 0.002, n)
     q = np.column_stack([prox, 1.1 * prox, prox + 0.1, 1.1 * (prox + 0.1)])
     return Session(
-        meta=SessionMeta(
-            label=label,
-            experiment=Experiment.FACE_SCAN,
-            index=index,
-            seed=SEED,
-            params={"horizontal_offset_m": 0.01 * index},
-        ),
-        joint_names=JOINTS,
+        meta=SessionMeta(label, Experiment.FACE_SCAN, index, seed=SEED, params={"horizontal_offset_m": 0.01 * index}),
+        joint_names=HAND_JOINTS,
         joint_t=t,
         joint_position=q,
         finger_names=("index", "middle"),
@@ -69,16 +50,12 @@ def face_session(label: str, index: int, n: int, rng: np.random.Generator) -> Se
 
 def tap_session(label: str, index: int, n: int, rng: np.random.Generator) -> Session:
     """One tap: capacitive readings, 244 without contact, falling by ~80 during the contact."""
-    t = SIM_EPOCH_NS + np.arange(n, dtype=np.int64) * 20_000_000
+    t = sim_stamps(n)
     raw = 243.0 - rng.uniform(0, 1, (n, 1, 12))
     raw[n // 3 : 2 * n // 3, 0, :] -= 80.0 if label == "plane" else np.linspace(20, 120, 12)
     return Session(
         meta=SessionMeta(
-            label=label,
-            experiment=Experiment.TAP,
-            index=index,
-            seed=SEED,
-            params={"x_mm": float(index), "scenario": "backward"},
+            label, Experiment.TAP, index, seed=SEED, params={"x_mm": float(index), "scenario": "backward"}
         ),
         joint_names=("table_x", "table_y", "table_z"),
         joint_t=t,
@@ -90,6 +67,37 @@ def tap_session(label: str, index: int, n: int, rng: np.random.Generator) -> Ses
         pose_t=t,
         position=np.column_stack([np.full(n, index / 1000), np.zeros(n), np.zeros(n)]),
     )
+
+
+def crossval_document(runs: int) -> dict:
+    """A face crossval --json of ``runs`` runs: Doll1 right half the time, HOAP always."""
+    return {
+        "classifier": "hmm",
+        "protocol": "leave-one-out",
+        "runs": runs,
+        "labels": ["Doll1", "HOAP"],
+        "accuracy": 0.75,
+        "per_label": {
+            "Doll1": {"accuracy": 0.5, "median": 0.5, "q1": 0.25, "q3": 0.75, "min": 0.0, "max": 1.0},
+            "HOAP": {"accuracy": 1.0, "median": 1.0, "q1": 1.0, "q3": 1.0, "min": 1.0, "max": 1.0},
+        },
+        "misclassified": {"mean": 1.0, "std": 1.0, "best_run": 0},
+        "confusion": {"labels": ["Doll1", "HOAP"], "counts": [[runs, runs], [0, 2 * runs]]},
+        "trajectories": [{"file": "a.mcap", "label": "Doll1", "correct_runs": 1, "predicted": {"HOAP": runs - 1}}],
+        "seconds": 1.0,
+    }
+
+
+def margin_document(**hoap: float) -> dict:
+    """A margin --json: Doll1 barely right, HOAP by far; ``hoap`` adds to HOAP's row (std_of_run_means)."""
+    return {
+        "per_label": {"Doll1": {"mean": 2.0, "std": 3.0}, "HOAP": {"mean": 500.0, "std": 10.0, **hoap}},
+        "trajectories": [
+            {"file": "d0.mcap", "label": "Doll1", "margins": [5.0, 4.0]},
+            {"file": "d1.mcap", "label": "Doll1", "margins": [-1.5, 2.0]},
+            {"file": "h0.mcap", "label": "HOAP", "margins": [510.0, 490.0]},
+        ],
+    }
 
 
 @pytest.fixture(scope="module")
@@ -106,29 +114,7 @@ def dataset(tmp_path_factory: pytest.TempPathFactory) -> dict:
     for i, label in enumerate(("plane", "plane", "edge", "edge")):
         sessions[f"/taps/backward/{label}/tap_{i:02d}"] = s = tap_session(label, i, 90, rng)
         write_session(root / "rec" / "taps" / "backward" / f"tap_{i:02d}.mcap", s)
-    crossval = {
-        "classifier": "hmm",
-        "protocol": "leave-one-out",
-        "runs": 2,
-        "labels": ["Doll1", "HOAP"],
-        "accuracy": 0.75,
-        "per_label": {
-            "Doll1": {"accuracy": 0.5, "median": 0.5, "q1": 0.25, "q3": 0.75, "min": 0.0, "max": 1.0},
-            "HOAP": {"accuracy": 1.0, "median": 1.0, "q1": 1.0, "q3": 1.0, "min": 1.0, "max": 1.0},
-        },
-        "misclassified": {"mean": 1.0, "std": 1.0, "best_run": 0},
-        "confusion": {"labels": ["Doll1", "HOAP"], "counts": [[2, 2], [0, 4]]},
-        "trajectories": [{"file": "a.mcap", "label": "Doll1", "correct_runs": 1, "predicted": {"HOAP": 1}}],
-        "seconds": 1.0,
-    }
-    margin = {
-        "per_label": {"Doll1": {"mean": 2.0, "std": 3.0}, "HOAP": {"mean": 500.0, "std": 10.0}},
-        "trajectories": [
-            {"file": "d0.mcap", "label": "Doll1", "margins": [5.0, 4.0]},
-            {"file": "d1.mcap", "label": "Doll1", "margins": [-1.5, 2.0]},
-            {"file": "h0.mcap", "label": "HOAP", "margins": [510.0, 490.0]},
-        ],
-    }
+    crossval, margin = crossval_document(runs=2), margin_document()
     taps = {
         "classifier": "histogram",
         "protocol": "first-tap",

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from test_view import SEED, face_session, tap_session
+from test_view import SEED, crossval_document, face_session, margin_document, tap_session
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -67,30 +67,7 @@ def small_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
             write_session(root / "faces" / label / f"{label}_{i:02d}.mcap", face_session(label, i, 140, rng))
     for i, label in enumerate(("plane", "plane", "edge", "edge")):
         write_session(root / "taps" / "backward" / f"tap_{i:02d}.mcap", tap_session(label, i, 90, rng))
-    crossval = {
-        "classifier": "hmm",
-        "protocol": "leave-one-out",
-        "runs": 3,
-        "labels": ["Doll1", "HOAP"],
-        "accuracy": 0.75,
-        "per_label": {
-            "Doll1": {"accuracy": 0.5, "median": 0.5, "q1": 0.25, "q3": 0.75, "min": 0.0, "max": 1.0},
-            "HOAP": {"accuracy": 1.0, "median": 1.0, "q1": 1.0, "q3": 1.0, "min": 1.0, "max": 1.0},
-        },
-        "confusion": {"labels": ["Doll1", "HOAP"], "counts": [[3, 3], [0, 6]]},
-        "trajectories": [{"file": "a.mcap", "label": "Doll1", "correct_runs": 1, "predicted": {"HOAP": 2}}],
-    }
-    margin = {
-        "per_label": {
-            "Doll1": {"mean": 2.0, "std": 3.0},
-            "HOAP": {"mean": 500.0, "std": 10.0, "std_of_run_means": 4.0},
-        },
-        "trajectories": [
-            {"file": "d0.mcap", "label": "Doll1", "margins": [5.0, 4.0]},
-            {"file": "d1.mcap", "label": "Doll1", "margins": [-1.5, 2.0]},
-            {"file": "h0.mcap", "label": "HOAP", "margins": [510.0, 490.0]},
-        ],
-    }
+    crossval, margin = crossval_document(runs=3), margin_document(std_of_run_means=4.0)
     (root / "crossval.json").write_text(json.dumps(crossval))
     (root / "margin.json").write_text(json.dumps(margin))
     return root
