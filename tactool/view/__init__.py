@@ -85,7 +85,9 @@ def build_recording(paths: Iterable[str | Path] | Inputs, recording: rr.Recordin
     inputs = paths if isinstance(paths, Inputs) else load_inputs(paths)
     contents = Contents()
     contents.sessions, contents.surfaces, contents.first_taps = log_recordings(recording, inputs.sessions)
-    contents.features = log_features(recording, gather(inputs.features, inputs.sessions))
+    # the fingertip paths drawn in the scenes serve the true profiles too: computed once a session
+    tips = {path: entry.fingertips for (path, _), entry in zip(inputs.sessions, contents.sessions, strict=True)}
+    contents.features = log_features(recording, gather(inputs.features, inputs.sessions), tips)
     contents.feature_figures = log_feature_figures(recording, contents.features)
     contents.results = log_results(recording, inputs.results)
     recording.send_blueprint(build_blueprint(contents))

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import hashlib
 import logging
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, cast
@@ -44,6 +45,7 @@ from tactool.session import Experiment, FeatureSet, Session
 from tactool.view import plot, surfaces
 from tactool.view.inputs import entity_name, session_path
 from tactool.view.recordings import joints_by_finger, start_ns
+from tactool.view.surfaces import Fingertips
 
 log = logging.getLogger(__name__)
 
@@ -189,15 +191,25 @@ def feature_path(fs: FeatureSet, path: Path) -> str:
     return "/features" + session_path(fs.meta, path)
 
 
-def log_features(rec: rr.RecordingStream, items: list[tuple[Path, FeatureSet, Session | None]]) -> list[FeatureEntry]:
-    """Log every feature sequence (see the module docstring). Returns what was logged."""
+def log_features(
+    rec: rr.RecordingStream,
+    items: list[tuple[Path, FeatureSet, Session | None]],
+    fingertips: Mapping[Path, Fingertips | None] | None = None,
+) -> list[FeatureEntry]:
+    """Log every feature sequence (see the module docstring). Returns what was logged.
+
+    ``fingertips``: the fingertip paths already computed for the raw sessions, by their path
+    (:attr:`tactool.view.recordings.SessionEntry.fingertips`); the others are computed here.
+    """
+    known = fingertips or {}
     labels = list(dict.fromkeys(fs.meta.label for _, fs, _ in items))
     entries = []
     for path, fs, session in items:
         entry = FeatureEntry(feature_path(fs, path), fs.meta.label, fs.meta.index, fs.meta.experiment)
         color = label_color(labels, fs.meta.label)
         if fs.meta.experiment is Experiment.FACE_SCAN:
-            _log_face(rec, entry, fs, session, color)
+            tips = known[path] if path in known else None if session is None else surfaces.compute_fingertips(session)
+            _log_face(rec, entry, fs, session, tips, color)
         else:
             _log_tap(rec, entry, fs)
         entries.append(entry)
@@ -205,12 +217,17 @@ def log_features(rec: rr.RecordingStream, items: list[tuple[Path, FeatureSet, Se
 
 
 def _log_face(
-    rec: rr.RecordingStream, entry: FeatureEntry, fs: FeatureSet, session: Session | None, color: list[int]
+    rec: rr.RecordingStream,
+    entry: FeatureEntry,
+    fs: FeatureSet,
+    session: Session | None,
+    tips: Fingertips | None,
+    color: list[int],
 ) -> None:
     name = entry.path.rsplit("/", 1)[-1]
     z = fs.coordinate  # (G,) metres
     index = [z_index(z), *time_of_z(z, session)]
-    truth = true_profiles(fs, session)
+    truth = true_profiles(fs, session, tips)
     entry.z_m = np.asarray(z, dtype=np.float64)
     for c, channel in enumerate(fs.channel_names):
         slope = fs.values[:, c]  # (G,)
@@ -261,15 +278,15 @@ def time_of_z(z_m: np.ndarray, session: Session | None) -> list[rr.TimeColumn]:
     return [rr.TimeColumn("time", duration=np.interp(z_m, hz, t))]
 
 
-def true_profiles(fs: FeatureSet, session: Session | None) -> dict[str, np.ndarray]:
+def true_profiles(fs: FeatureSet, session: Session | None, tips: Fingertips | None) -> dict[str, np.ndarray]:
     """The true face depth (m) under each finger at the feature grid's hand heights (G,).
 
-    With the raw simulated session, the fingertip pads' own path (forward kinematics) gives
-    each finger's x and the pad's z for every hand z; without it, the trajectory's horizontal
-    offset and the hand's z stand in for both (an approximation: the pads are above the hand
-    and either side of the offset)."""
+    With the raw simulated session and its fingertip pads' own path ``tips`` (forward
+    kinematics, :func:`tactool.view.surfaces.compute_fingertips`), each finger's x and the
+    pad's z for every hand z; without them, the trajectory's horizontal offset and the hand's
+    z stand in for both (an approximation: the pads are above the hand and either side of the
+    offset)."""
     z_hand = np.asarray(fs.coordinate, dtype=np.float64)
-    tips = None if session is None else surfaces.compute_fingertips(session)
     out: dict[str, np.ndarray] = {}
     if tips is not None and session is not None:  # tips come from a session
         t, pads = tips  # (N,), (N, F, 3)

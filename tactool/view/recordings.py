@@ -63,6 +63,9 @@ class SessionEntry:
     has_pose: bool = False
     slot: int = 0  # its column in the taxel layout view
     joints_per_finger: int = 1
+    #: The fingertip pads' path drawn in the scene, (t_ns (N,), positions (N, F, 3) m), or None
+    #: (:func:`tactool.view.surfaces.compute_fingertips`); the features' true profiles reuse it.
+    fingertips: surfaces.Fingertips | None = None
 
 
 def pressure(session: Session) -> np.ndarray:
@@ -214,7 +217,7 @@ def _log_pose(rec: rr.RecordingStream, entry: SessionEntry, session: Session, t0
         f"{entry.path}/scene/hand", indexes=indexes, columns=rr.Points3D.columns(positions=session.position)
     )
     rec.log(f"{entry.path}/scene/hand", rr.Points3D.from_fields(radii=0.003), static=True)
-    tips = surfaces.compute_fingertips(session)
+    entry.fingertips = tips = surfaces.compute_fingertips(session)
     if tips is None:
         return
     t_ns, positions = tips  # (N,), (N, F, 3)

@@ -80,11 +80,16 @@ def _hand_urdf() -> Path | None:
         return None
 
 
-def compute_fingertips(session: Session) -> tuple[np.ndarray, np.ndarray] | None:
+#: Fingertip pad centres over time: ``(t_ns (N,), positions (N, F, 3) metres)``.
+Fingertips = tuple[np.ndarray, np.ndarray]
+
+
+def compute_fingertips(session: Session) -> Fingertips | None:
     """Fingertip pad centres over time, ``(t_ns (N,), positions (N, F, 3) metres)``, by forward
     kinematics of the simulator's own hand model (its URDF, in numpy: :mod:`tactool.view.kinematics`)
     from the recorded hand pose and joint angles. Computed from the recording at every call
-    (about a millisecond for a 10 s scan), so nothing is cached per session.
+    (about a millisecond for a 10 s scan); :func:`tactool.view.build_recording` computes it
+    once per session and hands it on.
 
     None when the recording is not from that hand model (a device, another simulator): then
     only the hand's path is shown."""
