@@ -117,13 +117,7 @@ def test_threshold_decision_at_n_does_not_change_when_later_samples_do(seed: int
         for threshold in (0.99, 0.999999):
             predicted, posterior, used = classify_until_sure(model, preprocess_tap(session), threshold)
             # Streamed: one raw sample at a time, the decision at the first sure sample.
-            online = OnlineTap(
-                baseline_samples=DEFAULTS["baseline_samples"],
-                guard=DEFAULTS["guard"],
-                edge_samples=DEFAULTS["edge_samples"],
-                noise_k=DEFAULTS["noise_k"],
-                min_rise=DEFAULTS["min_rise"],
-            )
+            online = OnlineTap.from_params(DEFAULTS)
             rows, decided = [], None
             for t, raw_row in enumerate(to_pressure(session.taxels[:, 0, :], session.taxel_encoding)):
                 out = online.push(raw_row)

@@ -39,6 +39,7 @@ recorded seconds later, so decisions taken on them (``--threshold``) are not cau
 from __future__ import annotations
 
 import logging
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -159,6 +160,20 @@ class OnlineTap:
         self.baseline: np.ndarray | None = None  # frozen at the onset
         self.onset: int | None = None
 
+    @classmethod
+    def from_params(cls, params: Mapping[str, Any]) -> OnlineTap:
+        """A fresh compensator with the settings of :func:`preprocess_tap`'s parameters
+        (``baseline_samples``, ``guard``, ``edge_samples``, ``noise_k``, ``min_rise``,
+        ``compensate_drift``), e.g. :data:`DEFAULTS`."""
+        return cls(
+            baseline_samples=int(params["baseline_samples"]),
+            guard=int(params["guard"]),
+            edge_samples=int(params["edge_samples"]),
+            noise_k=float(params["noise_k"]),
+            min_rise=float(params["min_rise"]),
+            compensate=bool(params["compensate_drift"]),
+        )
+
     def push(self, p_t: np.ndarray) -> np.ndarray | None:
         p_t = np.asarray(p_t, dtype=np.float64)
         t = len(self.seen)
@@ -192,30 +207,14 @@ class OnlineTap:
         return out
 
 
-def causal_pressure(
-    p: np.ndarray,
-    *,
-    baseline_samples: int,
-    guard: int,
-    edge_samples: int,
-    noise_k: float,
-    min_rise: float,
-    compensate: bool = True,
-    path: str | None = None,
-) -> tuple[np.ndarray, int]:
-    """Pressure ``p`` (M, D) compensated causally, and the onset sample: :class:`OnlineTap` run
-    over the recording. Before the onset each sample is compensated with the running baseline.
+def causal_pressure(p: np.ndarray, tap: OnlineTap, path: str | None = None) -> tuple[np.ndarray, int]:
+    """Pressure ``p`` (M, D) compensated causally, and the onset sample: the fresh compensator
+    ``tap`` run over the recording. Before the onset each sample is compensated with the
+    running baseline.
 
     Raises FeatureError when no onset is found.
     """
-    tap = OnlineTap(
-        baseline_samples=baseline_samples,
-        guard=guard,
-        edge_samples=edge_samples,
-        noise_k=noise_k,
-        min_rise=min_rise,
-        compensate=compensate,
-    )
+    compensate = tap.compensate
     for row in p:
         if tap.push(row) is not None:
             break
@@ -292,16 +291,7 @@ def preprocess_tap(session: Session, **params: Any) -> FeatureSet:
     if mode not in BASELINES:
         raise FeatureError(f"unknown drift baseline {mode!r} (choose from {', '.join(BASELINES)})", path)
     if mode == "before":
-        pressure, start = causal_pressure(
-            p,
-            baseline_samples=int(opts["baseline_samples"]),
-            guard=int(opts["guard"]),
-            edge_samples=int(opts["edge_samples"]),
-            noise_k=float(opts["noise_k"]),
-            min_rise=float(opts["min_rise"]),
-            compensate=bool(opts["compensate_drift"]),
-            path=path,
-        )
+        pressure, start = causal_pressure(p, OnlineTap.from_params(opts), path)
         stop = None
         first = min(start, m - window)  # only the recording's length, never a later sample's value
     else:
