@@ -66,18 +66,16 @@ class TactoolGroup(click.Group):
             ) from exc
 
 
-def _set_debug(ctx: click.Context, _param: click.Parameter, value: bool) -> bool:
-    if value:
-        ctx.meta["tactool.debug"] = True
-        _configure_logging(ctx)
-    return value
+def _flag_in_meta(key: str) -> Callable[[click.Context, click.Parameter, bool], bool]:
+    """A callback for an eager flag: set ``ctx.meta[key]`` and configure logging at once."""
 
+    def callback(ctx: click.Context, _param: click.Parameter, value: bool) -> bool:
+        if value:
+            ctx.meta[key] = True
+            _configure_logging(ctx)
+        return value
 
-def _set_quiet(ctx: click.Context, _param: click.Parameter, value: bool) -> bool:
-    if value:
-        ctx.meta["tactool.quiet"] = True
-        _configure_logging(ctx)
-    return value
+    return callback
 
 
 def _configure_logging(ctx: click.Context) -> None:
@@ -98,23 +96,14 @@ def _configure_logging(ctx: click.Context) -> None:
 
 def common_options(fn: F) -> F:
     """--debug and --quiet, accepted by every command as well as by the group."""
-    fn = click.option(
-        "--quiet",
-        "-q",
-        is_flag=True,
-        expose_value=False,
-        is_eager=True,
-        callback=_set_quiet,
-        help="No progress bars or warnings on stderr.",
-    )(fn)
-    fn = click.option(
-        "--debug",
-        is_flag=True,
-        expose_value=False,
-        is_eager=True,
-        callback=_set_debug,
-        help="Show debug logs, and a traceback on errors.",
-    )(fn)
+    for names, key, text in (
+        (("--quiet", "-q"), "tactool.quiet", "No progress bars or warnings on stderr."),
+        (("--debug",), "tactool.debug", "Show debug logs, and a traceback on errors."),
+    ):
+        flag = click.option(
+            *names, is_flag=True, expose_value=False, is_eager=True, callback=_flag_in_meta(key), help=text
+        )
+        fn = flag(fn)
     return fn
 
 
