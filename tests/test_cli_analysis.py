@@ -79,19 +79,8 @@ def test_preprocess_export_train_classify_on_raw_scans(raw_dir, tmp_path) -> Non
 def test_crossval_and_margin_json_follow_the_contract(tmp_path) -> None:
     write_hmm_features(tmp_path, n=3, T=40, seed=SEED)
     doc = json.loads(run("crossval", tmp_path, "--runs", "2", *SMALL, "--json"))
-    for key in (
-        "classifier",
-        "protocol",
-        "runs",
-        "labels",
-        "accuracy",
-        "per_label",
-        "misclassified",
-        "confusion",
-        "trajectories",
-        "seconds",
-    ):
-        assert key in doc
+    contract = {"classifier", "protocol", "runs", "labels", "accuracy", "per_label", "misclassified", "confusion"}
+    assert contract | {"trajectories", "seconds"} <= set(doc), sorted(set(doc))  # ../shared/CLI.md
     assert (doc["classifier"], doc["protocol"], doc["runs"]) == ("hmm", "leave-one-out", 2)
     assert set(doc["per_label"]["A"]) == {"accuracy", "median", "q1", "q3", "min", "max"}
     assert {"mean", "std", "best_run"} <= set(doc["misclassified"])
