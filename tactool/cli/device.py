@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 import sys
 from pathlib import Path
+from typing import Any
 
 import click
 
@@ -23,6 +24,12 @@ def _speed(_ctx: click.Context, param: click.Parameter, value: float) -> float:
     if math.isnan(value) or value < 0:
         raise click.BadParameter(f"must be 0 or more (0 or inf: as fast as possible), got {value}", param=param)
     return math.inf if value == 0 else value
+
+
+def _announce(url: str) -> None:
+    """Print the URL at once: a script (or the user) reads it to connect the recorder."""
+    click.echo(f"listening on {url}")
+    sys.stdout.flush()
 
 
 @cli.command("emulate-device")
@@ -58,16 +65,7 @@ def _speed(_ctx: click.Context, param: click.Parameter, value: float) -> float:
 )
 @allow_partial_option
 @common_options
-def emulate_device(
-    session_path: Path,
-    listen: tuple[str, int],
-    speed: float,
-    fmt: str,
-    loop: bool,
-    clients: int | None,
-    drop_end: bool,
-    allow_partial: bool,
-) -> None:
+def emulate_device(session_path: Path, listen: tuple[str, int], allow_partial: bool, **options: Any) -> None:
     """Serve a recording over TCP in the device line format, like a real device would stream it.
 
     One client at a time receives the session's frames at the recorded rate times --speed,
@@ -86,22 +84,6 @@ def emulate_device(
     from tactool.io import read_session
 
     session = read_session(session_path, allow_partial=allow_partial)
-
-    def listening(url: str) -> None:
-        click.echo(f"listening on {url}")
-        sys.stdout.flush()
-
     with stop_on_signals() as stop:
-        report = serve_session(
-            session,
-            *listen,
-            speed,
-            fmt,
-            loop=loop,
-            clients=clients,
-            stop=stop,
-            on_listening=listening,
-            name=str(session_path),
-            drop_end=drop_end,
-        )
-    click.echo(f"served {report.frames_sent} frames to {report.clients} clients", err=True)
+        report = serve_session(session, *listen, stop=stop, on_listening=_announce, name=str(session_path), **options)
+    click.echo(report.summary(), err=True)

@@ -34,6 +34,10 @@ class EmulatorReport:
     clients: int = 0
     frames_sent: int = 0
 
+    def summary(self) -> str:
+        """One line: how many frames went to how many clients."""
+        return f"served {self.frames_sent} frames to {self.clients} clients"
+
 
 class DeviceEmulator:
     """A TCP server, bound on construction (``port`` 0 picks a free one; see :attr:`address`).
