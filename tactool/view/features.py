@@ -39,8 +39,10 @@ import numpy as np
 import numpy.typing as npt
 import rerun as rr
 
-from tactool.errors import TactoolError
+from tactool.errors import FeatureError, TactoolError
 from tactool.io import read_session
+from tactool.preprocess import preprocess_session
+from tactool.preprocess.face import finger_joint_indices
 from tactool.session import Experiment, FeatureSet, Session
 from tactool.view import plot, surfaces
 from tactool.view.inputs import entity_name, session_path
@@ -152,17 +154,11 @@ def gather(
             session = source_session(fs, path)
         out.append((raw_path, fs, session))
     missing = [(k, ps) for k, ps in raw.items() if k not in seen and k[0] is Experiment.FACE_SCAN]
-    if missing:
+    for _key, (path, session) in missing:
         try:
-            from tactool.preprocess import preprocess_session
-        except ImportError:
-            log.info("tactool.preprocess is not available: face features are not shown")
-            return out
-        for _key, (path, session) in missing:
-            try:
-                out.append((path, preprocess_session(session), session))
-            except Exception as exc:  # one bad recording must not hide the rest
-                log.warning("%s: not preprocessed, its features are not shown: %s", path, exc)
+            out.append((path, preprocess_session(session), session))
+        except Exception as exc:  # one bad recording must not hide the rest
+            log.warning("%s: not preprocessed, its features are not shown: %s", path, exc)
     return out
 
 
@@ -314,10 +310,8 @@ def raw_joints(session: Session) -> dict[str, list[int]]:
     """The joint columns that the face preprocessing reads per finger (the proximal joint,
     :func:`tactool.preprocess.face.finger_joint_indices`), else every joint of the finger."""
     try:
-        from tactool.preprocess.face import finger_joint_indices
-
         return {f: [j] for f, j in finger_joint_indices(session.joint_names).items()}
-    except Exception:  # no face pipeline, or joints it does not recognise
+    except FeatureError:  # joints it does not recognise
         groups = joints_by_finger(session.joint_names, session.finger_names)
         groups.pop("other", None)
         return groups

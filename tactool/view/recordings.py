@@ -30,6 +30,7 @@ import numpy.typing as npt
 import rerun as rr
 
 from tactool import sensor
+from tactool.preprocess.tap import preprocess_tap
 from tactool.session import Experiment, Session, TaxelEncoding
 from tactool.view import surfaces
 from tactool.view.inputs import entity_name, group_path, session_path
@@ -324,12 +325,8 @@ def _tap_window_means(session: Session) -> np.ndarray | None:
     if not len(session.taxel_t):
         return None
     try:
-        from tactool.preprocess.tap import preprocess_tap
-
         means: npt.NDArray[np.float64] = preprocess_tap(session).values.mean(axis=0)
         return means
-    except ImportError:
-        pass
     except Exception as exc:  # a tap the preprocessing refuses still gets its raw bars
         log.info("first tap of %s: preprocessing failed (%s); raw pressure shown", session.meta.label, exc)
     p = pressure(session).reshape(len(session.taxel_t), -1)

@@ -1,7 +1,8 @@
-"""Face geometry for the 3D scene and the true profiles, from the simulator's own face definitions.
+"""Face geometry for the 3D scene and the true profiles, from the simulator's own face definitions,
+and the fingertip paths by forward kinematics of its hand model, both in numpy (no PyBullet).
 
-The face simulator (:mod:`tactool.sim.faces`) is imported lazily and guarded: recordings from a
-device, or a tactool without the simulator, still view, only without the surface.
+A recording of a face the simulator does not know (a device session's own label), or of another
+hand, is still viewed, only without the surface, the true profiles or the fingertip paths.
 """
 
 from __future__ import annotations
@@ -9,26 +10,22 @@ from __future__ import annotations
 import functools
 import logging
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
+from tactool.errors import InputError
 from tactool.session import Experiment, Session
+from tactool.sim import faces, hand  # numpy only: PyBullet is loaded when a simulator is made
 from tactool.view import kinematics
 
 log = logging.getLogger(__name__)
 
 
 @functools.cache
-def _face(label: str) -> Any | None:
-    try:
-        from tactool.sim import faces
-    except ImportError:
-        log.debug("tactool.sim.faces is not available: no face surfaces")
-        return None
+def _face(label: str) -> faces.FaceModel | None:
     try:
         return faces.load_face(label)
-    except Exception as exc:  # an unknown face name (a device session's own label)
+    except InputError as exc:  # an unknown face name (a device session's own label)
         log.debug("no face definition for %r: %s", label, exc)
         return None
 
@@ -38,17 +35,7 @@ def face_mesh(label: str) -> tuple[np.ndarray, np.ndarray] | None:
     face = _face(label)
     if face is None:
         return None
-    mesh = getattr(face, "mesh", None)
-    mesh = mesh() if callable(mesh) else mesh
-    if mesh is None:
-        return None
-    if isinstance(mesh, tuple):
-        vertices, triangles = mesh[:2]
-    else:
-        vertices = getattr(mesh, "vertices", None)
-        triangles = getattr(mesh, "triangles", getattr(mesh, "faces", None))
-    if vertices is None or triangles is None:
-        return None
+    vertices, triangles = face.mesh()
     return np.asarray(vertices, dtype=np.float64), np.asarray(triangles, dtype=np.uint32)
 
 
@@ -56,14 +43,10 @@ def true_profile(label: str, offset_m: float, z_m: np.ndarray) -> np.ndarray | N
     """Depth of the face surface along the vertical line at horizontal ``offset_m``, metres,
     at heights ``z_m`` (G,); None for a face the simulator does not know."""
     face = _face(label)
-    if face is None or not hasattr(face, "depth"):
+    if face is None:
         return None
     z = np.asarray(z_m, dtype=np.float64)
-    try:
-        return np.asarray(face.depth(np.full_like(z, offset_m), z), dtype=np.float64)
-    except Exception as exc:
-        log.debug("depth of %s failed: %s", label, exc)
-        return None
+    return np.asarray(face.depth(np.full_like(z, offset_m), z), dtype=np.float64)
 
 
 @functools.cache
@@ -71,8 +54,6 @@ def _hand_urdf() -> Path | None:
     """The hand model's URDF from icub-models (read as XML: no PyBullet), or None without it."""
     try:
         import icub_models
-
-        from tactool.sim import hand
 
         return Path(icub_models.get_model_file(hand.MODEL))
     except Exception as exc:  # no icub-models: the hand path is shown instead
@@ -94,10 +75,6 @@ def compute_fingertips(session: Session) -> Fingertips | None:
     None when the recording is not from that hand model (a device, another simulator): then
     only the hand's path is shown."""
     if session.meta.experiment is not Experiment.FACE_SCAN or not len(session.joint_t) or len(session.pose_t) < 2:
-        return None
-    try:
-        from tactool.sim import hand
-    except ImportError:
         return None
     if session.meta.params.get("hand_model") != hand.MODEL or tuple(session.joint_names) != hand.JOINT_NAMES:
         return None
