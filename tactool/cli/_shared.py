@@ -135,32 +135,20 @@ def emit_json(data: Any) -> None:
 
 
 # -- bad inputs: --allow-partial, --skip-invalid, --trust-edited (../shared/CLI.md, Additions) --------
-def allow_partial_option(fn: Any) -> Any:
-    return click.option(
-        "--allow-partial",
-        "allow_partial",
-        is_flag=True,
-        help="Analyse sessions that were not closed cleanly or stop short (a warning each; "
-        '"partial": true in JSON). Without it they are refused.',
-    )(fn)
+def _flag(name: str, help: str) -> Callable[[Any], Any]:
+    """An on/off option ``--some-name``, passed as ``some_name``."""
+    return click.option(name, name.removeprefix("--").replace("-", "_"), is_flag=True, help=help)
 
 
-def skip_invalid_option(fn: Any) -> Any:
-    return click.option(
-        "--skip-invalid",
-        "skip_invalid",
-        is_flag=True,
-        help='Go on past bad files: name each on stderr (and under "skipped" in JSON).',
-    )(fn)
-
-
-def trust_edited_option(fn: Any) -> Any:
-    return click.option(
-        "--trust-edited",
-        "trust_edited",
-        is_flag=True,
-        help="Accept a model file whose checksum does not match (a deliberate edit).",
-    )(fn)
+allow_partial_option = _flag(
+    "--allow-partial",
+    "Analyse sessions that were not closed cleanly or stop short (a warning each; "
+    '"partial": true in JSON). Without it they are refused.',
+)
+skip_invalid_option = _flag(
+    "--skip-invalid", 'Go on past bad files: name each on stderr (and under "skipped" in JSON).'
+)
+trust_edited_option = _flag("--trust-edited", "Accept a model file whose checksum does not match (a deliberate edit).")
 
 
 def batch_policy(allow_partial: bool = False, skip_invalid: bool = False) -> Any:
