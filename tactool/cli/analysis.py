@@ -66,6 +66,20 @@ def _grid_frac_options(fn: Any) -> Any:
     return fn
 
 
+def _feature_options(fn: Any) -> Any:
+    """What preprocess and export share: the preprocessing's options, bad files, --force,
+    --debug/--quiet, and the context."""
+    for deco in (click.pass_context, common_options, force_option, skip_invalid_option, allow_partial_option):
+        fn = deco(fn)
+    return _grid_frac_options(fn)
+
+
+def _steps(pipeline: dict[str, Any]) -> dict[str, Any]:
+    """The preprocessing's keyword parameters from its options: --lowess-robust unset is None
+    (the pipeline's default), not False."""
+    return {**pipeline, "lowess_robust": pipeline["lowess_robust"] or None}
+
+
 def _classifier_option(fn: Any) -> Any:
     return click.option(
         "--classifier",
@@ -156,23 +170,16 @@ def _single(value: str, name: str) -> int:
 @cli.command()
 @paths_argument
 @click.option("--out", "out", required=True, type=click.Path(path_type=Path), help="Folder for the feature files.")
-@_grid_frac_options
-@allow_partial_option
-@skip_invalid_option
-@force_option
-@common_options
-@click.pass_context
+@_feature_options
 def preprocess(
     ctx: click.Context,
+    /,
     paths: tuple[Path, ...],
     out: Path,
-    grid: int | None,
-    frac: float | None,
-    lowess_robust: bool | None,
-    baseline: str | None,
     allow_partial: bool,
     skip_invalid: bool,
     force: bool,
+    **pipeline: Any,
 ) -> None:
     """Turn raw recordings into feature files, one per session (OUT/<label>/<name>.mcap).
 
@@ -193,17 +200,8 @@ def preprocess(
 
     files = expand_paths(paths)
     with progress(ctx, len(files), "preprocessing") as advance:
-        written, report = preprocess_batch(
-            files,
-            out,
-            force=force,
-            advance=advance,
-            grid=grid,
-            frac=frac,
-            lowess_robust=lowess_robust or None,
-            baseline=baseline,
-            policy=batch_policy(allow_partial, skip_invalid),
-        )
+        policy = batch_policy(allow_partial, skip_invalid)
+        written, report = preprocess_batch(files, out, force=force, advance=advance, policy=policy, **_steps(pipeline))
     skipped = f", {len(report.skipped)} bad files skipped" if report.skipped else ""
     partial = f", {len(report.partial)} of them partial" if report.partial else ""
     click.echo(f"{len(written)} feature files written to {out}{partial}{skipped}")
@@ -213,24 +211,17 @@ def preprocess(
 @paths_argument
 @click.option("--format", "fmt", type=click.Choice(["csv"]), default="csv", show_default=True, help="Output format.")
 @click.option("--out", "out", type=click.Path(path_type=Path), default=None, help="Output file (default: stdout).")
-@_grid_frac_options
-@allow_partial_option
-@skip_invalid_option
-@force_option
-@common_options
-@click.pass_context
+@_feature_options
 def export(
     ctx: click.Context,
+    /,
     paths: tuple[Path, ...],
     fmt: str,
     out: Path | None,
-    grid: int | None,
-    frac: float | None,
-    lowess_robust: bool | None,
-    baseline: str | None,
     allow_partial: bool,
     skip_invalid: bool,
     force: bool,
+    **pipeline: Any,
 ) -> None:
     """Write features as a table: file,label,finger,g,z,value (one row per value).
 
@@ -245,16 +236,7 @@ def export(
     from tactool.io.export import features_csv, write_text
 
     check_outputs(out, force=force)
-    features, _report = _load(
-        ctx,
-        paths,
-        batch_policy(allow_partial, skip_invalid),
-        analyse=False,
-        grid=grid,
-        frac=frac,
-        lowess_robust=lowess_robust or None,
-        baseline=baseline,
-    )
+    features, _report = _load(ctx, paths, batch_policy(allow_partial, skip_invalid), analyse=False, **_steps(pipeline))
     text = features_csv(features)
     if out is None:
         sys.stdout.write(text)
