@@ -70,9 +70,14 @@ def view(
     target = v.ViewTarget(save, mode, bind, grpc_port, web_port, force)
     with progress(ctx, v.count_inputs(paths), "reading") as advance:
         shown = v.show(paths, target, advance=advance, allow_partial=allow_partial)
-    click.echo(shown.summary())
-    if shown.server is not None:
-        click.echo("press Ctrl-C to stop", err=True)
-        code = v.serve_until_stopped(shown.server)
-        if code is not None:
-            raise click.ClickException(f"the Rerun web server stopped (exit code {code})")
+    if shown.server is None:
+        click.echo(shown.summary())
+        return
+    code = v.serve_until_stopped(shown.server, announce=lambda: _announce(shown.summary()))
+    if code is not None:
+        raise click.ClickException(f"the Rerun web server stopped (exit code {code})")
+
+
+def _announce(summary: str) -> None:
+    click.echo(summary)
+    click.echo("press Ctrl-C to stop", err=True)

@@ -368,14 +368,18 @@ def show(
     return Shown(target, contents)
 
 
-def serve_until_stopped(server: subprocess.Popen[bytes]) -> int | None:
+def serve_until_stopped(server: subprocess.Popen[bytes], announce: Callable[[], None] | None = None) -> int | None:
     """Wait on a server from :func:`serve_viewer` until Ctrl-C (returns None) or until it exits
     by itself (returns its exit code), then stop it and everything it started.
 
-    Call from the main thread: a plain kill (SIGTERM) exits this process with 143, and stops
-    the web server too instead of leaving it behind."""
+    ``announce()`` tells the user where the page is: it runs once the server is guarded, so a
+    Ctrl-C that follows the announcement at once still stops it. Call from the main thread: a
+    plain kill (SIGTERM) exits this process with 143, and stops the web server too instead of
+    leaving it behind."""
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     try:
+        if announce is not None:
+            announce()
         return server.wait()
     except KeyboardInterrupt:
         return None
