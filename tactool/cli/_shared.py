@@ -62,6 +62,20 @@ def force_option(fn: Any) -> Any:
     return click.option("--force", is_flag=True, help="Overwrite existing outputs.")(fn)
 
 
+def simulation_outputs(out_help: str) -> Callable[[Any], Any]:
+    """What the simulated recordings share: --seed, --out FOLDER (``out_help``), --force, and
+    --debug/--quiet, in that order."""
+    from tactool.cli import common_options
+
+    def deco(fn: Any) -> Any:
+        fn = common_options(fn)
+        fn = force_option(fn)
+        fn = click.option("--out", "out", required=True, type=click.Path(path_type=Path), help=out_help)(fn)
+        return seed_option(fn)
+
+    return deco
+
+
 def paths_argument(fn: Any) -> Any:
     return click.argument("paths", nargs=-1, required=True, type=click.Path(path_type=Path))(fn)
 
@@ -91,37 +105,50 @@ def progress(ctx: click.Context, length: int, label: str) -> Iterator[Advance]:
         yield bar.update
 
 
+@contextlib.contextmanager
+def status_line(ctx: click.Context) -> Iterator[Callable[[str], None] | None]:
+    """A status line on stderr, rewritten in place and ended by a newline; None (no line) off a
+    terminal or with --quiet."""
+    if not show_progress(ctx):
+        yield None
+        return
+    try:
+        yield lambda text: click.echo(f"\r{text}   ", file=sys.stderr, nl=False)
+    finally:
+        click.echo(file=sys.stderr)
+
+
+def line_format_option(help: str) -> Callable[[Any], Any]:
+    """--format jsonl|csv: the device line format (docs/device.md)."""
+    return click.option(
+        "--format",
+        "fmt",
+        type=click.Choice(["jsonl", "csv"]),
+        default="jsonl",
+        show_default=True,
+        help=help,
+    )
+
+
 def emit_json(data: Any) -> None:
     click.echo(json.dumps(data, indent=2, sort_keys=False))
 
 
 # -- bad inputs: --allow-partial, --skip-invalid, --trust-edited (../shared/CLI.md, Additions) --------
-def allow_partial_option(fn: Any) -> Any:
-    return click.option(
-        "--allow-partial",
-        "allow_partial",
-        is_flag=True,
-        help="Analyse sessions that were not closed cleanly or stop short (a warning each; "
-        '"partial": true in JSON). Without it they are refused.',
-    )(fn)
+def _flag(name: str, help: str) -> Callable[[Any], Any]:
+    """An on/off option ``--some-name``, passed as ``some_name``."""
+    return click.option(name, name.removeprefix("--").replace("-", "_"), is_flag=True, help=help)
 
 
-def skip_invalid_option(fn: Any) -> Any:
-    return click.option(
-        "--skip-invalid",
-        "skip_invalid",
-        is_flag=True,
-        help='Go on past bad files: name each on stderr (and under "skipped" in JSON).',
-    )(fn)
-
-
-def trust_edited_option(fn: Any) -> Any:
-    return click.option(
-        "--trust-edited",
-        "trust_edited",
-        is_flag=True,
-        help="Accept a model file whose checksum does not match (a deliberate edit).",
-    )(fn)
+allow_partial_option = _flag(
+    "--allow-partial",
+    "Analyse sessions that were not closed cleanly or stop short (a warning each; "
+    '"partial": true in JSON). Without it they are refused.',
+)
+skip_invalid_option = _flag(
+    "--skip-invalid", 'Go on past bad files: name each on stderr (and under "skipped" in JSON).'
+)
+trust_edited_option = _flag("--trust-edited", "Accept a model file whose checksum does not match (a deliberate edit).")
 
 
 def batch_policy(allow_partial: bool = False, skip_invalid: bool = False) -> Any:

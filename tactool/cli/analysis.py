@@ -66,6 +66,20 @@ def _grid_frac_options(fn: Any) -> Any:
     return fn
 
 
+def _feature_options(fn: Any) -> Any:
+    """What preprocess and export share: the preprocessing's options, bad files, --force,
+    --debug/--quiet, and the context."""
+    for deco in (click.pass_context, common_options, force_option, skip_invalid_option, allow_partial_option):
+        fn = deco(fn)
+    return _grid_frac_options(fn)
+
+
+def _steps(pipeline: dict[str, Any]) -> dict[str, Any]:
+    """The preprocessing's keyword parameters from its options: --lowess-robust unset is None
+    (the pipeline's default), not False."""
+    return {**pipeline, "lowess_robust": pipeline["lowess_robust"] or None}
+
+
 def _classifier_option(fn: Any) -> Any:
     return click.option(
         "--classifier",
@@ -156,23 +170,16 @@ def _single(value: str, name: str) -> int:
 @cli.command()
 @paths_argument
 @click.option("--out", "out", required=True, type=click.Path(path_type=Path), help="Folder for the feature files.")
-@_grid_frac_options
-@allow_partial_option
-@skip_invalid_option
-@force_option
-@common_options
-@click.pass_context
+@_feature_options
 def preprocess(
     ctx: click.Context,
+    /,
     paths: tuple[Path, ...],
     out: Path,
-    grid: int | None,
-    frac: float | None,
-    lowess_robust: bool | None,
-    baseline: str | None,
     allow_partial: bool,
     skip_invalid: bool,
     force: bool,
+    **pipeline: Any,
 ) -> None:
     """Turn raw recordings into feature files, one per session (OUT/<label>/<name>.mcap).
 
@@ -193,17 +200,8 @@ def preprocess(
 
     files = expand_paths(paths)
     with progress(ctx, len(files), "preprocessing") as advance:
-        written, report = preprocess_batch(
-            files,
-            out,
-            force=force,
-            advance=advance,
-            grid=grid,
-            frac=frac,
-            lowess_robust=lowess_robust or None,
-            baseline=baseline,
-            policy=batch_policy(allow_partial, skip_invalid),
-        )
+        policy = batch_policy(allow_partial, skip_invalid)
+        written, report = preprocess_batch(files, out, force=force, advance=advance, policy=policy, **_steps(pipeline))
     skipped = f", {len(report.skipped)} bad files skipped" if report.skipped else ""
     partial = f", {len(report.partial)} of them partial" if report.partial else ""
     click.echo(f"{len(written)} feature files written to {out}{partial}{skipped}")
@@ -213,24 +211,17 @@ def preprocess(
 @paths_argument
 @click.option("--format", "fmt", type=click.Choice(["csv"]), default="csv", show_default=True, help="Output format.")
 @click.option("--out", "out", type=click.Path(path_type=Path), default=None, help="Output file (default: stdout).")
-@_grid_frac_options
-@allow_partial_option
-@skip_invalid_option
-@force_option
-@common_options
-@click.pass_context
+@_feature_options
 def export(
     ctx: click.Context,
+    /,
     paths: tuple[Path, ...],
     fmt: str,
     out: Path | None,
-    grid: int | None,
-    frac: float | None,
-    lowess_robust: bool | None,
-    baseline: str | None,
     allow_partial: bool,
     skip_invalid: bool,
     force: bool,
+    **pipeline: Any,
 ) -> None:
     """Write features as a table: file,label,finger,g,z,value (one row per value).
 
@@ -245,16 +236,7 @@ def export(
     from tactool.io.export import features_csv, write_text
 
     check_outputs(out, force=force)
-    features, _report = _load(
-        ctx,
-        paths,
-        batch_policy(allow_partial, skip_invalid),
-        analyse=False,
-        grid=grid,
-        frac=frac,
-        lowess_robust=lowess_robust or None,
-        baseline=baseline,
-    )
+    features, _report = _load(ctx, paths, batch_policy(allow_partial, skip_invalid), analyse=False, **_steps(pipeline))
     text = features_csv(features)
     if out is None:
         sys.stdout.write(text)
@@ -416,6 +398,32 @@ def run_crossval(ctx: click.Context, features: list[Any], spec: Any) -> Any:
         return do_crossval(features, spec, advance=advance)
 
 
+def _protocol_document(
+    ctx: click.Context,
+    paths: tuple[Path, ...],
+    options: dict[str, Any],
+    policy: Any,
+    save_json: Path | None,
+    force: bool,
+    document: Callable[[Any], Any],
+) -> tuple[Any, Any, list[Any]]:
+    """crossval and margin: run the protocol that ``options`` spell on the features of ``paths``.
+
+    Returns its document (``document(result)`` with the batch's skipped and partial files, also
+    written to ``save_json``), the protocol's result and the features.
+    """
+    from tactool.evaluate.crossval import CrossvalSpec
+    from tactool.io.batch import annotate
+
+    spec = CrossvalSpec.from_options(**options)  # the protocol's options, spelled as on the command line
+    check_outputs(save_json, force=force)
+    features, report = _load(ctx, paths, policy)
+    result = run_crossval(ctx, features, spec)
+    doc = annotate(document(result), report)
+    write_json(save_json, doc, force)
+    return doc, result, features
+
+
 @cli.command()
 @paths_argument
 @click.option(
@@ -473,15 +481,10 @@ def crossval(
       tactool crossval recordings/taps/lateral --threshold 0.9,0.99,0.999
       tactool crossval recordings/faces --runs 3 --save-json crossval.json && tactool view crossval.json
     """
-    from tactool.evaluate.crossval import CrossvalSpec
     from tactool.evaluate.render import format_crossval_report
-    from tactool.io.batch import annotate
 
-    spec = CrossvalSpec.from_options(**options)  # the protocol's options, spelled as on the command line
-    check_outputs(save_json, force=force)
-    features, report = _load(ctx, paths, batch_policy(allow_partial, skip_invalid))
-    summary = annotate(run_crossval(ctx, features, spec).summary, report)
-    write_json(save_json, summary, force)
+    policy = batch_policy(allow_partial, skip_invalid)
+    summary, _, features = _protocol_document(ctx, paths, options, policy, save_json, force, lambda r: r.summary)
     if as_json:
         emit_json(summary)
         return
@@ -519,17 +522,11 @@ def margin(
       tactool margin recordings/faces --runs 10 --jobs 2
       tactool margin features/faces --runs 2 --json
     """
-    from tactool.evaluate.crossval import CrossvalSpec
     from tactool.evaluate.margin import margins
     from tactool.evaluate.render import format_margins
-    from tactool.io.batch import annotate
 
-    spec = CrossvalSpec.from_options(**options)
-    check_outputs(save_json, force=force)
-    features, report = _load(ctx, paths, batch_policy(allow_partial, skip_invalid))
-    result = run_crossval(ctx, features, spec)
-    doc = annotate(margins(result.predictions), report)
-    write_json(save_json, doc, force)
+    policy = batch_policy(allow_partial, skip_invalid)
+    doc, result, _ = _protocol_document(ctx, paths, options, policy, save_json, force, lambda r: margins(r.predictions))
     if as_json:
         emit_json(doc)
         return

@@ -5,11 +5,12 @@ from __future__ import annotations
 import math
 import sys
 from pathlib import Path
+from typing import Any
 
 import click
 
 from tactool.cli import cli, common_options
-from tactool.cli._shared import allow_partial_option
+from tactool.cli._shared import allow_partial_option, line_format_option
 
 
 def _listen(_ctx: click.Context, param: click.Parameter, value: str) -> tuple[str, int]:
@@ -23,6 +24,12 @@ def _speed(_ctx: click.Context, param: click.Parameter, value: float) -> float:
     if math.isnan(value) or value < 0:
         raise click.BadParameter(f"must be 0 or more (0 or inf: as fast as possible), got {value}", param=param)
     return math.inf if value == 0 else value
+
+
+def _announce(url: str) -> None:
+    """Print the URL at once: a script (or the user) reads it to connect the recorder."""
+    click.echo(f"listening on {url}")
+    sys.stdout.flush()
 
 
 @cli.command("emulate-device")
@@ -42,14 +49,7 @@ def _speed(_ctx: click.Context, param: click.Parameter, value: float) -> float:
     callback=_speed,
     help="Times the recorded rate; 0 or inf sends as fast as possible.",
 )
-@click.option(
-    "--format",
-    "fmt",
-    type=click.Choice(["jsonl", "csv"]),
-    default="jsonl",
-    show_default=True,
-    help="Line format to send (docs/device.md).",
-)
+@line_format_option("Line format to send (docs/device.md).")
 @click.option("--loop", is_flag=True, help="Repeat the session until the client leaves, its clock running on.")
 @click.option(
     "--clients",
@@ -65,16 +65,7 @@ def _speed(_ctx: click.Context, param: click.Parameter, value: float) -> float:
 )
 @allow_partial_option
 @common_options
-def emulate_device(
-    session_path: Path,
-    listen: tuple[str, int],
-    speed: float,
-    fmt: str,
-    loop: bool,
-    clients: int | None,
-    drop_end: bool,
-    allow_partial: bool,
-) -> None:
+def emulate_device(session_path: Path, listen: tuple[str, int], allow_partial: bool, **options: Any) -> None:
     """Serve a recording over TCP in the device line format, like a real device would stream it.
 
     One client at a time receives the session's frames at the recorded rate times --speed,
@@ -93,22 +84,6 @@ def emulate_device(
     from tactool.io import read_session
 
     session = read_session(session_path, allow_partial=allow_partial)
-
-    def listening(url: str) -> None:
-        click.echo(f"listening on {url}")
-        sys.stdout.flush()
-
     with stop_on_signals() as stop:
-        report = serve_session(
-            session,
-            *listen,
-            speed,
-            fmt,
-            loop=loop,
-            clients=clients,
-            stop=stop,
-            on_listening=listening,
-            name=str(session_path),
-            drop_end=drop_end,
-        )
-    click.echo(f"served {report.frames_sent} frames to {report.clients} clients", err=True)
+        report = serve_session(session, *listen, stop=stop, on_listening=_announce, name=str(session_path), **options)
+    click.echo(report.summary(), err=True)

@@ -30,6 +30,7 @@ import numpy.typing as npt
 import rerun as rr
 
 from tactool import sensor
+from tactool.preprocess.tap import preprocess_tap
 from tactool.session import Experiment, Session, TaxelEncoding
 from tactool.view import surfaces
 from tactool.view.inputs import entity_name, group_path, session_path
@@ -63,6 +64,9 @@ class SessionEntry:
     has_pose: bool = False
     slot: int = 0  # its column in the taxel layout view
     joints_per_finger: int = 1
+    #: The fingertip pads' path drawn in the scene, (t_ns (N,), positions (N, F, 3) m), or None
+    #: (:func:`tactool.view.surfaces.compute_fingertips`); the features' true profiles reuse it.
+    fingertips: surfaces.Fingertips | None = None
 
 
 def pressure(session: Session) -> np.ndarray:
@@ -214,7 +218,7 @@ def _log_pose(rec: rr.RecordingStream, entry: SessionEntry, session: Session, t0
         f"{entry.path}/scene/hand", indexes=indexes, columns=rr.Points3D.columns(positions=session.position)
     )
     rec.log(f"{entry.path}/scene/hand", rr.Points3D.from_fields(radii=0.003), static=True)
-    tips = surfaces.fingertip_positions(session)
+    entry.fingertips = tips = surfaces.compute_fingertips(session)
     if tips is None:
         return
     t_ns, positions = tips  # (N,), (N, F, 3)
@@ -321,12 +325,8 @@ def _tap_window_means(session: Session) -> np.ndarray | None:
     if not len(session.taxel_t):
         return None
     try:
-        from tactool.preprocess.tap import preprocess_tap
-
         means: npt.NDArray[np.float64] = preprocess_tap(session).values.mean(axis=0)
         return means
-    except ImportError:
-        pass
     except Exception as exc:  # a tap the preprocessing refuses still gets its raw bars
         log.info("first tap of %s: preprocessing failed (%s); raw pressure shown", session.meta.label, exc)
     p = pressure(session).reshape(len(session.taxel_t), -1)
