@@ -241,3 +241,15 @@ def test_a_step_far_from_every_reachable_state_stays_finite(kernel: str) -> None
     ours = F.score_piece([params], [[x]], kernel=kernel)[0][0]
     assert np.isfinite(ours)
     np.testing.assert_allclose(ours, m.score(x), rtol=1e-8)
+
+
+def test_the_compiled_initialisation_is_the_numpy_one(doll1) -> None:
+    """kmeans_one (the numba kernel's whole K-means) draws from the same uniforms as the
+    vectorised version and must reach the same starting parameters, 9 and 10 scans, M = 1 and 2."""
+    for seed, (n, S, M) in enumerate([(10, 7, 2), (9, 7, 2), (10, 4, 1), (9, 3, 3)]):
+        p = F.FitProblem(tuple(doll1[:n]), S, M, seed=seed)
+        X, valid = F.pad([p.sequences])
+        compiled = F.initialise([p], X, valid, F.KMEANS_N_INIT, "numba")
+        vectorised = F.initialise([p], X, valid, F.KMEANS_N_INIT, "numpy")
+        for a, b in zip(compiled, vectorised, strict=True):
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)

@@ -574,10 +574,26 @@ def lloyd(X: np.ndarray, w: np.ndarray, centres: np.ndarray, tol: float, max_ite
 
 
 @njit(cache=True)
+def _cumsum(w: np.ndarray, out: np.ndarray) -> None:
+    acc = 0.0
+    for i in range(len(w)):
+        acc += w[i]
+        out[i] = acc
+
+
+@njit(cache=True)
 def _draw(cdf: np.ndarray, u: float) -> int:
-    """The index drawn by uniform ``u`` from the cumulative weights ``cdf`` (as hmm_fast._sample)."""
-    idx = int(np.searchsorted(cdf, u * cdf[-1], side="right"))
-    return min(idx, len(cdf) - 1)
+    """The index drawn by uniform ``u`` from the cumulative weights ``cdf`` (as hmm_fast._sample:
+    the number of entries at most u · total, by bisection), at most the last index."""
+    target = u * cdf[len(cdf) - 1]
+    lo, hi = 0, len(cdf)
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if cdf[mid] <= target:
+            lo = mid + 1
+        else:
+            hi = mid
+    return min(lo, len(cdf) - 1)
 
 
 @njit(cache=True)
@@ -601,16 +617,19 @@ def kmeans_one(
     closest = np.empty(P)
     pot = np.empty(P)
     best_pot = np.empty(P)
+    cdf = np.empty(P)
     for i in range(n_init):
-        first = _draw(np.cumsum(w), u[i, 0, 0])
-        centres[0] = X[first]
+        _cumsum(w, cdf)
+        first = _draw(cdf, u[i, 0, 0])
+        for d in range(D):
+            centres[0, d] = X[first, d]
         for p in range(P):
             dot = 0.0
             for d in range(D):
                 dot += X[p, d] * X[first, d]
             closest[p] = max(x2[p] - 2 * dot + x2[first], 0.0) * w[p]
         for j in range(1, k):
-            cdf = np.cumsum(closest)
+            _cumsum(closest, cdf)
             best_sum = np.inf
             chosen = 0
             for trial in range(L):
@@ -626,13 +645,18 @@ def kmeans_one(
                 if total < best_sum:
                     best_sum = total
                     chosen = cand
-                    best_pot[:] = pot
-            centres[j] = X[chosen]
-            closest[:] = best_pot
+                    for p in range(P):
+                        best_pot[p] = pot[p]
+            for d in range(D):
+                centres[j, d] = X[chosen, d]
+            for p in range(P):
+                closest[p] = best_pot[p]
         inertia = lloyd(X, w, centres, tol, max_iter)
         if inertia < best_in:
             best_in = inertia
-            best_c[:] = centres
+            for j in range(k):
+                for d in range(D):
+                    best_c[j, d] = centres[j, d]
     labels = np.full(P, -1, dtype=np.int64)
     for p in range(P):
         if w[p] == 0:
