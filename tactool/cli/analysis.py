@@ -288,7 +288,7 @@ def train(
       tactool train recordings/taps/backward --out taps.model.json --bins 20
     """
     from tactool.evaluate.classify import train as do_train
-    from tactool.evaluate.render import format_train
+    from tactool.evaluate.render import format_train, train_document
     from tactool.models.persist import save_model
 
     n_states, n_mix = _single(states, "--states"), _single(mix, "--mix")
@@ -306,7 +306,7 @@ def train(
     )
     save_model(out, clf, features=finfo, training=training, force=force)
     if as_json:
-        emit_json({"model": str(out), "kind": clf.kind, "params": clf.get_params(), **training, **report.to_dict()})
+        emit_json({**train_document(out, clf, training), **report.to_dict()})
         return
     click.echo(format_train(clf.kind, out, training))
 

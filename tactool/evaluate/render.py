@@ -120,6 +120,11 @@ def format_margins(doc: dict[str, Any], runs: int) -> str:
     )
 
 
+def train_document(out: Any, clf: Any, training: dict[str, Any]) -> dict[str, Any]:
+    """``train --json`` (docs/cli.md): the model file, its kind and parameters, what it was trained on."""
+    return {"model": str(out), "kind": clf.kind, "params": clf.get_params(), **training}
+
+
 def format_train(kind: str, out: Any, training: dict[str, Any]) -> str:
     """Sessions per label of a trained model, and its degenerate fits."""
     rows = [[label, n] for label, n in training["sequences"].items()]
