@@ -516,6 +516,22 @@ def fit_one(
 
 
 @njit(cache=True)
+def _nearest(X: np.ndarray, p: int, centres: np.ndarray) -> tuple[int, float]:
+    """The centre nearest to point ``X[p]`` and its squared distance (the first of equals)."""
+    best = np.inf
+    arg = 0
+    for j in range(centres.shape[0]):
+        dist = 0.0
+        for d in range(X.shape[1]):
+            diff = X[p, d] - centres[j, d]
+            dist += diff * diff
+        if dist < best:
+            best = dist
+            arg = j
+    return arg, best
+
+
+@njit(cache=True)
 def lloyd(X: np.ndarray, w: np.ndarray, centres: np.ndarray, tol: float, max_iter: int) -> float:
     """Lloyd iterations in place on ``centres`` (k, D) over points ``X`` (P, D) with 0/1 weights
     ``w``; stops when the squared centre shift is at most ``tol``. Returns the inertia."""
@@ -531,16 +547,7 @@ def lloyd(X: np.ndarray, w: np.ndarray, centres: np.ndarray, tol: float, max_ite
         for p in range(P):
             if w[p] == 0:
                 continue
-            best = np.inf
-            arg = 0
-            for j in range(k):
-                dist = 0.0
-                for d in range(D):
-                    diff = X[p, d] - centres[j, d]
-                    dist += diff * diff
-                if dist < best:
-                    best = dist
-                    arg = j
+            arg, best = _nearest(X, p, centres)
             inertia += best
             cnt[arg] += 1.0
             for d in range(D):
@@ -558,17 +565,8 @@ def lloyd(X: np.ndarray, w: np.ndarray, centres: np.ndarray, tol: float, max_ite
             # inertia of the final centres
             inertia = 0.0
             for p in range(P):
-                if w[p] == 0:
-                    continue
-                best = np.inf
-                for j in range(k):
-                    dist = 0.0
-                    for d in range(D):
-                        diff = X[p, d] - centres[j, d]
-                        dist += diff * diff
-                    if dist < best:
-                        best = dist
-                inertia += best
+                if w[p] != 0:
+                    inertia += _nearest(X, p, centres)[1]
             break
     return inertia
 
@@ -659,15 +657,6 @@ def kmeans_one(
                     best_c[j, d] = centres[j, d]
     labels = np.full(P, -1, dtype=np.int64)
     for p in range(P):
-        if w[p] == 0:
-            continue
-        best = np.inf
-        for j in range(k):
-            dist = 0.0
-            for d in range(D):
-                diff = X[p, d] - best_c[j, d]
-                dist += diff * diff
-            if dist < best:
-                best = dist
-                labels[p] = j
+        if w[p] != 0:
+            labels[p] = _nearest(X, p, best_c)[0]
     return best_c, labels
