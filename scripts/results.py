@@ -399,18 +399,12 @@ def main() -> None:
         features = [f for f in features if f.meta.index < args.limit]
     wall = {}
     t = time.perf_counter()
-    main_res = run(
-        features,
-        args.runs,
-        1,
-        args.seed,
-        args.jobs,
-        windows=[(0.0, f) for f in FRACTIONS],
-        states=args.states,
-        mix=args.mix,
-        engine=args.engine,
-        name="plain lowess, ",
-    )
+
+    def protocol(data: list, runs: int, restarts: int, **kw: object):  # the settings every table shares
+        settings = {"states": args.states, "mix": args.mix, "engine": args.engine}
+        return run(data, runs, restarts, args.seed, args.jobs, **settings, **kw)
+
+    main_res = protocol(features, args.runs, 1, windows=[(0.0, f) for f in FRACTIONS], name="plain lowess, ")
     wall["main"] = time.perf_counter() - t
     write(args, face_section(args, features, main_res, None, wall))  # the main numbers first, in case of a stop
     robust_res = None
@@ -418,31 +412,12 @@ def main() -> None:
         robust = load_features([args.recordings], lowess_robust=True)
         if args.limit:
             robust = [f for f in robust if f.meta.index < args.limit]
-        robust_res = run(
-            robust,
-            args.runs,
-            1,
-            args.seed,
-            args.jobs,
-            states=args.states,
-            mix=args.mix,
-            engine=args.engine,
-            name="robust lowess, ",
-        )
+        robust_res = protocol(robust, args.runs, 1, name="robust lowess, ")
         write(args, face_section(args, features, main_res, None, wall, robust_res))
     restart_res = None
     if args.restarts > 1:
         t = time.perf_counter()
-        restart_res = run(
-            features,
-            args.restart_runs or args.runs,
-            args.restarts,
-            args.seed,
-            args.jobs,
-            states=args.states,
-            mix=args.mix,
-            engine=args.engine,
-        )
+        restart_res = protocol(features, args.restart_runs or args.runs, args.restarts)
         wall["restarts"] = time.perf_counter() - t
         write(args, face_section(args, features, main_res, restart_res, wall, robust_res))
 

@@ -195,6 +195,7 @@ def preprocess(
       tactool preprocess recordings/faces --out features-robust --lowess-robust
       tactool preprocess recordings/taps/backward --out features/taps --baseline before
     """
+    from tactool.evaluate.render import preprocess_summary
     from tactool.io import expand_paths
     from tactool.preprocess import preprocess_batch
 
@@ -202,9 +203,7 @@ def preprocess(
     with progress(ctx, len(files), "preprocessing") as advance:
         policy = batch_policy(allow_partial, skip_invalid)
         written, report = preprocess_batch(files, out, force=force, advance=advance, policy=policy, **_steps(pipeline))
-    skipped = f", {len(report.skipped)} bad files skipped" if report.skipped else ""
-    partial = f", {len(report.partial)} of them partial" if report.partial else ""
-    click.echo(f"{len(written)} feature files written to {out}{partial}{skipped}")
+    click.echo(preprocess_summary(written, out, report))
 
 
 @cli.command()
@@ -233,6 +232,7 @@ def export(
       tactool export recordings/faces --out faces.csv
       tactool export features/faces/Doll1 | head
     """
+    from tactool.evaluate.render import export_summary
     from tactool.io.export import features_csv, write_text
 
     check_outputs(out, force=force)
@@ -242,7 +242,7 @@ def export(
         sys.stdout.write(text)
         return
     write_text(out, text, force=force)
-    click.echo(f"{out}: {sum(f.values.size for f in features)} values from {len(features)} sessions", err=True)
+    click.echo(export_summary(out, features), err=True)
 
 
 # -- train / classify ----------------------------------------------------------------------------

@@ -120,6 +120,18 @@ def format_margins(doc: dict[str, Any], runs: int) -> str:
     )
 
 
+def preprocess_summary(written: Sequence[Any], out: Any, report: Any) -> str:
+    """``preprocess``'s one line: feature files written, and how many inputs were partial or skipped."""
+    skipped = f", {len(report.skipped)} bad files skipped" if report.skipped else ""
+    partial = f", {len(report.partial)} of them partial" if report.partial else ""
+    return f"{len(written)} feature files written to {out}{partial}{skipped}"
+
+
+def export_summary(out: Any, features: Sequence[Any]) -> str:
+    """``export --out``'s one line: the values and sessions written."""
+    return f"{out}: {sum(f.values.size for f in features)} values from {len(features)} sessions"
+
+
 def train_document(out: Any, clf: Any, training: dict[str, Any]) -> dict[str, Any]:
     """``train --json`` (docs/cli.md): the model file, its kind and parameters, what it was trained on."""
     return {"model": str(out), "kind": clf.kind, "params": clf.get_params(), **training}
