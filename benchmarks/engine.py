@@ -9,7 +9,8 @@ Gaussians, medians of --repeat measurements, every ratio against a baseline meas
    then KMeans per state) against the fast engine's (greedy k-means++, 3 restarts), with the
    inertia each reaches on the same data;
 3. whether numba pays: a fresh process with an empty numba cache (compile time included) fitting
-   the 44 models to convergence, against the numpy kernel doing the same.
+   the 44 models of one run to convergence, and the 132 of three runs, against the numpy kernel
+   doing the same.
 
     .venv/bin/python benchmarks/engine.py [--repeat 5]
 """
@@ -123,26 +124,28 @@ def main() -> None:
         )
         print()
 
-    # 3. numba with a cold cache against numpy, each fitting 44 models to convergence
-    out = {}
-    for kernel in ("numpy", "numba"):
-        with tempfile.TemporaryDirectory() as cache:
-            env = {**os.environ, "NUMBA_CACHE_DIR": cache, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
-            t = time.perf_counter()
-            proc = subprocess.run(
-                [sys.executable, "-c", COLD.format(models=MODELS), str(FACES / "Doll1"), kernel],
-                env=env,
-                capture_output=True,
-                text=True,
-                check=True,
-            )
-            out[kernel] = (time.perf_counter() - t, float(proc.stdout.strip()))
-    print(f"{f'{MODELS} fits to convergence, fresh process':48s} {'process s':>9s} {'fits s':>8s} {'ratio':>8s}")
-    print(f"{'numpy kernel':48s} {out['numpy'][0]:9.1f} {out['numpy'][1]:8.1f} {1.0:7.1f}x")
-    print(
-        f"{'numba kernel, empty cache (compiles first)':48s} {out['numba'][0]:9.1f} {out['numba'][1]:8.1f} "
-        f"{out['numpy'][0] / out['numba'][0]:7.1f}x"
-    )
+    # 3. numba with a cold cache against numpy: one run of Algorithm 1 (44 fits) and three (132)
+    for models in (MODELS, 3 * MODELS):
+        out = {}
+        for kernel in ("numpy", "numba"):
+            with tempfile.TemporaryDirectory() as cache:
+                env = {**os.environ, "NUMBA_CACHE_DIR": cache, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
+                t = time.perf_counter()
+                proc = subprocess.run(
+                    [sys.executable, "-c", COLD.format(models=models), str(FACES / "Doll1"), kernel],
+                    env=env,
+                    capture_output=True,
+                    text=True,
+                    check=True,
+                )
+                out[kernel] = (time.perf_counter() - t, float(proc.stdout.strip()))
+        print(f"{f'{models} fits to convergence, fresh process':48s} {'process s':>9s} {'fits s':>8s} {'ratio':>8s}")
+        print(f"{'numpy kernel':48s} {out['numpy'][0]:9.1f} {out['numpy'][1]:8.1f} {1.0:7.1f}x")
+        print(
+            f"{'numba kernel, empty cache (compiles first)':48s} {out['numba'][0]:9.1f} {out['numba'][1]:8.1f} "
+            f"{out['numpy'][0] / out['numba'][0]:7.1f}x"
+        )
+        print()
 
 
 if __name__ == "__main__":
