@@ -29,6 +29,7 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+from _timing import median_seconds
 
 ROOT = Path(__file__).resolve().parent.parent
 FACES = ROOT / "recordings" / "faces"
@@ -45,15 +46,6 @@ t0 = time.perf_counter()
 F.fit_piece(probs, kernel=sys.argv[2])
 print(time.perf_counter() - t0)
 """
-
-
-def median_time(fn, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return statistics.median(times)
 
 
 def main() -> None:
@@ -84,15 +76,15 @@ def main() -> None:
             m.startprob_, m.transmat_, m.weights_, m.means_, m.covars_ = (a.copy() for a in start)
             m.fit(X, lengths)
 
-        t_ref = median_time(hmmlearn_iters, max(1, args.repeat // 2)) / 20
+        t_ref = median_seconds(hmmlearn_iters, max(1, args.repeat // 2)) / 20
         probs = [F.FitProblem(tuple(seqs), 7, 2, seed=s, n_iter=20, tol=-1.0) for s in range(MODELS)]
         F.fit_piece(probs[:1], kernel="numba")  # compiled (or loaded from the cache) before timing
         rows = [["hmmlearn GMMHMM, one model per call", t_ref * 1000, 1.0]]
         for kernel in ("numpy", "numba"):
             Xp, valid = F.pad([p.sequences for p in probs])
             init = functools.partial(F.initialise, probs, Xp, valid, F.KMEANS_N_INIT, kernel)
-            t_init = median_time(init, args.repeat)
-            t_all = median_time(functools.partial(F.fit_piece, probs, kernel=kernel), args.repeat)
+            t_init = median_seconds(init, args.repeat)
+            t_all = median_seconds(functools.partial(F.fit_piece, probs, kernel=kernel), args.repeat)
             per = (t_all - t_init) / (20 * MODELS)
             rows.append([f"fast, {kernel} kernel, {MODELS} models per call", per * 1000, t_ref / per])
         print(f"{'EM iteration, per model':48s} {'ms':>8s} {'ratio':>8s}")
@@ -105,9 +97,9 @@ def main() -> None:
             m = GMMHMM(n_components=7, n_mix=2, covariance_type="full", random_state=0)
             m._init(X, lengths)
 
-        t_hinit = median_time(hmmlearn_init, args.repeat)
+        t_hinit = median_seconds(hmmlearn_init, args.repeat)
         Xp, valid = F.pad([p.sequences for p in probs])
-        t_finit = median_time(lambda: F.initialise(probs, Xp, valid, F.KMEANS_N_INIT, "numba"), args.repeat) / MODELS
+        t_finit = median_seconds(lambda: F.initialise(probs, Xp, valid, F.KMEANS_N_INIT, "numba"), args.repeat) / MODELS
         inertia_ref = statistics.median(KMeans(7, n_init=10, random_state=s).fit(X).inertia_ for s in range(5))
         ours = []
         for s in range(5):

@@ -16,29 +16,19 @@ from __future__ import annotations
 
 import argparse
 import os
-import statistics
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import rerun as rr
+from _timing import median_seconds
 
 from tactool.io import expand_paths, read_any, read_session
 from tactool.view.recordings import pressure, time_indexes
 
 LIMIT_S = 10.0
 REPO = Path(__file__).resolve().parent.parent
-
-
-def timed(fn, repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 def view_once(paths: list[str], out: Path) -> None:
@@ -83,13 +73,13 @@ def main() -> int:
 
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "view.rrd"
-        read_s = timed(lambda: [read_any(f) for f in files], args.repeat)
-        view_s = timed(lambda: view_once(args.paths, out), args.repeat)
+        read_s = median_seconds(lambda: [read_any(f) for f in files], args.repeat)
+        view_s = median_seconds(lambda: view_once(args.paths, out), args.repeat)
         size_mb = out.stat().st_size / 1e6
         few = [read_session(f) for f in files[:4]]
         rows = sum(len(s.taxel_t) * s.taxels.shape[1] for s in few)
-        bulk_s = timed(lambda: log_taxels(few, Path(tmp) / "bulk.rrd", bulk=True), args.repeat)
-        row_s = timed(lambda: log_taxels(few, Path(tmp) / "rows.rrd", bulk=False), args.repeat)
+        bulk_s = median_seconds(lambda: log_taxels(few, Path(tmp) / "bulk.rrd", bulk=True), args.repeat)
+        row_s = median_seconds(lambda: log_taxels(few, Path(tmp) / "rows.rrd", bulk=False), args.repeat)
 
     print(f"read (baseline)   {read_s:7.2f} s")
     print(

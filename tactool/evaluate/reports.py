@@ -9,7 +9,7 @@ same thing. The numbers are computed once, by :func:`tactool.evaluate.report.sum
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from tactool.evaluate.report import Prediction, summarize
@@ -27,14 +27,7 @@ class LabelAccuracy:
     max: float
 
     def to_dict(self) -> dict[str, float]:
-        return {
-            "accuracy": self.accuracy,
-            "median": self.median,
-            "q1": self.q1,
-            "q3": self.q3,
-            "min": self.min,
-            "max": self.max,
-        }
+        return asdict(self)
 
 
 @dataclass(frozen=True)
@@ -48,13 +41,7 @@ class Misclassified:
     out_of: int
 
     def to_dict(self) -> dict[str, Any]:
-        return {
-            "mean": self.mean,
-            "std": self.std,
-            "best_run": self.best_run,
-            "per_run": list(self.per_run),
-            "out_of": self.out_of,
-        }
+        return asdict(self)
 
 
 @dataclass(frozen=True)
@@ -220,14 +207,7 @@ class MarginStats:
     negative: int  # misclassified (run, sequence) pairs
 
     def to_dict(self) -> dict[str, Any]:
-        return {
-            "mean": self.mean,
-            "std": self.std,
-            "std_of_run_means": self.std_of_run_means,
-            "runs": self.runs,
-            "n": self.n,
-            "negative": self.negative,
-        }
+        return asdict(self)
 
 
 @dataclass(frozen=True)
